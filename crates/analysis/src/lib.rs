@@ -1,0 +1,659 @@
+//! The constrained-manipulability framework (see `docs/theory.md`).
+//!
+//! For one configuration of a mechanism with task Jacobian J_T (m × n, after task selection),
+//! constraint Jacobian J_c (c × n) and active rows `a`:
+//!
+//! 1. `S` = basis of N(J_c) from the SVD of J_c (identity when c = 0);
+//! 2. `S_a' = W S_a` (W: joint-limit weights) = `U_a Σ_a V_aᵀ`, `V_a = [V_1 V_2]`;
+//! 3. case 1 if `V_2` is empty, case 3 if `J_T S V_2 ≠ 0`, else case 2;
+//! 4. the velocity ellipsoid is the image of the unit ball under `M = J_T S V_1 Σ_1⁻¹`, plus the
+//!    unbounded directions `R(J_T S V_2)` in case 3 (a cylinder; its bounded cross-section is
+//!    the image of `P⊥ M`, P⊥ the projector onto `R(J_T S V_2)^⊥`);
+//! 5. the force ellipsoid is its polar: semi-axes `1/σ_i` along the same axes (zero along the
+//!    unbounded directions: the degenerate slice of case 3).
+//!
+//! [`Analyzer`] is immutable and shared by threads; [`Workspace`] holds every buffer, so
+//! [`Analyzer::evaluate`] does not allocate.
+
+mod measures;
+mod task;
+mod workspace;
+
+pub use measures::{joint_limit_penalty, Measures};
+pub use task::{TaskSelection, ROW_NAMES};
+pub use workspace::Workspace;
+
+use faer::{Mat, MatMut, MatRef};
+use wsmap_mechanism::{Data, Mechanism, Structure};
+use wsmap_svd::{SvdBackend, SvdError};
+
+/// Largest task dimension.
+pub const MAX_TASK: usize = 6;
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum AnalysisError {
+    #[error("task `{value}`: {message}")]
+    Task { value: String, message: String },
+    #[error("weighting: {0}")]
+    Weighting(String),
+    #[error("tolerance `{name}` = {value}: must be finite and in (0, 1)")]
+    Tolerance { name: &'static str, value: f64 },
+    #[error(transparent)]
+    Svd(#[from] SvdError),
+}
+
+/// Relative tolerances of the rank decisions, each against the scale named. Documented in
+/// `docs/theory.md` §5.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tolerances {
+    /// rank J_c = #{σ_i(J_c) > constraint · σ_1(J_c)}.
+    pub constraint: f64,
+    /// rank S_a' = #{σ_i(S_a') > active · σ_1(S_a')}.
+    pub active: f64,
+    /// case 3 iff σ_1(J_T S V_2) > unstable · ‖J_T S‖_F.
+    pub unstable: f64,
+    /// a finite semi-axis counts as zero (degenerate ellipsoid) if σ_i ≤ singular · σ_max.
+    pub singular: f64,
+}
+
+impl Default for Tolerances {
+    fn default() -> Self {
+        Self { constraint: 1e-10, active: 1e-10, unstable: 1e-9, singular: 1e-9 }
+    }
+}
+
+impl Tolerances {
+    fn check(&self) -> Result<(), AnalysisError> {
+        for (name, value) in [
+            ("constraint", self.constraint),
+            ("active", self.active),
+            ("unstable", self.unstable),
+            ("singular", self.singular),
+        ] {
+            if !(value.is_finite() && value > 0.0 && value < 1.0) {
+                return Err(AnalysisError::Tolerance { name, value });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Which joint limits weight the ellipsoids.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Weighting {
+    /// Velocity ellipsoid from the ball ‖W_v⁻¹ q̇_a‖ ≤ 1, W_v = diag(velocity limits).
+    pub velocity_limits: bool,
+    /// Force ellipsoid from the ball ‖W_f⁻¹ τ_a‖ ≤ 1, W_f = diag(effort limits).
+    pub effort_limits: bool,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    pub task: TaskSelection,
+    pub tolerances: Tolerances,
+    pub weighting: Weighting,
+    /// Steepness k of the joint-limit penalty `1 − exp(−k Π (q−l)(u−q)/(u−l)²)` (Tsai).
+    pub penalty_k: f64,
+}
+
+impl Settings {
+    pub fn new(task: TaskSelection) -> Self {
+        Self { task, tolerances: Tolerances::default(), weighting: Weighting::default(), penalty_k: 100.0 }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Case {
+    /// N(S_a) = {0}: locking the actives locks the mechanism.
+    One = 1,
+    /// Passive motion exists but moves no task coordinate.
+    Two = 2,
+    /// Task motion with the actives locked: unstable.
+    Three = 3,
+}
+
+/// Gosselin–Angeles singularity type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Singularity {
+    /// Degenerate velocity ellipsoid (loss of task freedom), stable.
+    I,
+    /// Unstable (case 3), non-degenerate.
+    II,
+    /// Both.
+    III,
+}
+
+impl Singularity {
+    pub fn label(self) -> &'static str {
+        match self {
+            Singularity::I => "I",
+            Singularity::II => "II",
+            Singularity::III => "III",
+        }
+    }
+}
+
+/// Everything wsmap knows about one configuration. Fixed size: no allocation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Evaluation {
+    /// Task dimension m (entries past m are unused).
+    pub m: usize,
+    pub case: Case,
+    /// Velocity semi-axes σ_1 ≥ … ≥ σ_m (`inf` along unbounded directions, first).
+    pub sigma: [f64; MAX_TASK],
+    /// Principal directions: `axes[i][..m]` is the unit task vector of semi-axis i.
+    pub axes: [[f64; MAX_TASK]; MAX_TASK],
+    /// Force semi-axes: `force[i]` along `force_axes[i]`. Without separate effort weighting
+    /// these are `1/σ_i` along `axes[i]` (zero along unbounded directions).
+    pub force: [f64; MAX_TASK],
+    pub force_axes: [[f64; MAX_TASK]; MAX_TASK],
+    /// Number of unbounded velocity directions (case 3).
+    pub unbounded: usize,
+    /// dim N(S_a): independent passive motions (zero in case 1).
+    pub passive_motions: usize,
+    /// dim N(J_c): feasible motions.
+    pub feasible_dim: usize,
+    /// Task rank: unbounded directions plus finite semi-axes above the singular tolerance.
+    pub rank: usize,
+    pub stable: bool,
+    pub manipulable: bool,
+    pub singular: bool,
+    pub singularity: Option<Singularity>,
+    pub measures: Measures,
+}
+
+impl Evaluation {
+    pub fn sigma(&self) -> &[f64] {
+        &self.sigma[..self.m]
+    }
+
+    /// Velocity transmission ratio along the task direction `u` (normalised here):
+    /// `1/sqrt(uᵀ (M Mᵀ)⁻¹ u)`, the ellipsoid's radius along u.
+    pub fn velocity_ratio(&self, u: &[f64]) -> f64 {
+        let (s, axes) = (&self.sigma, &self.axes);
+        let norm2: f64 = u.iter().map(|x| x * x).sum();
+        let q: f64 = (0..self.m)
+            .map(|i| {
+                let c: f64 = u.iter().zip(&axes[i]).map(|(a, b)| a * b).sum();
+                if c == 0.0 {
+                    0.0
+                } else {
+                    c * c / (s[i] * s[i])
+                }
+            })
+            .sum();
+        (norm2 / q).sqrt()
+    }
+
+    /// Force transmission ratio along `u`: the force ellipsoid's radius along u.
+    pub fn force_ratio(&self, u: &[f64]) -> f64 {
+        let norm2: f64 = u.iter().map(|x| x * x).sum();
+        let q: f64 = (0..self.m)
+            .map(|i| {
+                let c: f64 = u.iter().zip(&self.force_axes[i]).map(|(a, b)| a * b).sum();
+                let f = self.force[i];
+                if c == 0.0 {
+                    0.0
+                } else {
+                    c * c / (f * f)
+                }
+            })
+            .sum();
+        (norm2 / q).sqrt()
+    }
+}
+
+/// Shared, immutable analysis set-up for one mechanism and one task.
+#[derive(Clone, Debug)]
+pub struct Analyzer {
+    settings: Settings,
+    structure: Structure,
+    n: usize,
+    c: usize,
+    active: Vec<usize>,
+    /// Row multipliers of S_a for the velocity ellipsoid (1/q̇_max or 1).
+    vel_w: Vec<f64>,
+    /// Row multipliers of S_a for the force ellipsoid (τ_max), when effort weighting is on.
+    force_w: Option<Vec<f64>>,
+    limits: Vec<wsmap_mechanism::PositionLimit>,
+    /// Whether the inverse-Jacobian fast path applies to this task.
+    inverse_fast: bool,
+}
+
+impl Analyzer {
+    pub fn new(model: &dyn Mechanism, settings: Settings) -> Result<Self, AnalysisError> {
+        settings.tolerances.check()?;
+        if !(settings.penalty_k.is_finite() && settings.penalty_k > 0.0) {
+            return Err(AnalysisError::Weighting(format!("penalty steepness k = {} must be > 0", settings.penalty_k)));
+        }
+        let coords = model.coordinates();
+        let active: Vec<usize> = (0..coords.len()).filter(|&i| coords[i].active).collect();
+        let limit = |which: &str, f: &dyn Fn(&wsmap_mechanism::Coordinate) -> Option<f64>| -> Result<Vec<f64>, AnalysisError> {
+            active
+                .iter()
+                .map(|&i| {
+                    f(&coords[i]).ok_or_else(|| {
+                        AnalysisError::Weighting(format!(
+                            "{which} weighting needs a {which} limit on every active coordinate; `{}` has none",
+                            coords[i].name
+                        ))
+                    })
+                })
+                .collect()
+        };
+        let vel_w = if settings.weighting.velocity_limits {
+            limit("velocity", &|c| c.velocity_limit)?.into_iter().map(|v| 1.0 / v).collect()
+        } else {
+            vec![1.0; active.len()]
+        };
+        let force_w = if settings.weighting.effort_limits {
+            Some(limit("effort", &|c| c.effort_limit)?)
+        } else if settings.weighting.velocity_limits {
+            // The force ellipsoid is unweighted while the velocity one is: compute it apart.
+            Some(vec![1.0; active.len()])
+        } else {
+            None
+        };
+        let structure = model.structure();
+        let inverse_fast = match &structure {
+            Structure::Inverse { twist_rows } => {
+                *twist_rows == settings.task.rows && settings.task.unweighted() && active.len() == twist_rows.len()
+            }
+            _ => false,
+        };
+        Ok(Self {
+            structure,
+            n: coords.len(),
+            c: model.constraint_rows(),
+            active,
+            vel_w,
+            force_w,
+            limits: model.position_limits().to_vec(),
+            inverse_fast,
+            settings,
+        })
+    }
+
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    pub fn task_dim(&self) -> usize {
+        self.settings.task.dim()
+    }
+
+    /// A workspace for this analyzer and backend (allocates; create once per thread).
+    pub fn workspace(&self, backend: &dyn SvdBackend) -> Workspace {
+        Workspace::new(self.task_dim(), self.n, self.c, self.active.len(), backend)
+    }
+
+    /// Evaluate one configuration (fast paths where the structure allows).
+    pub fn evaluate(&self, data: &Data, ws: &mut Workspace, backend: &dyn SvdBackend) -> Result<Evaluation, AnalysisError> {
+        self.evaluate_impl(data, ws, backend, true)
+    }
+
+    /// Evaluate through the general constrained path only (same numbers; for checks).
+    pub fn evaluate_general(
+        &self,
+        data: &Data,
+        ws: &mut Workspace,
+        backend: &dyn SvdBackend,
+    ) -> Result<Evaluation, AnalysisError> {
+        self.evaluate_impl(data, ws, backend, false)
+    }
+
+    fn evaluate_impl(
+        &self,
+        data: &Data,
+        ws: &mut Workspace,
+        backend: &dyn SvdBackend,
+        fast: bool,
+    ) -> Result<Evaluation, AnalysisError> {
+        self.select_task(data.jt.as_ref(), ws.jsel.as_mut());
+        let m = self.task_dim();
+        let mut ev = Evaluation::empty(m);
+        let path = |ws: &mut Workspace, w: &[f64], out: &mut Ellipsoid| -> Result<(), AnalysisError> {
+            match (&self.structure, fast) {
+                (Structure::Serial, true) => self.serial(ws, w, backend, out),
+                (Structure::Inverse { .. }, true) if self.inverse_fast => self.inverse(data.jinv.as_ref(), ws, w, backend, out),
+                _ => self.general(data.jc.as_ref(), None, ws, w, backend, out),
+            }
+        };
+        let mut vel = Ellipsoid::new(m);
+        path(ws, &self.vel_w, &mut vel)?;
+        self.finish(&vel, data, &mut ev);
+        if let Some(fw) = &self.force_w {
+            let mut f = Ellipsoid::new(m);
+            path(ws, fw, &mut f)?;
+            for i in 0..m {
+                ev.force[i] = 1.0 / f.sigma[i];
+                ev.force_axes[i] = f.axes[i];
+            }
+        }
+        Ok(ev)
+    }
+
+    /// Evaluate the general path with a caller-given basis `s` (n × k) of N(J_c) instead of the
+    /// one from the SVD (for basis-invariance checks).
+    pub fn evaluate_with_basis(
+        &self,
+        data: &Data,
+        s: MatRef<'_, f64>,
+        ws: &mut Workspace,
+        backend: &dyn SvdBackend,
+    ) -> Result<Evaluation, AnalysisError> {
+        self.select_task(data.jt.as_ref(), ws.jsel.as_mut());
+        let m = self.task_dim();
+        let mut ev = Evaluation::empty(m);
+        let mut vel = Ellipsoid::new(m);
+        self.general(data.jc.as_ref(), Some(s), ws, &self.vel_w, backend, &mut vel)?;
+        self.finish(&vel, data, &mut ev);
+        if let Some(fw) = &self.force_w {
+            let mut f = Ellipsoid::new(m);
+            self.general(data.jc.as_ref(), Some(s), ws, fw, backend, &mut f)?;
+            for i in 0..m {
+                ev.force[i] = 1.0 / f.sigma[i];
+                ev.force_axes[i] = f.axes[i];
+            }
+        }
+        Ok(ev)
+    }
+
+    fn select_task(&self, jt: MatRef<'_, f64>, mut out: MatMut<'_, f64>) {
+        let task = &self.settings.task;
+        for (i, (&r, &w)) in task.rows.iter().zip(&task.weights).enumerate() {
+            for j in 0..self.n {
+                out[(i, j)] = w * jt[(r, j)];
+            }
+        }
+    }
+
+    /// Serial arm: M = J_T W_v (padded with zero columns to at least m).
+    fn serial(&self, ws: &mut Workspace, w: &[f64], backend: &dyn SvdBackend, out: &mut Ellipsoid) -> Result<(), AnalysisError> {
+        let m = self.task_dim();
+        let cols = self.n.max(m);
+        let mut mm = ws.mm.as_mut().submatrix_mut(0, 0, m, cols);
+        mm.fill(0.0);
+        for (j, &wj) in w.iter().enumerate() {
+            let a = self.active[j];
+            for i in 0..m {
+                mm[(i, j)] = ws.jsel[(i, a)] / wj;
+            }
+        }
+        ws.ellipsoid_of_m(m, cols, 0, backend, out)?;
+        out.case = Case::One;
+        out.feasible_dim = self.n;
+        Ok(())
+    }
+
+    /// Pose-configured parallel mechanism: X = W J_inv (t × t); σ(M) = 1/σ(X).
+    fn inverse(
+        &self,
+        jinv: MatRef<'_, f64>,
+        ws: &mut Workspace,
+        w: &[f64],
+        backend: &dyn SvdBackend,
+        out: &mut Ellipsoid,
+    ) -> Result<(), AnalysisError> {
+        let t = self.task_dim();
+        let mut x = ws.sa.as_mut().submatrix_mut(0, 0, t, t);
+        for i in 0..t {
+            for j in 0..t {
+                x[(i, j)] = w[i] * jinv[(i, j)];
+            }
+        }
+        let (s, v, stack) = (&mut ws.s_a[..t], ws.v_a.as_mut().submatrix_mut(0, 0, t, t), ws.stack.stack());
+        backend.svd(ws.sa.as_ref().submatrix(0, 0, t, t), s, None, Some(v), stack)?;
+        let r = rank(&ws.s_a[..t], self.settings.tolerances.active);
+        let d = t - r;
+        out.case = if d == 0 { Case::One } else { Case::Three };
+        out.unbounded = d;
+        out.passive_motions = d;
+        out.feasible_dim = t;
+        // Unbounded directions: N(X) (right singular vectors of the zero singular values).
+        for i in 0..d {
+            out.sigma[i] = f64::INFINITY;
+            for k in 0..t {
+                out.axes[i][k] = ws.v_a[(k, r + i)];
+            }
+        }
+        // Finite axes: σ = 1/σ_X ascending in σ_X, directions the matching right vectors.
+        for j in 0..r {
+            let src = r - 1 - j;
+            out.sigma[d + j] = 1.0 / ws.s_a[src];
+            for k in 0..t {
+                out.axes[d + j][k] = ws.v_a[(k, src)];
+            }
+        }
+        Ok(())
+    }
+
+    /// The general constrained path. `basis`: use this basis of N(J_c) instead of the SVD's.
+    fn general(
+        &self,
+        jc: MatRef<'_, f64>,
+        basis: Option<MatRef<'_, f64>>,
+        ws: &mut Workspace,
+        w: &[f64],
+        backend: &dyn SvdBackend,
+        out: &mut Ellipsoid,
+    ) -> Result<(), AnalysisError> {
+        let (m, n, c, na) = (self.task_dim(), self.n, self.c, self.active.len());
+        let tol = self.settings.tolerances;
+        // 1. S: n × k basis of N(J_c), stored in v_c columns [r_c, n) (or the caller's basis).
+        let (k, s_off) = match basis {
+            Some(b) => {
+                ws.v_c.as_mut().submatrix_mut(0, 0, n, b.ncols()).copy_from(b);
+                (b.ncols(), 0)
+            }
+            None if c == 0 => {
+                let mut v = ws.v_c.as_mut();
+                v.fill(0.0);
+                for i in 0..n {
+                    v[(i, i)] = 1.0;
+                }
+                (n, 0)
+            }
+            None => {
+                let p = c.min(n);
+                backend.svd(jc, &mut ws.s_c[..p], None, Some(ws.v_c.as_mut()), ws.stack.stack())?;
+                let rc = rank(&ws.s_c[..p], tol.constraint);
+                (n - rc, rc)
+            }
+        };
+        out.feasible_dim = k;
+        if k == 0 {
+            // Locked mechanism: no feasible motion at all.
+            out.case = Case::One;
+            out.sigma[..m].fill(0.0);
+            identity_axes(m, &mut out.axes);
+            return Ok(());
+        }
+        let s = ws.v_c.as_ref().submatrix(0, s_off, n, k);
+        // 2. S_a' = W S_a (na × k), SVD with full V_a (k × k).
+        for (i, (&a, &wi)) in self.active.iter().zip(w).enumerate() {
+            for j in 0..k {
+                ws.sa[(i, j)] = wi * s[(a, j)];
+            }
+        }
+        let pa = na.min(k);
+        backend.svd(
+            ws.sa.as_ref().submatrix(0, 0, na, k),
+            &mut ws.s_a[..pa],
+            None,
+            Some(ws.v_a.as_mut().submatrix_mut(0, 0, k, k)),
+            ws.stack.stack(),
+        )?;
+        let ra = rank(&ws.s_a[..pa], tol.active);
+        // 3. JS = J_T S (m × k).
+        gemm(ws.js.as_mut().submatrix_mut(0, 0, m, k), ws.jsel.as_ref(), s);
+        let v_a = ws.v_a.as_ref().submatrix(0, 0, k, k);
+        let d2 = k - ra;
+        out.passive_motions = d2;
+        let mut d = 0;
+        if d2 > 0 {
+            gemm(ws.t2.as_mut().submatrix_mut(0, 0, m, d2), ws.js.as_ref().submatrix(0, 0, m, k), v_a.subcols(ra, d2));
+            let p = m.min(d2);
+            backend.svd(
+                ws.t2.as_ref().submatrix(0, 0, m, d2),
+                &mut ws.s_t2[..p],
+                Some(ws.u_t2.as_mut().submatrix_mut(0, 0, m, p)),
+                None,
+                ws.stack.stack(),
+            )?;
+            let scale = ws.js.as_ref().submatrix(0, 0, m, k).norm_l2();
+            d = ws.s_t2[..p].iter().take_while(|&&x| x > tol.unstable * scale).count();
+        }
+        out.case = if d2 == 0 {
+            Case::One
+        } else if d == 0 {
+            Case::Two
+        } else {
+            Case::Three
+        };
+        out.unbounded = d;
+        // 4. M = JS V_1 Σ_1⁻¹, padded to at least m columns.
+        let cols = ra.max(m);
+        {
+            let mut mm = ws.mm.as_mut().submatrix_mut(0, 0, m, cols);
+            mm.fill(0.0);
+            gemm(mm.as_mut().submatrix_mut(0, 0, m, ra), ws.js.as_ref().submatrix(0, 0, m, k), v_a.subcols(0, ra));
+            for j in 0..ra {
+                let inv = 1.0 / ws.s_a[j];
+                for i in 0..m {
+                    mm[(i, j)] *= inv;
+                }
+            }
+        }
+        if d > 0 {
+            // Case 3: keep the bounded cross-section P⊥ M, P⊥ = I − U_2 U_2ᵀ.
+            for j in 0..cols {
+                for q in 0..d {
+                    let dot: f64 = (0..m).map(|i| ws.u_t2[(i, q)] * ws.mm[(i, j)]).sum();
+                    for i in 0..m {
+                        ws.mm[(i, j)] -= dot * ws.u_t2[(i, q)];
+                    }
+                }
+            }
+        }
+        ws.ellipsoid_of_m(m, cols, d, backend, out)?;
+        for q in 0..d {
+            out.sigma[q] = f64::INFINITY;
+            for i in 0..m {
+                out.axes[q][i] = ws.u_t2[(i, q)];
+            }
+        }
+        Ok(())
+    }
+
+    /// Measures and flags from the velocity ellipsoid; force = polar.
+    fn finish(&self, e: &Ellipsoid, data: &Data, ev: &mut Evaluation) {
+        let m = ev.m;
+        ev.case = e.case;
+        ev.unbounded = e.unbounded;
+        ev.passive_motions = e.passive_motions;
+        ev.feasible_dim = e.feasible_dim;
+        ev.sigma = e.sigma;
+        ev.axes = e.axes;
+        for i in 0..m {
+            ev.force[i] = 1.0 / e.sigma[i];
+        }
+        ev.force_axes = e.axes;
+        let finite = &e.sigma[e.unbounded..m];
+        let smax = finite.first().copied().unwrap_or(0.0);
+        let nonzero = finite.iter().filter(|&&x| x > self.settings.tolerances.singular * smax).count();
+        ev.rank = e.unbounded + nonzero;
+        ev.stable = e.case != Case::Three;
+        ev.manipulable = ev.rank == m && (smax > 0.0 || finite.is_empty());
+        ev.singular = !(ev.stable && ev.manipulable);
+        ev.singularity = match (ev.stable, ev.manipulable) {
+            (true, true) => None,
+            (true, false) => Some(Singularity::I),
+            (false, true) => Some(Singularity::II),
+            (false, false) => Some(Singularity::III),
+        };
+        let penalty = joint_limit_penalty(&data.joint_positions, &self.limits, self.settings.penalty_k);
+        ev.measures = Measures::from_sigma(&e.sigma[..m], penalty);
+    }
+}
+
+/// One ellipsoid (velocity-type) as computed by a path.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Ellipsoid {
+    pub case: Case,
+    pub sigma: [f64; MAX_TASK],
+    pub axes: [[f64; MAX_TASK]; MAX_TASK],
+    pub unbounded: usize,
+    pub passive_motions: usize,
+    pub feasible_dim: usize,
+}
+
+impl Ellipsoid {
+    fn new(_m: usize) -> Self {
+        Self {
+            case: Case::One,
+            sigma: [0.0; MAX_TASK],
+            axes: [[0.0; MAX_TASK]; MAX_TASK],
+            unbounded: 0,
+            passive_motions: 0,
+            feasible_dim: 0,
+        }
+    }
+}
+
+impl Evaluation {
+    fn empty(m: usize) -> Self {
+        Self {
+            m,
+            case: Case::One,
+            sigma: [0.0; MAX_TASK],
+            axes: [[0.0; MAX_TASK]; MAX_TASK],
+            force: [0.0; MAX_TASK],
+            force_axes: [[0.0; MAX_TASK]; MAX_TASK],
+            unbounded: 0,
+            passive_motions: 0,
+            feasible_dim: 0,
+            rank: 0,
+            stable: true,
+            manipulable: false,
+            singular: true,
+            singularity: None,
+            measures: Measures::default(),
+        }
+    }
+}
+
+fn identity_axes(m: usize, axes: &mut [[f64; MAX_TASK]; MAX_TASK]) {
+    for (i, a) in axes.iter_mut().enumerate().take(m) {
+        *a = [0.0; MAX_TASK];
+        a[i] = 1.0;
+    }
+}
+
+/// Number of singular values (descending) above `tol · s[0]`.
+fn rank(s: &[f64], tol: f64) -> usize {
+    match s.first() {
+        Some(&s0) if s0 > 0.0 => s.iter().take_while(|&&x| x > tol * s0).count(),
+        _ => 0,
+    }
+}
+
+/// dst = a · b (small dense product; plain loops: the sizes here are tiny and faer's general
+/// machinery costs more than the arithmetic).
+fn gemm(mut dst: MatMut<'_, f64>, a: MatRef<'_, f64>, b: MatRef<'_, f64>) {
+    let (m, k, n) = (dst.nrows(), b.nrows(), dst.ncols());
+    for j in 0..n {
+        for i in 0..m {
+            let mut acc = 0.0;
+            for p in 0..k {
+                acc += a[(i, p)] * b[(p, j)];
+            }
+            dst[(i, j)] = acc;
+        }
+    }
+}
+
+/// Owned copy helper for tests and callers that want a matrix of the task Jacobian selection.
+pub fn select_rows(jt: MatRef<'_, f64>, task: &TaskSelection) -> Mat<f64> {
+    Mat::from_fn(task.dim(), jt.ncols(), |i, j| task.weights[i] * jt[(task.rows[i], j)])
+}

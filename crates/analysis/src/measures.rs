@@ -1,0 +1,64 @@
+//! Scalar measures of one velocity ellipsoid.
+
+use wsmap_mechanism::PositionLimit;
+
+/// Measures from σ_1 ≥ … ≥ σ_m (`inf` first for unbounded directions).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Measures {
+    /// Yoshikawa's w = Π σ_i (∞ when unbounded).
+    pub yoshikawa: f64,
+    /// κ = σ_1/σ_m.
+    pub condition: f64,
+    /// 1/κ (0 at singular and unstable configurations).
+    pub inv_condition: f64,
+    pub sigma_min: f64,
+    pub sigma_max: f64,
+    /// Geometric mean over arithmetic mean of the σ_i: 1 iff isotropic, 0 when degenerate.
+    pub isotropy: f64,
+    /// Joint-limit penalty P ∈ [0, 1] (1 without limits).
+    pub penalty: f64,
+    /// P · w.
+    pub penalized: f64,
+}
+
+impl Measures {
+    pub fn from_sigma(s: &[f64], penalty: f64) -> Self {
+        let m = s.len();
+        if m == 0 {
+            return Self { penalty, ..Self::default() };
+        }
+        let (smax, smin) = (s[0], s[m - 1]);
+        let unbounded = smax.is_infinite();
+        let yoshikawa = if unbounded { f64::INFINITY } else { s.iter().product() };
+        let inv_condition = if unbounded || smax == 0.0 { 0.0 } else { smin / smax };
+        let condition = if inv_condition == 0.0 { f64::INFINITY } else { smax / smin };
+        let isotropy = if unbounded || smin == 0.0 {
+            0.0
+        } else {
+            let mean = s.iter().sum::<f64>() / m as f64;
+            // exp(mean ln σ) avoids under/overflow of the product.
+            let geo = (s.iter().map(|x| x.ln()).sum::<f64>() / m as f64).exp();
+            (geo / mean).min(1.0)
+        };
+        let penalized = if penalty == 0.0 { 0.0 } else { penalty * yoshikawa };
+        Self { yoshikawa, condition, inv_condition, sigma_min: smin, sigma_max: smax, isotropy, penalty, penalized }
+    }
+}
+
+/// Tsai's joint-limit penalty `P = 1 − exp(−k Π_i (q_i − l_i)(u_i − q_i)/(u_i − l_i)²)`, the
+/// factor robotics toolkits use for reachability maps: 1 far from the limits, 0 at (and beyond)
+/// any limit.
+pub fn joint_limit_penalty(q: &[f64], limits: &[PositionLimit], k: f64) -> f64 {
+    if limits.is_empty() {
+        return 1.0;
+    }
+    let mut prod = 1.0;
+    for (&x, l) in q.iter().zip(limits) {
+        let f = (x - l.lower) * (l.upper - x) / ((l.upper - l.lower) * (l.upper - l.lower));
+        if f <= 0.0 {
+            return 0.0;
+        }
+        prod *= f;
+    }
+    1.0 - (-k * prod).exp()
+}

@@ -1,0 +1,168 @@
+//! Mechanism models for wsmap.
+//!
+//! A model ([`Mechanism`]) is immutable and `Send + Sync`, shared by all threads; each thread
+//! owns a [`Data`] workspace (Pinocchio's Model/Data split) that [`Mechanism::compute`] fills for
+//! one configuration without allocating:
+//!
+//! * `jt` — the unconstrained task Jacobian J_T, 6 × n, rows `[v; ω]` of the task frame (twist
+//!   at the task point, in the base/world frame);
+//! * `jc` — the constraint Jacobian J_c, c × n (c = 0 for serial arms);
+//! * the active/passive split is static: [`Mechanism::coordinates`].
+//!
+//! Models configured by a task pose (parallel mechanisms) may also fill `jinv`, the classic
+//! inverse Jacobian from task twist to active rates, which the analysis uses as a fast path.
+
+pub mod closed;
+pub mod direct;
+pub mod error;
+pub mod file;
+pub mod parallel;
+pub mod serial;
+pub mod spatial;
+pub mod urdf;
+
+pub use error::MechanismError;
+pub use file::{load_mechanism, load_mechanism_str, Loaded, Model};
+
+use faer::Mat;
+use glam::DAffine3;
+
+/// What a generalized velocity coordinate measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CoordKind {
+    /// Joint angle rate, rad/s.
+    Revolute,
+    /// Joint displacement rate, m/s.
+    Prismatic,
+    /// A component of a body twist or relative angular velocity (quasi-velocity).
+    Twist,
+}
+
+/// One generalized velocity coordinate q̇_i.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Coordinate {
+    pub name: String,
+    pub kind: CoordKind,
+    pub active: bool,
+    /// Maximum |q̇_i| (rad/s or m/s); used to weight the velocity ellipsoid.
+    pub velocity_limit: Option<f64>,
+    /// Maximum |τ_i| (N·m or N); used to weight the force ellipsoid.
+    pub effort_limit: Option<f64>,
+}
+
+/// Unit of one configuration column.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Unit {
+    Radian,
+    Metre,
+}
+
+/// One column of a configuration (what a CONFIGS.csv row lists, in order).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConfigColumn {
+    pub name: String,
+    pub unit: Unit,
+    /// Position limits, if any (used by the joint-limit penalty and by samplers).
+    pub lower: Option<f64>,
+    pub upper: Option<f64>,
+}
+
+/// How the analysis may treat a model.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Structure {
+    /// No constraints, all coordinates active: M = J_T (fast path, no null space).
+    Serial,
+    /// Pose-configured parallel mechanism. `jinv` (n_a × t) maps the task twist components
+    /// `twist_rows` (indices into `[vx, vy, vz, wx, wy, wz]`) to the active rates. `jt`/`jc`
+    /// are filled as well, so the general path gives the same answer.
+    Inverse { twist_rows: Vec<usize> },
+    /// General constrained mechanism: use `jt`, `jc` and the active mask.
+    Constrained,
+}
+
+/// Per-thread workspace: every buffer a model needs for one configuration.
+#[derive(Clone, Debug)]
+pub struct Data {
+    /// Task Jacobian, 6 × n.
+    pub jt: Mat<f64>,
+    /// Constraint Jacobian, c × n.
+    pub jc: Mat<f64>,
+    /// Inverse Jacobian, n_a × t (only for [`Structure::Inverse`]; otherwise 0 × 0).
+    pub jinv: Mat<f64>,
+    /// Pose of the task frame in the base/world frame.
+    pub task_pose: DAffine3,
+    /// Joint positions of the configuration columns that have limits (for the penalty), in
+    /// `config_columns` order; for pose-configured models these are the leg lengths.
+    pub joint_positions: Vec<f64>,
+    /// Model-specific scratch (joint frames etc.), sized by the model.
+    pub frames: Vec<DAffine3>,
+    /// Model-specific matrix scratch (e.g. one chain's Jacobian), sized by the model.
+    pub scratch: Mat<f64>,
+}
+
+impl Data {
+    pub fn new(n: usize, c: usize, n_active_inverse: usize, t_inverse: usize, n_pos: usize, n_frames: usize) -> Self {
+        Self {
+            jt: Mat::zeros(6, n),
+            jc: Mat::zeros(c, n),
+            jinv: Mat::zeros(n_active_inverse, t_inverse),
+            task_pose: DAffine3::IDENTITY,
+            joint_positions: vec![0.0; n_pos],
+            frames: vec![DAffine3::IDENTITY; n_frames],
+            scratch: Mat::zeros(0, 0),
+        }
+    }
+}
+
+/// Limits for the joint-limit penalty: one entry per [`Data::joint_positions`] element.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PositionLimit {
+    pub lower: f64,
+    pub upper: f64,
+}
+
+/// A mechanism model. Immutable; `compute` writes only into `data`.
+pub trait Mechanism: Send + Sync {
+    fn name(&self) -> &str;
+    /// The n generalized velocity coordinates, in column order of `jt`/`jc`.
+    fn coordinates(&self) -> &[Coordinate];
+    /// What one configuration row lists.
+    fn config_columns(&self) -> &[ConfigColumn];
+    /// Number of constraint rows c.
+    fn constraint_rows(&self) -> usize;
+    fn structure(&self) -> Structure;
+    /// Position limits matching `Data::joint_positions` (empty if none).
+    fn position_limits(&self) -> &[PositionLimit];
+    /// Task rows the file asks for when the user gives none (None: all six).
+    fn default_task(&self) -> Option<&str> {
+        None
+    }
+    /// A workspace sized for this model.
+    fn new_data(&self) -> Data;
+    /// Fill `data` for configuration `q` (`config_columns().len()` values). Must not allocate.
+    fn compute(&self, q: &[f64], data: &mut Data) -> Result<(), ConfigError>;
+}
+
+/// A configuration the model cannot evaluate (e.g. a pose whose legs have zero length).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    #[error("expected {expected} configuration values, got {got}")]
+    Arity { expected: usize, got: usize },
+    #[error("configuration value {column} = {value} is not finite")]
+    NonFinite { column: String, value: f64 },
+    #[error("{0}")]
+    Infeasible(String),
+}
+
+/// Shared check used by every model's `compute`.
+pub(crate) fn check_config(q: &[f64], cols: &[ConfigColumn]) -> Result<(), ConfigError> {
+    if q.len() != cols.len() {
+        return Err(ConfigError::Arity { expected: cols.len(), got: q.len() });
+    }
+    for (v, c) in q.iter().zip(cols) {
+        if !v.is_finite() {
+            return Err(ConfigError::NonFinite { column: c.name.clone(), value: *v });
+        }
+    }
+    Ok(())
+}

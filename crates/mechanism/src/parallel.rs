@@ -1,0 +1,828 @@
+//! Pose-configured parallel mechanisms with extensible legs (Gough–Stewart hexapods, planar
+//! 3-RPR and any other "L legs between two rigid bodies" design).
+//!
+//! # Geometry and configuration
+//!
+//! Leg `i` (1-based in names, 0-based in code) joins the base point `b_i` (base frame) to the
+//! platform point `p_i` (platform frame). For the platform pose `(t, R)` the leg vector is
+//!
+//! ```text
+//! d_i e_i = t + R p_i − b_i,        d_i = |t + R p_i − b_i| > 0,   |e_i| = 1.
+//! ```
+//!
+//! A configuration row is the platform pose: `x, y, z, roll, pitch, yaw` (m, rad;
+//! `R = Rz(yaw) Ry(pitch) Rx(roll)`, see [`crate::spatial`]) for spatial mechanisms, and
+//! `x, y, yaw` for planar ones (the platform moves in the base x-y plane; all points have
+//! z = 0). The task frame is the platform frame; the task twist is `V_T = [v; ω]`, the
+//! velocity of the platform frame origin and the platform angular velocity, both in the base
+//! frame (planar: `[vx, vy, ωz]`, rows 0, 1, 5 of the six-row twist).
+//!
+//! [`Data::joint_positions`] receives the `L` leg lengths `d_i`; [`Mechanism::position_limits`]
+//! returns `[leg_min, leg_max]` per leg when the file gives them. Legs outside their limits still
+//! evaluate (the analysis penalises them); a zero-length leg is [`ConfigError::Infeasible`].
+//!
+//! # Form `inverse` (the classic inverse Jacobian)
+//!
+//! Differentiating `d_i² = |t + R p_i − b_i|²` with `ṫ = v`, `Ṙ p_i = ω × R p_i`:
+//!
+//! ```text
+//! ḋ_i = e_iᵀ (v + ω × R p_i) = e_iᵀ v + ((R p_i) × e_i)ᵀ ω
+//! ```
+//!
+//! so `ḋ = J_inv V_T` with rows `[e_iᵀ, ((R p_i) × e_i)ᵀ]` (planar: `[e_x, e_y, (R p_i × e_i)_z]`).
+//! [`Structure::Inverse`] hands `J_inv` (L × t, t = 6 or 3) to the analysis' fast path. For the
+//! general path the coordinates are the `L` leg rates (active, prismatic) followed by the `t`
+//! platform twist components (passive, quasi-velocities), with
+//!
+//! ```text
+//! J_T = [0 | E]            (6 × (L+t); E puts twist component k into row twist_rows[k])
+//! J_c = [I_L | −J_inv]     (L × (L+t): the leg rates are those the platform twist demands)
+//! ```
+//!
+//! # Form `legs` (the seed chapter's 42-coordinate form)
+//!
+//! Per leg the coordinates are the leg rate `ḋ_i` (active), the leg angular velocity `w_i`
+//! (3, passive) and the platform-relative angular velocity `W_i` at the top joint (3, passive),
+//! ordered as all `ḋ_i`, then `w_1..w_L`, then `W_1..W_L` (n = 7L = 42 for six legs). The top
+//! node of leg `i` moves with the platform and with the leg:
+//!
+//! ```text
+//! ω = w_i + W_i,      v + ω × (R p_i) = ḋ_i e_i + w_i × (d_i e_i)
+//! ```
+//!
+//! i.e. `J_i q̇ = A_i V_T` with `A_i = [[I, −[R p_i]×], [0, I]]`, invertible with
+//! `A_i⁻¹ = [[I, [R p_i]×], [0, I]]`. Stacking the legs gives `J q̇ = A V_T` (6L rows, rank 6).
+//! Each `G_i = A_i⁻¹ J_i` is "the platform twist leg i implies"; on its leg's columns
+//!
+//! ```text
+//! G_i = [ e_i   [R p_i − d_i e_i]×   [R p_i]× ]     (ḋ_i | w_i | W_i)
+//!       [ 0     I                    I        ]
+//! ```
+//!
+//! (note `R p_i − d_i e_i = b_i − t`: the leg turns about its base joint).
+//!
+//! * **Task Jacobian.** Any left inverse `A^L` of `A` gives `V_T = A^L J q̇` on the feasible set
+//!   (where `J q̇ ∈ R(A)`). We use the symmetric one `A^L = (1/L) [A_1⁻¹ … A_L⁻¹]`, so
+//!   `J_T = (1/L) Σ_i G_i` (the average of the legs' opinions); `A^L A = I` holds exactly.
+//! * **Constraints.** `J q̇ ∈ R(A)` ⇔ all legs imply the same twist ⇔ `G_i q̇ = G_1 q̇` for
+//!   i = 2..L: the 6(L−1) rows `G_i − G_1` (an annihilator of `A` applied to `J`). They are
+//!   independent (each block has the identity in its own `W_i` columns), so rank J_c = 6(L−1)
+//!   (30 for a hexapod) and `N(J_c)` = platform twists (6) ⊕ leg spins (L), the spin of leg i
+//!   being `w_i = e_i`, `W_i = −e_i`: passive motion without task motion (case 2).
+//! * **No spin** (`no_spin = true`, the default): the legs cannot turn about their own axes,
+//!   `e_iᵀ w_i = 0`, L more rows (rank 36 for a hexapod); the spins are gone (case 1).
+//!
+//! Planar `legs`: per leg `ḋ_i`, `w_i`, `W_i` (scalar rates about z), n = 3L, the same
+//! construction in `(vx, vy, ωz)`: `G_i` columns `[e_x, e_y, 0]`, `[(b_i − t)_y, −(b_i − t)_x, 1]`,
+//! `[(R p_i)_y, −(R p_i)_x, 1]`, constraints `G_i − G_1` (3(L−1) rows); `no_spin` does not
+//! apply (a planar leg has no spin freedom).
+//!
+//! # Semi-regular hexapod generator
+//!
+//! `semi_regular` builds the six-leg semi-regular (hexagonal-plate) Gough–Stewart platform with
+//! all points at z = 0 in their frames. With `θ_k = 120°·k` (k = 0, 1, 2), base joints sit in
+//! pairs at `θ_k ± β_b/2` (radius `base_radius`) and platform joints in pairs at
+//! `θ_k + 60° ± β_p/2` (radius `platform_radius`). Each base joint is joined to the nearest
+//! platform joint of the neighbouring pair, which gives the zig-zag pattern:
+//!
+//! ```text
+//! leg 2k+1:  base θ_k − β_b/2  →  platform θ_k − 60° + β_p/2
+//! leg 2k+2:  base θ_k + β_b/2  →  platform θ_k + 60° − β_p/2
+//! ```
+//!
+//! At yaw 0 every leg leans the same way around the axis (the usual inclined zig-zag); turned
+//! ±90° about the vertical axis while centred above the base, the platform is in Fichter's
+//! singularity (type II, unactuated twist) at every height and for all radii and spreads.
+
+use glam::{DAffine3, DMat3, DVec3};
+use serde::Deserialize;
+
+use crate::error::{Ctx, MechanismError};
+use crate::spatial::{rpy, skew};
+use crate::{
+    check_config, ConfigColumn, ConfigError, CoordKind, Coordinate, Data, Mechanism, PositionLimit,
+    Structure, Unit,
+};
+
+/// Task-twist rows of a spatial mechanism: `[vx, vy, vz, wx, wy, wz]`.
+const SPATIAL_ROWS: [usize; 6] = [0, 1, 2, 3, 4, 5];
+/// Task-twist rows of a planar mechanism: `[vx, vy, wz]`.
+const PLANAR_ROWS: [usize; 3] = [0, 1, 5];
+
+/// Relative tolerance (times the geometry's size) for degenerate geometry and zero-length legs.
+const GEOMETRY_RTOL: f64 = 1e-9;
+
+/// The `form` field of a `[parallel]` table.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FormName {
+    /// Leg rates (active) and platform twist (passive); [`Structure::Inverse`] fast path.
+    #[default]
+    Inverse,
+    /// The seed chapter's per-leg form: leg rate, leg angular velocity and platform-relative
+    /// angular velocity per leg; [`Structure::Constrained`].
+    Legs,
+}
+
+/// How a [`ParallelMechanism`] lays out its generalized velocity coordinates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Form {
+    /// `L` leg rates then the platform twist components; `J_c = [I | −J_inv]`.
+    Inverse,
+    /// Per leg `ḋ_i`, `w_i`, `W_i` (7 coordinates spatial, 3 planar). `no_spin` adds the
+    /// `e_iᵀ w_i = 0` rows (spatial only; ignored for planar mechanisms).
+    Legs { no_spin: bool },
+}
+
+/// Generator for the six-leg semi-regular Gough–Stewart hexapod (see the module docs for the
+/// joint angles and the leg pairing).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SemiRegular {
+    /// Radius of the circle through the base joints, m (> 0).
+    pub base_radius: f64,
+    /// Radius of the circle through the platform joints, m (> 0).
+    pub platform_radius: f64,
+    /// Angle β_b between the two base joints of a pair, degrees (0 ≤ β_b < 120; 0 merges
+    /// each pair into one node, the 3-3 "two triangular plates" platform).
+    pub base_spread_deg: f64,
+    /// Angle β_p between the two platform joints of a pair, degrees (0 ≤ β_p < 120).
+    pub platform_spread_deg: f64,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+/// The `[parallel]` table of a mechanism file: a platform joined to the base by extensible
+/// legs with spherical (spatial) or revolute (planar) joints at both ends.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParallelSpec {
+    /// Planar mechanism: the platform moves in the base x-y plane; configuration columns are
+    /// `x, y, yaw` and points have z = 0 (they may be written `[x, y]`). Default false:
+    /// configuration columns `x, y, z, roll, pitch, yaw` (m, rad, R = Rz(yaw) Ry(pitch) Rx(roll)).
+    #[serde(default)]
+    pub planar: bool,
+    /// Coordinate layout: `"inverse"` (default; leg rates + platform twist, classic inverse
+    /// Jacobian) or `"legs"` (per leg: leg rate, leg angular velocity, platform-relative angular
+    /// velocity — the seed chapter's 42-coordinate form for a hexapod).
+    #[serde(default)]
+    pub form: FormName,
+    /// Only for `form = "legs"`, spatial: the legs cannot spin about their own axes
+    /// (adds `e_iᵀ w_i = 0` per leg). Default true.
+    #[serde(default = "default_true")]
+    pub no_spin: bool,
+    /// Leg attachment points on the base, `[[x, y, z], ...]` in the base frame, m. Give together
+    /// with `platform_points` (same count: ≥ 6 spatial, ≥ 3 planar), or use `semi_regular`.
+    pub base_points: Option<Vec<Vec<f64>>>,
+    /// Leg attachment points on the platform, `[[x, y, z], ...]` in the platform frame, m; leg i
+    /// joins `base_points[i]` to `platform_points[i]`.
+    pub platform_points: Option<Vec<Vec<f64>>>,
+    /// Generate the six-leg semi-regular hexapod instead of listing points (spatial only).
+    pub semi_regular: Option<SemiRegular>,
+    /// Home pose `[x, y, z, roll, pitch, yaw]` (planar: `[x, y, yaw]`), m and rad: documentation
+    /// and the samplers' default centre. Its legs must not have zero length.
+    pub home: Option<Vec<f64>>,
+    /// Shortest allowed leg length, m (> 0; give together with `leg_max`).
+    pub leg_min: Option<f64>,
+    /// Longest allowed leg length, m (> leg_min).
+    pub leg_max: Option<f64>,
+    /// Maximum leg extension rate |ḋ_i|, m/s (> 0); weights the velocity ellipsoid.
+    pub leg_velocity: Option<f64>,
+    /// Maximum leg force |f_i|, N (> 0); weights the force ellipsoid.
+    pub leg_force: Option<f64>,
+}
+
+/// A pose-configured parallel mechanism with `L` extensible legs.
+#[derive(Clone, Debug)]
+pub struct ParallelMechanism {
+    name: String,
+    planar: bool,
+    form: Form,
+    base: Vec<DVec3>,
+    platform: Vec<DVec3>,
+    home: Option<Vec<f64>>,
+    leg_range: Option<(f64, f64)>,
+    leg_velocity: Option<f64>,
+    leg_force: Option<f64>,
+    coords: Vec<Coordinate>,
+    columns: Vec<ConfigColumn>,
+    limits: Vec<PositionLimit>,
+    /// Legs shorter than this are treated as zero-length.
+    length_tol: f64,
+}
+
+impl ParallelSpec {
+    /// Validate the table and build the model. Field names in errors are `parallel.<field>`.
+    pub fn build(&self, name: &str, ctx: &Ctx) -> Result<ParallelMechanism, MechanismError> {
+        let (base, platform) = self.points(ctx)?;
+        let leg_range = match (self.leg_min, self.leg_max) {
+            (None, None) => None,
+            (Some(lo), Some(hi)) => {
+                ctx.positive("parallel.leg_min", lo)?;
+                ctx.positive("parallel.leg_max", hi)?;
+                Some(ctx.interval("parallel.leg_min", lo, hi)?)
+            }
+            (Some(lo), None) => {
+                ctx.positive("parallel.leg_min", lo)?;
+                return Err(ctx.field(
+                    "parallel.leg_max",
+                    "missing",
+                    "give leg_max together with leg_min",
+                ));
+            }
+            (None, Some(hi)) => {
+                ctx.positive("parallel.leg_max", hi)?;
+                return Err(ctx.field(
+                    "parallel.leg_min",
+                    "missing",
+                    "give leg_min together with leg_max",
+                ));
+            }
+        };
+        let leg_velocity = self
+            .leg_velocity
+            .map(|v| ctx.positive("parallel.leg_velocity", v))
+            .transpose()?;
+        let leg_force = self
+            .leg_force
+            .map(|v| ctx.positive("parallel.leg_force", v))
+            .transpose()?;
+        let form = match self.form {
+            FormName::Inverse => Form::Inverse,
+            FormName::Legs => Form::Legs {
+                no_spin: self.no_spin,
+            },
+        };
+        let scale = base
+            .iter()
+            .chain(&platform)
+            .map(|p| p.length())
+            .fold(0.0, f64::max);
+        let mut mech = ParallelMechanism {
+            name: name.to_string(),
+            planar: self.planar,
+            form,
+            base,
+            platform,
+            home: None,
+            leg_range,
+            leg_velocity,
+            leg_force,
+            coords: Vec::new(),
+            columns: Vec::new(),
+            limits: Vec::new(),
+            length_tol: GEOMETRY_RTOL * scale.max(f64::MIN_POSITIVE),
+        };
+        mech.layout();
+        if let Some(home) = &self.home {
+            let want = mech.columns.len();
+            if home.len() != want {
+                let names: Vec<&str> = mech.columns.iter().map(|c| c.name.as_str()).collect();
+                return Err(ctx.field(
+                    "parallel.home",
+                    home,
+                    format!("expected {want} values [{}]", names.join(", ")),
+                ));
+            }
+            for (k, v) in home.iter().enumerate() {
+                ctx.finite(format!("parallel.home[{k}]"), *v)?;
+            }
+            let (rot, t) = mech.pose_of(home);
+            for i in 0..mech.leg_count() {
+                if let Err(msg) = mech.leg(i, rot, t) {
+                    return Err(ctx.field("parallel.home", home, msg));
+                }
+            }
+            mech.home = Some(home.clone());
+        }
+        Ok(mech)
+    }
+
+    /// The base and platform points, validated.
+    fn points(&self, ctx: &Ctx) -> Result<(Vec<DVec3>, Vec<DVec3>), MechanismError> {
+        let (base, platform) = match (&self.semi_regular, &self.base_points, &self.platform_points)
+        {
+            (Some(_), Some(_), _) | (Some(_), _, Some(_)) => {
+                return Err(ctx.field(
+                    "parallel.semi_regular",
+                    "given with base_points/platform_points",
+                    "give either semi_regular or base_points and platform_points, not both",
+                ));
+            }
+            (Some(sr), None, None) => {
+                if self.planar {
+                    return Err(ctx.field(
+                        "parallel.semi_regular",
+                        "planar = true",
+                        "semi_regular generates the spatial six-leg hexapod; list base_points \
+                         and platform_points for a planar mechanism",
+                    ));
+                }
+                ctx.positive("parallel.semi_regular.base_radius", sr.base_radius)?;
+                ctx.positive("parallel.semi_regular.platform_radius", sr.platform_radius)?;
+                for (field, v) in [
+                    ("parallel.semi_regular.base_spread_deg", sr.base_spread_deg),
+                    (
+                        "parallel.semi_regular.platform_spread_deg",
+                        sr.platform_spread_deg,
+                    ),
+                ] {
+                    if !(v.is_finite() && (0.0..120.0).contains(&v)) {
+                        return Err(ctx.field(
+                            field,
+                            v,
+                            "must be a finite angle in [0, 120) degrees",
+                        ));
+                    }
+                }
+                semi_regular_points(sr)
+            }
+            (None, Some(b), Some(p)) => {
+                let base = self.parse_points(ctx, "parallel.base_points", b)?;
+                let platform = self.parse_points(ctx, "parallel.platform_points", p)?;
+                if base.len() != platform.len() {
+                    return Err(ctx.field(
+                        "parallel.platform_points",
+                        platform.len(),
+                        format!(
+                            "must list as many points as base_points ({}), one per leg",
+                            base.len()
+                        ),
+                    ));
+                }
+                (base, platform)
+            }
+            (None, Some(_), None) => {
+                return Err(ctx.field(
+                    "parallel.platform_points",
+                    "missing",
+                    "give platform_points together with base_points",
+                ));
+            }
+            (None, None, Some(_)) => {
+                return Err(ctx.field(
+                    "parallel.base_points",
+                    "missing",
+                    "give base_points together with platform_points",
+                ));
+            }
+            (None, None, None) => {
+                return Err(ctx.field(
+                    "parallel",
+                    "no geometry",
+                    "give base_points and platform_points, or semi_regular",
+                ));
+            }
+        };
+        let min_legs = if self.planar { 3 } else { 6 };
+        if base.len() < min_legs {
+            return Err(ctx.field(
+                "parallel.base_points",
+                base.len(),
+                format!(
+                    "a {} parallel mechanism needs at least {min_legs} legs",
+                    if self.planar { "planar" } else { "spatial" }
+                ),
+            ));
+        }
+        let scale = base
+            .iter()
+            .chain(&platform)
+            .map(|p| p.length())
+            .fold(0.0, f64::max);
+        let tol = GEOMETRY_RTOL * scale;
+        for (field, pts) in [
+            ("parallel.base_points", &base),
+            ("parallel.platform_points", &platform),
+        ] {
+            match spread(pts, tol) {
+                Spread::Coincident => {
+                    return Err(ctx.field(
+                        field,
+                        pts.len(),
+                        "all points coincide: the platform can turn about them at every pose",
+                    ));
+                }
+                Spread::Collinear if !self.planar => {
+                    return Err(ctx.field(
+                        field,
+                        pts.len(),
+                        "all points are collinear: the platform can turn about that line at \
+                         every pose",
+                    ));
+                }
+                _ => {}
+            }
+        }
+        for i in 0..base.len() {
+            for j in i + 1..base.len() {
+                if (base[i] - base[j]).length() <= tol
+                    && (platform[i] - platform[j]).length() <= tol
+                {
+                    return Err(ctx.field(
+                        "parallel.platform_points",
+                        [i + 1, j + 1],
+                        "two legs join the same base and platform points",
+                    ));
+                }
+            }
+        }
+        Ok((base, platform))
+    }
+
+    fn parse_points(
+        &self,
+        ctx: &Ctx,
+        field: &str,
+        raw: &[Vec<f64>],
+    ) -> Result<Vec<DVec3>, MechanismError> {
+        raw.iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let f = format!("{field}[{i}]");
+                let ok_len = if self.planar {
+                    p.len() == 2 || p.len() == 3
+                } else {
+                    p.len() == 3
+                };
+                if !ok_len {
+                    let want = if self.planar {
+                        "[x, y] or [x, y, 0]"
+                    } else {
+                        "[x, y, z]"
+                    };
+                    return Err(ctx.field(f, p, format!("a point must be {want}")));
+                }
+                for (k, v) in p.iter().enumerate() {
+                    ctx.finite(format!("{f}[{k}]"), *v)?;
+                }
+                let z = p.get(2).copied().unwrap_or(0.0);
+                if self.planar && z != 0.0 {
+                    return Err(ctx.field(f, p, "planar mechanisms need z = 0"));
+                }
+                Ok(DVec3::new(p[0], p[1], z))
+            })
+            .collect()
+    }
+}
+
+enum Spread {
+    Coincident,
+    Collinear,
+    General,
+}
+
+/// Whether `pts` all coincide, lie on one line, or neither (within `tol`).
+fn spread(pts: &[DVec3], tol: f64) -> Spread {
+    let p0 = pts[0];
+    let far = pts
+        .iter()
+        .copied()
+        .max_by(|a, b| (*a - p0).length().total_cmp(&(*b - p0).length()))
+        .unwrap_or(p0);
+    let axis = far - p0;
+    let len = axis.length();
+    if len <= tol {
+        return Spread::Coincident;
+    }
+    let u = axis / len;
+    if pts.iter().all(|p| (*p - p0).cross(u).length() <= tol) {
+        Spread::Collinear
+    } else {
+        Spread::General
+    }
+}
+
+/// Base and platform points (z = 0 in their frames) of the semi-regular hexapod, in leg order
+/// (see the module docs).
+pub fn semi_regular_points(sr: &SemiRegular) -> (Vec<DVec3>, Vec<DVec3>) {
+    let hb = 0.5 * sr.base_spread_deg.to_radians();
+    let hp = 0.5 * sr.platform_spread_deg.to_radians();
+    let sixty = 60f64.to_radians();
+    let at = |r: f64, a: f64| DVec3::new(r * a.cos(), r * a.sin(), 0.0);
+    let mut base = Vec::with_capacity(6);
+    let mut platform = Vec::with_capacity(6);
+    for k in 0..3 {
+        let th = (120.0 * k as f64).to_radians();
+        base.push(at(sr.base_radius, th - hb));
+        platform.push(at(sr.platform_radius, th - sixty + hp));
+        base.push(at(sr.base_radius, th + hb));
+        platform.push(at(sr.platform_radius, th + sixty - hp));
+    }
+    (base, platform)
+}
+
+impl ParallelMechanism {
+    /// The same geometry and limits with another coordinate layout.
+    pub fn with_form(&self, form: Form) -> ParallelMechanism {
+        let mut m = self.clone();
+        m.form = form;
+        m.layout();
+        m
+    }
+
+    /// The coordinate layout in use.
+    pub fn form(&self) -> Form {
+        self.form
+    }
+
+    /// Whether the platform moves in the base x-y plane.
+    pub fn is_planar(&self) -> bool {
+        self.planar
+    }
+
+    /// Number of legs L.
+    pub fn leg_count(&self) -> usize {
+        self.base.len()
+    }
+
+    /// Base points b_i (base frame), in leg order.
+    pub fn base_points(&self) -> &[DVec3] {
+        &self.base
+    }
+
+    /// Platform points p_i (platform frame), in leg order.
+    pub fn platform_points(&self) -> &[DVec3] {
+        &self.platform
+    }
+
+    /// The home pose from the file (configuration-column order), if given.
+    pub fn home(&self) -> Option<&[f64]> {
+        self.home.as_deref()
+    }
+
+    /// `(leg_min, leg_max)`, if given.
+    pub fn leg_limits(&self) -> Option<(f64, f64)> {
+        self.leg_range
+    }
+
+    /// Task-twist rows (indices into `[vx, vy, vz, wx, wy, wz]`) the mechanism controls.
+    pub fn twist_rows(&self) -> &'static [usize] {
+        if self.planar {
+            &PLANAR_ROWS
+        } else {
+            &SPATIAL_ROWS
+        }
+    }
+
+    /// Platform rotation and translation for a configuration row (not checked).
+    fn pose_of(&self, q: &[f64]) -> (DMat3, DVec3) {
+        if self.planar {
+            (DMat3::from_rotation_z(q[2]), DVec3::new(q[0], q[1], 0.0))
+        } else {
+            (rpy(q[3], q[4], q[5]), DVec3::new(q[0], q[1], q[2]))
+        }
+    }
+
+    /// `(R p_i, d_i, e_i)` for leg `i`, or why the leg cannot be evaluated.
+    fn leg(&self, i: usize, rot: DMat3, t: DVec3) -> Result<(DVec3, f64, DVec3), String> {
+        let r = rot * self.platform[i];
+        let v = t + r - self.base[i];
+        let d = v.length();
+        if !d.is_finite() {
+            return Err(format!("leg {} length is not finite ({d})", i + 1));
+        }
+        if d <= self.length_tol {
+            return Err(format!(
+                "leg {} has zero length: platform point {} meets base point {}",
+                i + 1,
+                i + 1,
+                i + 1
+            ));
+        }
+        Ok((r, d, v / d))
+    }
+
+    /// Coordinates, configuration columns and position limits for the current form.
+    fn layout(&mut self) {
+        let l = self.leg_count();
+        let mut coords: Vec<Coordinate> = (1..=l)
+            .map(|i| Coordinate {
+                name: format!("leg{i}"),
+                kind: CoordKind::Prismatic,
+                active: true,
+                velocity_limit: self.leg_velocity,
+                effort_limit: self.leg_force,
+            })
+            .collect();
+        let passive = |name: String| Coordinate {
+            name,
+            kind: CoordKind::Twist,
+            active: false,
+            velocity_limit: None,
+            effort_limit: None,
+        };
+        let axes: &[&str] = if self.planar {
+            &["z"]
+        } else {
+            &["x", "y", "z"]
+        };
+        match self.form {
+            Form::Inverse => {
+                let names: &[&str] = if self.planar {
+                    &["vx", "vy", "wz"]
+                } else {
+                    &["vx", "vy", "vz", "wx", "wy", "wz"]
+                };
+                coords.extend(names.iter().map(|n| passive(n.to_string())));
+            }
+            Form::Legs { .. } => {
+                for i in 1..=l {
+                    coords.extend(axes.iter().map(|a| passive(format!("leg{i}.w{a}"))));
+                }
+                for i in 1..=l {
+                    coords.extend(axes.iter().map(|a| passive(format!("leg{i}.rel_w{a}"))));
+                }
+            }
+        }
+        let col = |name: &str, unit| ConfigColumn {
+            name: name.to_string(),
+            unit,
+            lower: None,
+            upper: None,
+        };
+        self.columns = if self.planar {
+            vec![
+                col("x", Unit::Metre),
+                col("y", Unit::Metre),
+                col("yaw", Unit::Radian),
+            ]
+        } else {
+            vec![
+                col("x", Unit::Metre),
+                col("y", Unit::Metre),
+                col("z", Unit::Metre),
+                col("roll", Unit::Radian),
+                col("pitch", Unit::Radian),
+                col("yaw", Unit::Radian),
+            ]
+        };
+        self.limits = match self.leg_range {
+            Some((lower, upper)) => vec![PositionLimit { lower, upper }; l],
+            None => Vec::new(),
+        };
+        self.coords = coords;
+    }
+
+    /// Whether the `e_iᵀ w_i = 0` rows are present.
+    fn has_no_spin_rows(&self) -> bool {
+        matches!(self.form, Form::Legs { no_spin: true }) && !self.planar
+    }
+}
+
+impl Mechanism for ParallelMechanism {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn coordinates(&self) -> &[Coordinate] {
+        &self.coords
+    }
+
+    fn config_columns(&self) -> &[ConfigColumn] {
+        &self.columns
+    }
+
+    fn constraint_rows(&self) -> usize {
+        let l = self.leg_count();
+        match self.form {
+            Form::Inverse => l,
+            Form::Legs { .. } => {
+                let t = self.twist_rows().len();
+                t * (l - 1) + if self.has_no_spin_rows() { l } else { 0 }
+            }
+        }
+    }
+
+    fn structure(&self) -> Structure {
+        match self.form {
+            Form::Inverse => Structure::Inverse {
+                twist_rows: self.twist_rows().to_vec(),
+            },
+            Form::Legs { .. } => Structure::Constrained,
+        }
+    }
+
+    fn position_limits(&self) -> &[PositionLimit] {
+        &self.limits
+    }
+
+    fn default_task(&self) -> Option<&str> {
+        self.planar.then_some("planar")
+    }
+
+    fn new_data(&self) -> Data {
+        let l = self.leg_count();
+        let t = self.twist_rows().len();
+        let (na, ti) = match self.form {
+            Form::Inverse => (l, t),
+            Form::Legs { .. } => (0, 0),
+        };
+        Data::new(self.coords.len(), self.constraint_rows(), na, ti, l, 0)
+    }
+
+    fn compute(&self, q: &[f64], data: &mut Data) -> Result<(), ConfigError> {
+        check_config(q, &self.columns)?;
+        let (rot, t) = self.pose_of(q);
+        data.task_pose = DAffine3::from_mat3_translation(rot, t);
+        let l = self.leg_count();
+        let rows = self.twist_rows();
+        let tw = rows.len();
+        data.jt.as_mut().fill(0.0);
+        data.jc.as_mut().fill(0.0);
+        match self.form {
+            Form::Inverse => {
+                for i in 0..l {
+                    let (r, d, e) = self.leg(i, rot, t).map_err(ConfigError::Infeasible)?;
+                    data.joint_positions[i] = d;
+                    let m = r.cross(e);
+                    if self.planar {
+                        data.jinv[(i, 0)] = e.x;
+                        data.jinv[(i, 1)] = e.y;
+                        data.jinv[(i, 2)] = m.z;
+                    } else {
+                        for k in 0..3 {
+                            data.jinv[(i, k)] = e[k];
+                            data.jinv[(i, 3 + k)] = m[k];
+                        }
+                    }
+                    data.jc[(i, i)] = 1.0;
+                    for k in 0..tw {
+                        data.jc[(i, l + k)] = -data.jinv[(i, k)];
+                    }
+                }
+                for (k, &row) in rows.iter().enumerate() {
+                    data.jt[(row, l + k)] = 1.0;
+                }
+            }
+            Form::Legs { .. } => {
+                let inv_l = 1.0 / l as f64;
+                // g[row][col]: G_i = A_i⁻¹ J_i on leg i's columns, rows in twist order.
+                let mut g = [[0.0f64; 7]; 6];
+                let mut cols = [0usize; 7];
+                for i in 0..l {
+                    let (r, d, e) = self.leg(i, rot, t).map_err(ConfigError::Infeasible)?;
+                    data.joint_positions[i] = d;
+                    let s = r - d * e; // = b_i − t
+                    let kc = if self.planar {
+                        cols[..3].copy_from_slice(&[i, l + i, 2 * l + i]);
+                        g[0][..3].copy_from_slice(&[e.x, s.y, r.y]);
+                        g[1][..3].copy_from_slice(&[e.y, -s.x, -r.x]);
+                        g[2][..3].copy_from_slice(&[0.0, 1.0, 1.0]);
+                        3
+                    } else {
+                        cols[0] = i;
+                        for k in 0..3 {
+                            cols[1 + k] = l + 3 * i + k;
+                            cols[4 + k] = 4 * l + 3 * i + k;
+                        }
+                        let (ks, kr) = (skew(s), skew(r));
+                        for a in 0..3 {
+                            g[a][0] = e[a];
+                            g[3 + a][0] = 0.0;
+                            for b in 0..3 {
+                                // glam matrices are column-major: col(b)[a] is entry (a, b).
+                                g[a][1 + b] = ks.col(b)[a];
+                                g[a][4 + b] = kr.col(b)[a];
+                                let id = if a == b { 1.0 } else { 0.0 };
+                                g[3 + a][1 + b] = id;
+                                g[3 + a][4 + b] = id;
+                            }
+                        }
+                        7
+                    };
+                    for (a, &row) in rows.iter().enumerate() {
+                        for c in 0..kc {
+                            data.jt[(row, cols[c])] = g[a][c] * inv_l;
+                        }
+                    }
+                    // Constraint blocks G_k − G_1, k = 2..L (0-based block k − 1).
+                    if i == 0 {
+                        for blk in 0..l - 1 {
+                            for a in 0..tw {
+                                for c in 0..kc {
+                                    data.jc[(blk * tw + a, cols[c])] = -g[a][c];
+                                }
+                            }
+                        }
+                    } else {
+                        for a in 0..tw {
+                            for c in 0..kc {
+                                data.jc[((i - 1) * tw + a, cols[c])] = g[a][c];
+                            }
+                        }
+                    }
+                    if self.has_no_spin_rows() {
+                        let row = tw * (l - 1) + i;
+                        for k in 0..3 {
+                            data.jc[(row, cols[1 + k])] = e[k];
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}

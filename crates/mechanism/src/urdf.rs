@@ -1,0 +1,127 @@
+//! Serial chains from URDF (via `urdf-rs`): the joints from `base_link` to `tip_link`, fixed
+//! joints folded into the next joint's `pre` transform (or the tool).
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use glam::{DAffine3, DVec3};
+use serde::Deserialize;
+
+use crate::error::{Ctx, MechanismError};
+use crate::serial::{Chain, ChainJoint, JacobianFrame, JointKind, Limits, PoseSpec, SerialMechanism};
+use crate::spatial::pose;
+
+/// `[urdf]` table: a serial arm read from a URDF file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UrdfSpec {
+    /// Path of the URDF file, relative to the mechanism file.
+    pub file: String,
+    /// First link of the chain (default: the tree's root).
+    pub base_link: Option<String>,
+    /// Link whose frame is the tool (before `tool`).
+    pub tip_link: String,
+    pub base: Option<PoseSpec>,
+    pub tool: Option<PoseSpec>,
+    #[serde(default)]
+    pub jacobian_frame: JacobianFrame,
+}
+
+impl UrdfSpec {
+    pub fn build(&self, name: &str, ctx: &Ctx) -> Result<SerialMechanism, MechanismError> {
+        let dir = ctx.file.parent().map(Path::to_path_buf).unwrap_or_default();
+        let path: PathBuf = dir.join(&self.file);
+        let err = |message: String| MechanismError::Urdf { file: path.clone(), message };
+        let text = std::fs::read_to_string(&path).map_err(|source| MechanismError::Io { file: path.clone(), source })?;
+        let robot = urdf_rs::read_from_string(&text).map_err(|e| err(e.to_string()))?;
+        let by_child: HashMap<&str, &urdf_rs::Joint> = robot.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+        if !robot.links.iter().any(|l| l.name == self.tip_link) {
+            return Err(ctx.field("urdf.tip_link", &self.tip_link, format!("no such link in {}", path.display())));
+        }
+        // Walk tip → base, then reverse.
+        let mut path_joints = Vec::new();
+        let mut link = self.tip_link.as_str();
+        loop {
+            if Some(link) == self.base_link.as_deref() {
+                break;
+            }
+            match by_child.get(link) {
+                Some(j) => {
+                    path_joints.push(*j);
+                    link = j.parent.link.as_str();
+                }
+                None if self.base_link.is_none() => break,
+                None => {
+                    return Err(ctx.field(
+                        "urdf.base_link",
+                        self.base_link.as_deref().unwrap_or_default(),
+                        format!("is not an ancestor of tip_link `{}`", self.tip_link),
+                    ))
+                }
+            }
+        }
+        path_joints.reverse();
+
+        let mut pending = DAffine3::IDENTITY;
+        let mut joints = Vec::new();
+        for j in path_joints {
+            let origin = pose(j.origin.xyz.0, j.origin.rpy.0);
+            let field = format!("joint `{}`", j.name);
+            if j.mimic.is_some() {
+                return Err(err(format!("{field}: mimic joints are not supported")));
+            }
+            let kind = match j.joint_type {
+                urdf_rs::JointType::Fixed => {
+                    pending = pending * origin;
+                    continue;
+                }
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => JointKind::Revolute,
+                urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+                ref other => return Err(err(format!("{field}: joint type {other:?} is not supported in a serial chain"))),
+            };
+            let axis = DVec3::from_array(j.axis.xyz.0);
+            if !axis.is_finite() || axis.length() < 1e-12 {
+                return Err(err(format!("{field}: axis {:?} is not a usable direction", j.axis.xyz.0)));
+            }
+            let l = &j.limit;
+            let has_pos = j.joint_type != urdf_rs::JointType::Continuous
+                && l.lower.is_finite()
+                && l.upper.is_finite()
+                && l.lower != l.upper;
+            if j.joint_type != urdf_rs::JointType::Continuous && l.lower > l.upper {
+                return Err(err(format!("{field}: limit lower {} is above upper {}", l.lower, l.upper)));
+            }
+            let pos_or = |v: f64| (v.is_finite() && v > 0.0).then_some(v);
+            let lim = Limits {
+                lower: has_pos.then_some(l.lower),
+                upper: has_pos.then_some(l.upper),
+                velocity: pos_or(l.velocity),
+                effort: pos_or(l.effort),
+            }
+            .check(&field, ctx)?;
+            joints.push(ChainJoint {
+                name: j.name.clone(),
+                kind,
+                pre: pending * origin,
+                axis: axis.normalize(),
+                post: DAffine3::IDENTITY,
+                offset: 0.0,
+                lower: lim.lower,
+                upper: lim.upper,
+                velocity: lim.velocity,
+                effort: lim.effort,
+                active: true,
+            });
+            pending = DAffine3::IDENTITY;
+        }
+        if joints.is_empty() {
+            return Err(ctx.field("urdf.tip_link", &self.tip_link, "the chain to this link has no moving joint"));
+        }
+        let tool = match &self.tool {
+            Some(t) => pending * t.build("urdf.tool", ctx)?,
+            None => pending,
+        };
+        let base = self.base.as_ref().map(|b| b.build("urdf.base", ctx)).transpose()?.unwrap_or(DAffine3::IDENTITY);
+        SerialMechanism::new(name, Chain { base, joints, tool }, self.jacobian_frame, "urdf", ctx)
+    }
+}

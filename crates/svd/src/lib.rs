@@ -1,0 +1,109 @@
+//! SVD kernels for wsmap.
+//!
+//! Every backend implements [`SvdBackend`]: a stateless (`Sync`) object whose calls take a
+//! caller-provided [`MemStack`] sized by [`SvdBackend::scratch_req`], so the caller decides when
+//! memory is allocated (faer's `StackReq` style). The per-configuration hot loop owns one
+//! [`SvdWorkspace`] per thread and never allocates.
+
+pub use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::{Mat, MatMut, MatRef};
+
+mod faer_backend;
+pub use faer_backend::FaerSvd;
+
+mod workspace;
+pub use workspace::SvdWorkspace;
+
+/// Which singular vectors a call computes, for sizing scratch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Vectors {
+    /// No vectors.
+    None,
+    /// The first `min(m, n)` vectors.
+    Thin,
+    /// A complete orthonormal basis (`m × m` for U, `n × n` for V).
+    Full,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SvdError {
+    #[error("SVD did not converge for a {m}x{n} matrix")]
+    NoConvergence { m: usize, n: usize },
+    #[error("matrix has a non-finite entry")]
+    NonFinite,
+    #[error("output shape mismatch: {0}")]
+    Shape(&'static str),
+}
+
+/// A dense SVD kernel.
+///
+/// `svd` writes the singular values of the `m × n` matrix `a` into `s[..min(m, n)]`, descending
+/// and non-negative. If `u` is given it must be `m × min(m, n)` (thin) or `m × m` (full); if `v` is
+/// given it must be `n × min(m, n)` or `n × n`. Then `a = U diag(s) Vᵀ` (with zero padding when
+/// full), and columns of U and V are orthonormal.
+pub trait SvdBackend: Send + Sync {
+    /// Short name used on the command line (`--svd NAME`) and in metadata.
+    fn name(&self) -> &'static str;
+
+    /// Scratch needed by [`SvdBackend::svd`] for an `m × n` input and the requested vectors.
+    fn scratch_req(&self, m: usize, n: usize, u: Vectors, v: Vectors) -> StackReq;
+
+    fn svd(
+        &self,
+        a: MatRef<'_, f64>,
+        s: &mut [f64],
+        u: Option<MatMut<'_, f64>>,
+        v: Option<MatMut<'_, f64>>,
+        stack: &mut MemStack,
+    ) -> Result<(), SvdError>;
+
+    /// Singular values only (cheaper than a full decomposition).
+    fn singular_values(
+        &self,
+        a: MatRef<'_, f64>,
+        s: &mut [f64],
+        stack: &mut MemStack,
+    ) -> Result<(), SvdError> {
+        self.svd(a, s, None, None, stack)
+    }
+}
+
+/// Result of [`svd_owned`].
+#[derive(Clone, Debug)]
+pub struct SvdOwned {
+    /// `min(m, n)` singular values, descending.
+    pub s: Vec<f64>,
+    /// `m × min(m, n)` (thin) or `m × m` (full); `None` for [`Vectors::None`].
+    pub u: Option<Mat<f64>>,
+    /// `n × min(m, n)` (thin) or `n × n` (full); `None` for [`Vectors::None`].
+    pub v: Option<Mat<f64>>,
+}
+
+/// Allocating convenience wrapper around [`SvdBackend::svd`] for tests and cold paths; the same
+/// `vectors` kind is computed for both U and V. Hot loops should use a [`SvdWorkspace`] and
+/// preallocated outputs instead.
+pub fn svd_owned(
+    backend: &dyn SvdBackend,
+    a: MatRef<'_, f64>,
+    vectors: Vectors,
+) -> Result<SvdOwned, SvdError> {
+    let (m, n) = a.shape();
+    let k = m.min(n);
+    let (ucols, vcols) = match vectors {
+        Vectors::None => (0, 0),
+        Vectors::Thin => (k, k),
+        Vectors::Full => (m, n),
+    };
+    let mut s = vec![0.0; k];
+    let mut u = (vectors != Vectors::None).then(|| Mat::zeros(m, ucols));
+    let mut v = (vectors != Vectors::None).then(|| Mat::zeros(n, vcols));
+    let mut ws = SvdWorkspace::new(backend.scratch_req(m, n, vectors, vectors));
+    backend.svd(
+        a,
+        &mut s,
+        u.as_mut().map(|u| u.as_mut()),
+        v.as_mut().map(|v| v.as_mut()),
+        ws.stack(),
+    )?;
+    Ok(SvdOwned { s, u, v })
+}
