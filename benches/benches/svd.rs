@@ -35,16 +35,28 @@ fn bench_svd(c: &mut Criterion) {
         let mut v = Mat::<f64>::zeros(n, k);
         let mut ws = SvdWorkspace::for_backend(
             &b,
-            &[(m, n, Vectors::None, Vectors::None), (m, n, Vectors::Thin, Vectors::Thin)],
+            &[
+                (m, n, Vectors::None, Vectors::None),
+                (m, n, Vectors::Thin, Vectors::Thin),
+            ],
         );
         let id = format!("{m}x{n}");
         group.bench_function(BenchmarkId::new("singular_values", &id), |bench| {
-            bench.iter(|| b.singular_values(black_box(a.as_ref()), &mut s, ws.stack()).unwrap())
+            bench.iter(|| {
+                b.singular_values(black_box(a.as_ref()), &mut s, ws.stack())
+                    .unwrap()
+            })
         });
         group.bench_function(BenchmarkId::new("thin_svd", &id), |bench| {
             bench.iter(|| {
-                b.svd(black_box(a.as_ref()), &mut s, Some(u.as_mut()), Some(v.as_mut()), ws.stack())
-                    .unwrap()
+                b.svd(
+                    black_box(a.as_ref()),
+                    &mut s,
+                    Some(u.as_mut()),
+                    Some(v.as_mut()),
+                    ws.stack(),
+                )
+                .unwrap()
             })
         });
     }

@@ -204,9 +204,25 @@ fn write_row(mut jc: MatMut<'_, f64>, r: usize, col: usize, dof: usize, body: us
     }
 }
 
+/// One chain of a closed mechanism as the model sees it.
+#[derive(Clone, Debug)]
+pub struct ChainView<'a> {
+    pub chain: &'a Chain,
+    pub attachment: Attachment,
+    /// Its joint columns in `jt`/`jc` (and in a configuration row).
+    pub cols: std::ops::Range<usize>,
+    /// Its constraint rows in `jc`.
+    pub rows: std::ops::Range<usize>,
+}
+
 impl ClosedMechanism {
-    pub fn attachments(&self) -> impl Iterator<Item = Attachment> + '_ {
-        self.chains.iter().map(|c| c.attachment)
+    pub fn chains(&self) -> impl Iterator<Item = ChainView<'_>> + '_ {
+        self.chains.iter().map(|a| ChainView {
+            chain: &a.chain,
+            attachment: a.attachment,
+            cols: a.col..a.col + a.chain.dof(),
+            rows: a.row..a.row + a.attachment.rows(),
+        })
     }
 }
 

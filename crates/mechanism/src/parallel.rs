@@ -793,24 +793,17 @@ impl Mechanism for ParallelMechanism {
                         }
                         7
                     };
-                    for (a, &row) in rows.iter().enumerate() {
-                        for c in 0..kc {
-                            data.jt[(row, cols[c])] = g[a][c] * inv_l;
-                        }
-                    }
-                    // Constraint blocks G_k − G_1, k = 2..L (0-based block k − 1).
-                    if i == 0 {
-                        for blk in 0..l - 1 {
-                            for a in 0..tw {
-                                for c in 0..kc {
-                                    data.jc[(blk * tw + a, cols[c])] = -g[a][c];
+                    // J_T = (1/L) Σ G_i; constraint blocks G_k − G_1, k = 2..L (0-based
+                    // block k − 1): leg 1 writes −G_1 into every block.
+                    for (a, (&row, ga)) in rows.iter().zip(&g).enumerate() {
+                        for (&c, &v) in cols[..kc].iter().zip(&ga[..kc]) {
+                            data.jt[(row, c)] = v * inv_l;
+                            if i == 0 {
+                                for blk in 0..l - 1 {
+                                    data.jc[(blk * tw + a, c)] = -v;
                                 }
-                            }
-                        }
-                    } else {
-                        for a in 0..tw {
-                            for c in 0..kc {
-                                data.jc[((i - 1) * tw + a, cols[c])] = g[a][c];
+                            } else {
+                                data.jc[((i - 1) * tw + a, c)] = v;
                             }
                         }
                     }

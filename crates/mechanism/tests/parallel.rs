@@ -293,10 +293,12 @@ fn det(mut a: Vec<Vec<f64>>) -> f64 {
             d = -d;
         }
         d *= a[c][c];
-        for i in c + 1..n {
-            let f = a[i][c] / a[c][c];
-            for j in c..n {
-                a[i][j] -= f * a[c][j];
+        let (top, bottom) = a.split_at_mut(c + 1);
+        let pivot = &top[c];
+        for row in bottom {
+            let f = row[c] / pivot[c];
+            for (x, p) in row[c..].iter_mut().zip(&pivot[c..]) {
+                *x -= f * p;
             }
         }
     }
@@ -374,11 +376,12 @@ fn check_jinv_fd(planar: bool, legs: usize, seed: u64) {
             // Leg lengths and task pose.
             let (rot, t) = pose(planar, &q);
             let d = leg_lengths(&base, &plat, rot, t);
-            for i in 0..legs {
-                assert!((data.joint_positions[i] - d[i]).abs() < 1e-12 * (1.0 + d[i]));
+            assert_eq!(data.joint_positions.len(), legs);
+            for (got, want) in data.joint_positions.iter().zip(&d) {
+                assert!((got - want).abs() < 1e-12 * (1.0 + want));
             }
             assert!((data.task_pose.translation - t).length() < 1e-14);
-            let dm = DMat3::from(data.task_pose.matrix3) - rot;
+            let dm = data.task_pose.matrix3 - rot;
             assert!(dm.x_axis.length() + dm.y_axis.length() + dm.z_axis.length() < 1e-13);
         }
     }
@@ -874,7 +877,7 @@ fn bad_specs_name_the_field() {
         (format!("base_points = {HEX_B}\nplatform_points = [[0,0,0],[0,0,1],[0,0,2],[0,0,3],[0,0,4],[0,0,5]]"), "parallel.platform_points"),
         (format!("base_points = {HEX_B}\nplatform_points = [[0.3,0,0],[0,0.3],[-0.3,0,0],[0,-0.3,0],[0.2,-0.2,0],[-0.2,0.2,0]]"), "parallel.platform_points[1]"),
         (format!("base_points = [[1,0,0],[0,1,0],[-1,0,inf],[0,-1,0],[0.7,0.7,0],[-0.7,-0.7,0]]\nplatform_points = {HEX_P}"), "parallel.base_points[2][2]"),
-        (format!("base_points = [[1,0,0],[1,0,0],[-1,0,0],[0,-1,0],[0.7,0.7,0],[-0.7,-0.7,0]]\nplatform_points = [[0.3,0,0],[0.3,0,0],[-0.3,0,0],[0,-0.3,0],[0.2,-0.2,0],[-0.2,0.2,0]]"), "parallel.platform_points"),
+        ("base_points = [[1,0,0],[1,0,0],[-1,0,0],[0,-1,0],[0.7,0.7,0],[-0.7,-0.7,0]]\nplatform_points = [[0.3,0,0],[0.3,0,0],[-0.3,0,0],[0,-0.3,0],[0.2,-0.2,0],[-0.2,0.2,0]]".into(), "parallel.platform_points"),
         (format!("base_points = {HEX_B}"), "parallel.platform_points"),
         (format!("platform_points = {HEX_P}"), "parallel.base_points"),
         (String::new(), "parallel"),
@@ -912,4 +915,72 @@ fn bad_specs_name_the_field() {
         err.contains("parallel.leg_min") && err.contains("-1"),
         "{err}"
     );
+}
+
+// ---------------------------------------------------------------------------------------------
+// The data files.
+
+fn data_file(name: &str) -> (toml::Table, ParallelMechanism) {
+    let path = format!("{}/../../data/robots/{name}", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).expect("data file exists");
+    let table: toml::Table = toml::from_str(&text).expect("data file parses");
+    assert!(
+        table.get("name").and_then(|v| v.as_str()).is_some(),
+        "{name}: name"
+    );
+    assert!(
+        table.get("source").and_then(|v| v.as_str()).is_some(),
+        "{name}: source"
+    );
+    let spec: ParallelSpec = table["parallel"]
+        .clone()
+        .try_into()
+        .expect("[parallel] parses");
+    let m = spec
+        .build(name, &Ctx::new(&path))
+        .expect("data file builds");
+    (table, m)
+}
+
+#[test]
+fn data_files_build_with_home_inside_limits() {
+    for (file, planar, legs, home_leg) in [
+        ("hexapod.toml", false, 6, 0.7747),
+        ("planar_3rpr.toml", true, 3, 0.8888),
+    ] {
+        let (_, m) = data_file(file);
+        assert_eq!(m.is_planar(), planar);
+        assert_eq!(m.leg_count(), legs);
+        assert_eq!(m.form(), Form::Inverse);
+        let home = m.home().expect("home given").to_vec();
+        let (lo, hi) = m.leg_limits().expect("leg limits given");
+        assert!(m.coordinates()[0].velocity_limit.is_some());
+        assert!(m.coordinates()[0].effort_limit.is_some());
+        let mut data = m.new_data();
+        m.compute(&home, &mut data).unwrap();
+        for d in &data.joint_positions {
+            assert!(
+                *d > lo && *d < hi,
+                "{file}: home leg {d} outside [{lo}, {hi}]"
+            );
+            assert!((d - home_leg).abs() < 1e-4, "{file}: home leg {d}");
+        }
+        // Well away from singularities at home.
+        let jinv = to_rows(&data.jinv);
+        let norms: f64 = jinv
+            .iter()
+            .map(|r| r.iter().map(|v| v * v).sum::<f64>().sqrt())
+            .product();
+        let rel = (det(jinv) / norms).abs();
+        assert!(rel > 0.05, "{file}: relative det at home {rel}");
+        // Both forms from the one file.
+        let legs_form = m.with_form(Form::Legs { no_spin: true });
+        assert_eq!(legs_form.coordinates().len(), if planar { 9 } else { 42 });
+        legs_form.compute(&home, &mut legs_form.new_data()).unwrap();
+    }
+    // The hexapod's home height turned ±90° is Fichter's singularity.
+    let (_, hex) = data_file("hexapod.toml");
+    let mut q = hex.home().unwrap().to_vec();
+    q[5] = FRAC_PI_2;
+    assert!(relative_det(&hex, &q).abs() < 1e-12);
 }
