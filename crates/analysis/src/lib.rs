@@ -58,7 +58,12 @@ pub struct Tolerances {
 
 impl Default for Tolerances {
     fn default() -> Self {
-        Self { constraint: 1e-10, active: 1e-10, unstable: 1e-9, singular: 1e-9 }
+        Self {
+            constraint: 1e-10,
+            active: 1e-10,
+            unstable: 1e-9,
+            singular: 1e-9,
+        }
     }
 }
 
@@ -98,7 +103,12 @@ pub struct Settings {
 
 impl Settings {
     pub fn new(task: TaskSelection) -> Self {
-        Self { task, tolerances: Tolerances::default(), weighting: Weighting::default(), penalty_k: 100.0 }
+        Self {
+            task,
+            tolerances: Tolerances::default(),
+            weighting: Weighting::default(),
+            penalty_k: 100.0,
+        }
     }
 }
 
@@ -224,11 +234,16 @@ impl Analyzer {
     pub fn new(model: &dyn Mechanism, settings: Settings) -> Result<Self, AnalysisError> {
         settings.tolerances.check()?;
         if !(settings.penalty_k.is_finite() && settings.penalty_k > 0.0) {
-            return Err(AnalysisError::Weighting(format!("penalty steepness k = {} must be > 0", settings.penalty_k)));
+            return Err(AnalysisError::Weighting(format!(
+                "penalty steepness k = {} must be > 0",
+                settings.penalty_k
+            )));
         }
         let coords = model.coordinates();
         let active: Vec<usize> = (0..coords.len()).filter(|&i| coords[i].active).collect();
-        let limit = |which: &str, f: &dyn Fn(&wsmap_mechanism::Coordinate) -> Option<f64>| -> Result<Vec<f64>, AnalysisError> {
+        let limit = |which: &str,
+                     f: &dyn Fn(&wsmap_mechanism::Coordinate) -> Option<f64>|
+         -> Result<Vec<f64>, AnalysisError> {
             active
                 .iter()
                 .map(|&i| {
@@ -242,7 +257,10 @@ impl Analyzer {
                 .collect()
         };
         let vel_w = if settings.weighting.velocity_limits {
-            limit("velocity", &|c| c.velocity_limit)?.into_iter().map(|v| 1.0 / v).collect()
+            limit("velocity", &|c| c.velocity_limit)?
+                .into_iter()
+                .map(|v| 1.0 / v)
+                .collect()
         } else {
             vec![1.0; active.len()]
         };
@@ -257,7 +275,9 @@ impl Analyzer {
         let structure = model.structure();
         let inverse_fast = match &structure {
             Structure::Inverse { twist_rows } => {
-                *twist_rows == settings.task.rows && settings.task.unweighted() && active.len() == twist_rows.len()
+                *twist_rows == settings.task.rows
+                    && settings.task.unweighted()
+                    && active.len() == twist_rows.len()
             }
             _ => false,
         };
@@ -288,7 +308,12 @@ impl Analyzer {
     }
 
     /// Evaluate one configuration (fast paths where the structure allows).
-    pub fn evaluate(&self, data: &Data, ws: &mut Workspace, backend: &dyn SvdBackend) -> Result<Evaluation, AnalysisError> {
+    pub fn evaluate(
+        &self,
+        data: &Data,
+        ws: &mut Workspace,
+        backend: &dyn SvdBackend,
+    ) -> Result<Evaluation, AnalysisError> {
         self.evaluate_impl(data, ws, backend, true)
     }
 
@@ -312,13 +337,16 @@ impl Analyzer {
         self.select_task(data.jt.as_ref(), ws.jsel.as_mut());
         let m = self.task_dim();
         let mut ev = Evaluation::empty(m);
-        let path = |ws: &mut Workspace, w: &[f64], out: &mut Ellipsoid| -> Result<(), AnalysisError> {
-            match (&self.structure, fast) {
-                (Structure::Serial, true) => self.serial(ws, w, backend, out),
-                (Structure::Inverse { .. }, true) if self.inverse_fast => self.inverse(data.jinv.as_ref(), ws, w, backend, out),
-                _ => self.general(data.jc.as_ref(), None, ws, w, backend, out),
-            }
-        };
+        let path =
+            |ws: &mut Workspace, w: &[f64], out: &mut Ellipsoid| -> Result<(), AnalysisError> {
+                match (&self.structure, fast) {
+                    (Structure::Serial, true) => self.serial(ws, w, backend, out),
+                    (Structure::Inverse { .. }, true) if self.inverse_fast => {
+                        self.inverse(data.jinv.as_ref(), ws, w, backend, out)
+                    }
+                    _ => self.general(data.jc.as_ref(), None, ws, w, backend, out),
+                }
+            };
         let mut vel = Ellipsoid::new(m);
         path(ws, &self.vel_w, &mut vel)?;
         self.finish(&vel, data, &mut ev);
@@ -346,7 +374,14 @@ impl Analyzer {
         let m = self.task_dim();
         let mut ev = Evaluation::empty(m);
         let mut vel = Ellipsoid::new(m);
-        self.general(data.jc.as_ref(), Some(s), ws, &self.vel_w, backend, &mut vel)?;
+        self.general(
+            data.jc.as_ref(),
+            Some(s),
+            ws,
+            &self.vel_w,
+            backend,
+            &mut vel,
+        )?;
         self.finish(&vel, data, &mut ev);
         if let Some(fw) = &self.force_w {
             let mut f = Ellipsoid::new(m);
@@ -369,7 +404,13 @@ impl Analyzer {
     }
 
     /// Serial arm: M = J_T W_v (padded with zero columns to at least m).
-    fn serial(&self, ws: &mut Workspace, w: &[f64], backend: &dyn SvdBackend, out: &mut Ellipsoid) -> Result<(), AnalysisError> {
+    fn serial(
+        &self,
+        ws: &mut Workspace,
+        w: &[f64],
+        backend: &dyn SvdBackend,
+        out: &mut Ellipsoid,
+    ) -> Result<(), AnalysisError> {
         let m = self.task_dim();
         let cols = self.n.max(m);
         let mut mm = ws.mm.as_mut().submatrix_mut(0, 0, m, cols);
@@ -402,8 +443,18 @@ impl Analyzer {
                 x[(i, j)] = w[i] * jinv[(i, j)];
             }
         }
-        let (s, v, stack) = (&mut ws.s_a[..t], ws.v_a.as_mut().submatrix_mut(0, 0, t, t), ws.stack.stack());
-        backend.svd(ws.sa.as_ref().submatrix(0, 0, t, t), s, None, Some(v), stack)?;
+        let (s, v, stack) = (
+            &mut ws.s_a[..t],
+            ws.v_a.as_mut().submatrix_mut(0, 0, t, t),
+            ws.stack.stack(),
+        );
+        backend.svd(
+            ws.sa.as_ref().submatrix(0, 0, t, t),
+            s,
+            None,
+            Some(v),
+            stack,
+        )?;
         let r = rank(&ws.s_a[..t], self.settings.tolerances.active);
         let d = t - r;
         out.case = if d == 0 { Case::One } else { Case::Three };
@@ -443,7 +494,10 @@ impl Analyzer {
         // 1. S: n × k basis of N(J_c), stored in v_c columns [r_c, n) (or the caller's basis).
         let (k, s_off) = match basis {
             Some(b) => {
-                ws.v_c.as_mut().submatrix_mut(0, 0, n, b.ncols()).copy_from(b);
+                ws.v_c
+                    .as_mut()
+                    .submatrix_mut(0, 0, n, b.ncols())
+                    .copy_from(b);
                 (b.ncols(), 0)
             }
             None if c == 0 => {
@@ -456,7 +510,13 @@ impl Analyzer {
             }
             None => {
                 let p = c.min(n);
-                backend.svd(jc, &mut ws.s_c[..p], None, Some(ws.v_c.as_mut()), ws.stack.stack())?;
+                backend.svd(
+                    jc,
+                    &mut ws.s_c[..p],
+                    None,
+                    Some(ws.v_c.as_mut()),
+                    ws.stack.stack(),
+                )?;
                 let rc = rank(&ws.s_c[..p], tol.constraint);
                 (n - rc, rc)
             }
@@ -486,13 +546,21 @@ impl Analyzer {
         )?;
         let ra = rank(&ws.s_a[..pa], tol.active);
         // 3. JS = J_T S (m × k).
-        gemm(ws.js.as_mut().submatrix_mut(0, 0, m, k), ws.jsel.as_ref(), s);
+        gemm(
+            ws.js.as_mut().submatrix_mut(0, 0, m, k),
+            ws.jsel.as_ref(),
+            s,
+        );
         let v_a = ws.v_a.as_ref().submatrix(0, 0, k, k);
         let d2 = k - ra;
         out.passive_motions = d2;
         let mut d = 0;
         if d2 > 0 {
-            gemm(ws.t2.as_mut().submatrix_mut(0, 0, m, d2), ws.js.as_ref().submatrix(0, 0, m, k), v_a.subcols(ra, d2));
+            gemm(
+                ws.t2.as_mut().submatrix_mut(0, 0, m, d2),
+                ws.js.as_ref().submatrix(0, 0, m, k),
+                v_a.subcols(ra, d2),
+            );
             let p = m.min(d2);
             backend.svd(
                 ws.t2.as_ref().submatrix(0, 0, m, d2),
@@ -502,7 +570,10 @@ impl Analyzer {
                 ws.stack.stack(),
             )?;
             let scale = ws.js.as_ref().submatrix(0, 0, m, k).norm_l2();
-            d = ws.s_t2[..p].iter().take_while(|&&x| x > tol.unstable * scale).count();
+            d = ws.s_t2[..p]
+                .iter()
+                .take_while(|&&x| x > tol.unstable * scale)
+                .count();
         }
         out.case = if d2 == 0 {
             Case::One
@@ -517,7 +588,11 @@ impl Analyzer {
         {
             let mut mm = ws.mm.as_mut().submatrix_mut(0, 0, m, cols);
             mm.fill(0.0);
-            gemm(mm.as_mut().submatrix_mut(0, 0, m, ra), ws.js.as_ref().submatrix(0, 0, m, k), v_a.subcols(0, ra));
+            gemm(
+                mm.as_mut().submatrix_mut(0, 0, m, ra),
+                ws.js.as_ref().submatrix(0, 0, m, k),
+                v_a.subcols(0, ra),
+            );
             for j in 0..ra {
                 let inv = 1.0 / ws.s_a[j];
                 for i in 0..m {
@@ -561,7 +636,10 @@ impl Analyzer {
         ev.force_axes = e.axes;
         let finite = &e.sigma[e.unbounded..m];
         let smax = finite.first().copied().unwrap_or(0.0);
-        let nonzero = finite.iter().filter(|&&x| x > self.settings.tolerances.singular * smax).count();
+        let nonzero = finite
+            .iter()
+            .filter(|&&x| x > self.settings.tolerances.singular * smax)
+            .count();
         ev.rank = e.unbounded + nonzero;
         ev.stable = e.case != Case::Three;
         ev.manipulable = ev.rank == m && (smax > 0.0 || finite.is_empty());
@@ -572,7 +650,8 @@ impl Analyzer {
             (false, true) => Some(Singularity::II),
             (false, false) => Some(Singularity::III),
         };
-        let penalty = joint_limit_penalty(&data.joint_positions, &self.limits, self.settings.penalty_k);
+        let penalty =
+            joint_limit_penalty(&data.joint_positions, &self.limits, self.settings.penalty_k);
         ev.measures = Measures::from_sigma(&e.sigma[..m], penalty);
     }
 }
@@ -655,5 +734,7 @@ fn gemm(mut dst: MatMut<'_, f64>, a: MatRef<'_, f64>, b: MatRef<'_, f64>) {
 
 /// Owned copy helper for tests and callers that want a matrix of the task Jacobian selection.
 pub fn select_rows(jt: MatRef<'_, f64>, task: &TaskSelection) -> Mat<f64> {
-    Mat::from_fn(task.dim(), jt.ncols(), |i, j| task.weights[i] * jt[(task.rows[i], j)])
+    Mat::from_fn(task.dim(), jt.ncols(), |i, j| {
+        task.weights[i] * jt[(task.rows[i], j)]
+    })
 }

@@ -25,13 +25,28 @@ impl Measures {
     pub fn from_sigma(s: &[f64], penalty: f64) -> Self {
         let m = s.len();
         if m == 0 {
-            return Self { penalty, ..Self::default() };
+            return Self {
+                penalty,
+                ..Self::default()
+            };
         }
         let (smax, smin) = (s[0], s[m - 1]);
         let unbounded = smax.is_infinite();
-        let yoshikawa = if unbounded { f64::INFINITY } else { s.iter().product() };
-        let inv_condition = if unbounded || smax == 0.0 { 0.0 } else { smin / smax };
-        let condition = if inv_condition == 0.0 { f64::INFINITY } else { smax / smin };
+        let yoshikawa = if unbounded {
+            f64::INFINITY
+        } else {
+            s.iter().product()
+        };
+        let inv_condition = if unbounded || smax == 0.0 {
+            0.0
+        } else {
+            smin / smax
+        };
+        let condition = if inv_condition == 0.0 {
+            f64::INFINITY
+        } else {
+            smax / smin
+        };
         let isotropy = if unbounded || smin == 0.0 {
             0.0
         } else {
@@ -40,8 +55,21 @@ impl Measures {
             let geo = (s.iter().map(|x| x.ln()).sum::<f64>() / m as f64).exp();
             (geo / mean).min(1.0)
         };
-        let penalized = if penalty == 0.0 { 0.0 } else { penalty * yoshikawa };
-        Self { yoshikawa, condition, inv_condition, sigma_min: smin, sigma_max: smax, isotropy, penalty, penalized }
+        let penalized = if penalty == 0.0 {
+            0.0
+        } else {
+            penalty * yoshikawa
+        };
+        Self {
+            yoshikawa,
+            condition,
+            inv_condition,
+            sigma_min: smin,
+            sigma_max: smax,
+            isotropy,
+            penalty,
+            penalized,
+        }
     }
 }
 

@@ -37,7 +37,10 @@ impl TaskSelection {
                             ),
                         })?;
                     if rows.contains(&r) {
-                        return Err(AnalysisError::Task { value: spec.to_string(), message: format!("row `{item}` repeated") });
+                        return Err(AnalysisError::Task {
+                            value: spec.to_string(),
+                            message: format!("row `{item}` repeated"),
+                        });
                     }
                     rows.push(r);
                 }
@@ -52,7 +55,10 @@ impl TaskSelection {
     /// velocities (m/s).
     pub fn with_characteristic_length(mut self, l: f64) -> Result<Self, AnalysisError> {
         if !(l.is_finite() && l > 0.0) {
-            return Err(AnalysisError::Task { value: l.to_string(), message: "characteristic length must be finite and > 0".into() });
+            return Err(AnalysisError::Task {
+                value: l.to_string(),
+                message: "characteristic length must be finite and > 0".into(),
+            });
         }
         for (r, w) in self.rows.iter().zip(&mut self.weights) {
             if *r >= 3 {

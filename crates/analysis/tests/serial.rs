@@ -36,7 +36,11 @@ fn planar_2r_is_singular_when_stretched() {
 fn assert_wrist_or_elbow_singular(file: &str, q: &[f64]) {
     let r = load(file);
     let ev = eval(&*r.model, "all", q);
-    assert!(ev.singular, "{file} at {q:?} should be singular: σ = {:?}", ev.sigma());
+    assert!(
+        ev.singular,
+        "{file} at {q:?} should be singular: σ = {:?}",
+        ev.sigma()
+    );
     assert_eq!(ev.case, Case::One);
     assert_eq!(ev.singularity, Some(Singularity::I));
     assert!(
@@ -79,14 +83,23 @@ fn generic_configurations_are_not_singular() {
             assert!(ev.stable);
             singular += ev.singular as usize;
         }
-        assert_eq!(singular, 0, "{file}: random configurations flagged singular");
+        assert_eq!(
+            singular, 0,
+            "{file}: random configurations flagged singular"
+        );
     }
 }
 
 #[test]
 fn serial_fast_path_matches_general_path() {
     let mut rng = Rng::new(3);
-    for file in ["ur5.toml", "panda.toml", "iiwa14.toml", "planar_3r.toml", "puma560.toml"] {
+    for file in [
+        "ur5.toml",
+        "panda.toml",
+        "iiwa14.toml",
+        "planar_3r.toml",
+        "puma560.toml",
+    ] {
         let r = load(file);
         for task in ["all", "trans", "rot", "planar"] {
             for _ in 0..20 {
@@ -96,7 +109,10 @@ fn serial_fast_path_matches_general_path() {
                 assert_eq!(a.case, b.case);
                 assert_eq!(a.rank, b.rank, "{file} {task} {q:?}");
                 for (x, y) in a.sigma().iter().zip(b.sigma()) {
-                    assert!((x - y).abs() <= 1e-10 * a.sigma[0], "{file} {task}: {x} vs {y}");
+                    assert!(
+                        (x - y).abs() <= 1e-10 * a.sigma[0],
+                        "{file} {task}: {x} vs {y}"
+                    );
                 }
             }
         }
@@ -120,14 +136,22 @@ fn yoshikawa_equals_sqrt_det_jjt_for_a_redundant_arm() {
         }
         let det = det6(a);
         let ev = eval(&*r.model, "all", &q);
-        assert!(rel_close(ev.measures.yoshikawa, det.sqrt(), 1e-9), "{} vs {}", ev.measures.yoshikawa, det.sqrt());
+        assert!(
+            rel_close(ev.measures.yoshikawa, det.sqrt(), 1e-9),
+            "{} vs {}",
+            ev.measures.yoshikawa,
+            det.sqrt()
+        );
     }
 }
 
+#[allow(clippy::needless_range_loop)]
 fn det6(mut a: [[f64; 6]; 6]) -> f64 {
     let mut det = 1.0;
     for c in 0..6 {
-        let p = (c..6).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs())).unwrap();
+        let p = (c..6)
+            .max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs()))
+            .unwrap();
         if p != c {
             a.swap(p, c);
             det = -det;

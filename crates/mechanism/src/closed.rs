@@ -11,8 +11,13 @@ use glam::{DAffine3, DVec3};
 use serde::Deserialize;
 
 use crate::error::{Ctx, MechanismError};
-use crate::serial::{chain_columns, chain_coordinates, dh_chain, Chain, Convention, DhJointSpec, PoseSpec};
-use crate::{check_config, ConfigColumn, ConfigError, CoordKind, Coordinate, Data, Mechanism, PositionLimit, Structure};
+use crate::serial::{
+    chain_columns, chain_coordinates, dh_chain, Chain, Convention, DhJointSpec, PoseSpec,
+};
+use crate::{
+    check_config, ConfigColumn, ConfigError, CoordKind, Coordinate, Data, Mechanism, PositionLimit,
+    Structure,
+};
 
 /// How a chain's tip is attached to the task body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
@@ -117,7 +122,11 @@ impl ClosedSpec {
         let task_point = match &self.task_point {
             TaskPoint::Named(s) if s == "centroid" => None,
             TaskPoint::Named(s) => {
-                return Err(ctx.field("closed.task_point", s, "must be \"centroid\" or a point [x, y, z]"))
+                return Err(ctx.field(
+                    "closed.task_point",
+                    s,
+                    "must be \"centroid\" or a point [x, y, z]",
+                ))
             }
             TaskPoint::Point(p) => {
                 for v in p {
@@ -132,7 +141,14 @@ impl ClosedSpec {
         let mut columns = Vec::new();
         for (i, c) in self.chains.iter().enumerate() {
             let field = format!("closed.chains[{i}]");
-            let mut chain = dh_chain(c.convention, c.base.as_ref(), c.tool.as_ref(), &c.joints, &field, ctx)?;
+            let mut chain = dh_chain(
+                c.convention,
+                c.base.as_ref(),
+                c.tool.as_ref(),
+                &c.joints,
+                &field,
+                ctx,
+            )?;
             let cname = c.name.clone().unwrap_or_else(|| format!("chain{}", i + 1));
             for j in &mut chain.joints {
                 j.name = format!("{cname}.{}", j.name);
@@ -141,7 +157,11 @@ impl ClosedSpec {
                 Some(n) => {
                     let v = DVec3::from_array(n);
                     if !v.is_finite() || v.length() < 1e-12 {
-                        return Err(ctx.field(format!("{field}.normal"), n, "must be a finite non-zero vector"));
+                        return Err(ctx.field(
+                            format!("{field}.normal"),
+                            n,
+                            "must be a finite non-zero vector",
+                        ));
                     }
                     Some(v.normalize())
                 }
@@ -150,12 +170,22 @@ impl ClosedSpec {
             coords.extend(chain_coordinates(&chain));
             columns.extend(chain_columns(&chain));
             let dof = chain.dof();
-            chains.push(Attached { chain, attachment: c.attachment, normal, col, row });
+            chains.push(Attached {
+                chain,
+                attachment: c.attachment,
+                normal,
+                col,
+                row,
+            });
             col += dof;
             row += c.attachment.rows();
         }
         if coords.iter().all(|c| !c.active) {
-            return Err(ctx.field("closed.chains", "all joints passive", "at least one joint must be active"));
+            return Err(ctx.field(
+                "closed.chains",
+                "all joints passive",
+                "at least one joint must be active",
+            ));
         }
         for name in ["vx", "vy", "vz", "wx", "wy", "wz"] {
             coords.push(Coordinate {
@@ -166,10 +196,15 @@ impl ClosedSpec {
                 effort_limit: None,
             });
         }
-        let limited: Vec<usize> = (0..columns.len()).filter(|&i| columns[i].lower.is_some()).collect();
+        let limited: Vec<usize> = (0..columns.len())
+            .filter(|&i| columns[i].lower.is_some())
+            .collect();
         let limits = limited
             .iter()
-            .map(|&i| PositionLimit { lower: columns[i].lower.unwrap(), upper: columns[i].upper.unwrap() })
+            .map(|&i| PositionLimit {
+                lower: columns[i].lower.unwrap(),
+                upper: columns[i].upper.unwrap(),
+            })
             .collect();
         let max_dof = chains.iter().map(|c| c.chain.dof()).max().unwrap_or(0);
         Ok(ClosedMechanism {
@@ -190,7 +225,17 @@ impl ClosedSpec {
 /// Writes constraint row `r`: `linᵀ (v_tip − v − ω × lever) + angᵀ (ω_tip − ω)`, where
 /// `[v_tip; ω_tip] = jac · q̇_chain` and `[v; ω]` is the body twist at the task point.
 #[allow(clippy::too_many_arguments)]
-fn write_row(mut jc: MatMut<'_, f64>, r: usize, col: usize, dof: usize, body: usize, lin: DVec3, ang: DVec3, jac: &faer::Mat<f64>, lever: DVec3) {
+fn write_row(
+    mut jc: MatMut<'_, f64>,
+    r: usize,
+    col: usize,
+    dof: usize,
+    body: usize,
+    lin: DVec3,
+    ang: DVec3,
+    jac: &faer::Mat<f64>,
+    lever: DVec3,
+) {
     for c in 0..dof {
         let v = DVec3::new(jac[(0, c)], jac[(1, c)], jac[(2, c)]);
         let w = DVec3::new(jac[(3, c)], jac[(4, c)], jac[(5, c)]);
@@ -198,7 +243,14 @@ fn write_row(mut jc: MatMut<'_, f64>, r: usize, col: usize, dof: usize, body: us
     }
     // Body twist part: −(linᵀ v + linᵀ(ω × lever) + angᵀ ω) = −linᵀ v − (lever × lin)ᵀ ω − angᵀ ω.
     let lw = lever.cross(lin);
-    let body_coeff = [-lin.x, -lin.y, -lin.z, -lw.x - ang.x, -lw.y - ang.y, -lw.z - ang.z];
+    let body_coeff = [
+        -lin.x,
+        -lin.y,
+        -lin.z,
+        -lw.x - ang.x,
+        -lw.y - ang.y,
+        -lw.z - ang.z,
+    ];
     for (k, x) in body_coeff.into_iter().enumerate() {
         jc[(r, body + k)] = x;
     }
@@ -247,7 +299,14 @@ impl Mechanism for ClosedMechanism {
     }
     fn new_data(&self) -> Data {
         // frames: every chain's joint frames (by coordinate column), then one tip pose per chain.
-        let mut d = Data::new(self.n_joints + 6, self.rows, 0, 0, self.limited.len(), self.n_joints + self.chains.len());
+        let mut d = Data::new(
+            self.n_joints + 6,
+            self.rows,
+            0,
+            0,
+            self.limited.len(),
+            self.n_joints + self.chains.len(),
+        );
         d.scratch = faer::Mat::zeros(6, self.max_dof);
         d
     }
@@ -260,7 +319,9 @@ impl Mechanism for ClosedMechanism {
             let cols = a.col..a.col + a.chain.dof();
             *tip = a.chain.forward(&q[cols.clone()], &mut frames[cols]);
         }
-        let o = self.task_point.unwrap_or_else(|| tips[..nc].iter().map(|t| t.translation).sum::<DVec3>() / nc as f64);
+        let o = self
+            .task_point
+            .unwrap_or_else(|| tips[..nc].iter().map(|t| t.translation).sum::<DVec3>() / nc as f64);
         data.task_pose = DAffine3::from_translation(o);
 
         let body = self.n_joints;
@@ -272,7 +333,11 @@ impl Mechanism for ClosedMechanism {
         for (a, tip) in self.chains.iter().zip(tips.iter()) {
             let dof = a.chain.dof();
             let p = tip.translation;
-            a.chain.jacobian(&frames[a.col..a.col + dof], p, data.scratch.as_mut().subcols_mut(0, dof));
+            a.chain.jacobian(
+                &frames[a.col..a.col + dof],
+                p,
+                data.scratch.as_mut().subcols_mut(0, dof),
+            );
             let lever = p - o;
             let normal = match a.normal {
                 Some(n) => n,
@@ -297,12 +362,26 @@ impl Mechanism for ClosedMechanism {
                     (z, DVec3::Y),
                     (z, DVec3::Z),
                 ],
-                Attachment::Spherical | Attachment::FrictionalPoint => &[(DVec3::X, z), (DVec3::Y, z), (DVec3::Z, z)],
+                Attachment::Spherical | Attachment::FrictionalPoint => {
+                    &[(DVec3::X, z), (DVec3::Y, z), (DVec3::Z, z)]
+                }
                 Attachment::FrictionlessPoint => &[(normal, z)],
-                Attachment::SoftFinger => &[(DVec3::X, z), (DVec3::Y, z), (DVec3::Z, z), (z, normal)],
+                Attachment::SoftFinger => {
+                    &[(DVec3::X, z), (DVec3::Y, z), (DVec3::Z, z), (z, normal)]
+                }
             };
             for (k, &(lin, ang)) in rows.iter().enumerate() {
-                write_row(data.jc.as_mut(), a.row + k, a.col, dof, body, lin, ang, &data.scratch, lever);
+                write_row(
+                    data.jc.as_mut(),
+                    a.row + k,
+                    a.col,
+                    dof,
+                    body,
+                    lin,
+                    ang,
+                    &data.scratch,
+                    lever,
+                );
             }
         }
         for (dst, &i) in data.joint_positions.iter_mut().zip(&self.limited) {

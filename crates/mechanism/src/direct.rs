@@ -5,7 +5,10 @@
 use serde::Deserialize;
 
 use crate::error::{Ctx, MechanismError};
-use crate::{check_config, ConfigColumn, ConfigError, CoordKind, Coordinate, Data, Mechanism, PositionLimit, Structure, Unit};
+use crate::{
+    check_config, ConfigColumn, ConfigError, CoordKind, Coordinate, Data, Mechanism, PositionLimit,
+    Structure, Unit,
+};
 
 /// `[direct]` table.
 #[derive(Clone, Debug, Deserialize)]
@@ -43,21 +46,40 @@ impl DirectSpec {
             return Err(ctx.field("direct.coordinates", "[]", "needs at least one coordinate"));
         }
         if self.active.len() != n {
-            return Err(ctx.field("direct.active", self.active.len(), format!("must list {n} flags, one per coordinate")));
+            return Err(ctx.field(
+                "direct.active",
+                self.active.len(),
+                format!("must list {n} flags, one per coordinate"),
+            ));
         }
         if !self.active.iter().any(|&a| a) {
-            return Err(ctx.field("direct.active", &self.active, "at least one coordinate must be active"));
+            return Err(ctx.field(
+                "direct.active",
+                &self.active,
+                "at least one coordinate must be active",
+            ));
         }
         if !(1..=6).contains(&self.task_rows) {
-            return Err(ctx.field("direct.task_rows", self.task_rows, "must be between 1 and 6"));
+            return Err(ctx.field(
+                "direct.task_rows",
+                self.task_rows,
+                "must be between 1 and 6",
+            ));
         }
-        let limits = |field: &str, v: &Option<Vec<f64>>| -> Result<Vec<Option<f64>>, MechanismError> {
-            match v {
-                None => Ok(vec![None; n]),
-                Some(v) if v.len() != n => Err(ctx.field(field, v.len(), format!("must list {n} values"))),
-                Some(v) => v.iter().enumerate().map(|(i, &x)| ctx.positive(format!("{field}[{i}]"), x).map(Some)).collect(),
-            }
-        };
+        let limits =
+            |field: &str, v: &Option<Vec<f64>>| -> Result<Vec<Option<f64>>, MechanismError> {
+                match v {
+                    None => Ok(vec![None; n]),
+                    Some(v) if v.len() != n => {
+                        Err(ctx.field(field, v.len(), format!("must list {n} values")))
+                    }
+                    Some(v) => v
+                        .iter()
+                        .enumerate()
+                        .map(|(i, &x)| ctx.positive(format!("{field}[{i}]"), x).map(Some))
+                        .collect(),
+                }
+            };
         let vel = limits("direct.velocity", &self.velocity)?;
         let eff = limits("direct.effort", &self.effort)?;
         let coords = (0..n)
@@ -73,12 +95,24 @@ impl DirectSpec {
         for (mat, rows) in [("jt", self.task_rows), ("jc", self.constraint_rows)] {
             for r in 0..rows {
                 for c in 0..n {
-                    columns.push(ConfigColumn { name: format!("{mat}_{r}_{c}"), unit: Unit::Metre, lower: None, upper: None });
+                    columns.push(ConfigColumn {
+                        name: format!("{mat}_{r}_{c}"),
+                        unit: Unit::Metre,
+                        lower: None,
+                        upper: None,
+                    });
                 }
             }
         }
         let task = Some(["vx", "vy", "vz", "wx", "wy", "wz"][..self.task_rows].join(","));
-        Ok(DirectMechanism { name: name.to_string(), task, m: self.task_rows, c: self.constraint_rows, coords, columns })
+        Ok(DirectMechanism {
+            name: name.to_string(),
+            task,
+            m: self.task_rows,
+            c: self.constraint_rows,
+            coords,
+            columns,
+        })
     }
 }
 

@@ -15,7 +15,12 @@ pub enum MechanismError {
     Parse { file: PathBuf, message: String },
     /// A field whose value is out of range or inconsistent.
     #[error("{file}: field `{field}`: {message} (got {value})")]
-    Field { file: PathBuf, field: String, value: String, message: String },
+    Field {
+        file: PathBuf,
+        field: String,
+        value: String,
+        message: String,
+    },
     #[error("{file}: URDF: {message}")]
     Urdf { file: PathBuf, message: String },
 }
@@ -32,7 +37,12 @@ impl Ctx {
     }
 
     /// An error for `field` having `value`.
-    pub fn field(&self, field: impl Into<String>, value: impl std::fmt::Debug, message: impl Into<String>) -> MechanismError {
+    pub fn field(
+        &self,
+        field: impl Into<String>,
+        value: impl std::fmt::Debug,
+        message: impl Into<String>,
+    ) -> MechanismError {
         MechanismError::Field {
             file: self.file.clone(),
             field: field.into(),
@@ -60,13 +70,22 @@ impl Ctx {
     }
 
     /// Require finite `lower < upper`.
-    pub fn interval(&self, field: impl Into<String>, lower: f64, upper: f64) -> Result<(f64, f64), MechanismError> {
+    pub fn interval(
+        &self,
+        field: impl Into<String>,
+        lower: f64,
+        upper: f64,
+    ) -> Result<(f64, f64), MechanismError> {
         let field = field.into();
         if !lower.is_finite() || !upper.is_finite() {
             return Err(self.field(field, [lower, upper], "limits must be finite numbers"));
         }
         if lower >= upper {
-            return Err(self.field(field, [lower, upper], "lower limit must be below upper limit"));
+            return Err(self.field(
+                field,
+                [lower, upper],
+                "lower limit must be below upper limit",
+            ));
         }
         Ok((lower, upper))
     }

@@ -64,22 +64,30 @@ pub struct Loaded {
 impl Loaded {
     /// Task selection to use when the user gives none: the file's, then the model's, then "all".
     pub fn default_task(&self) -> &str {
-        self.task.as_deref().or(self.model.default_task()).unwrap_or("all")
+        self.task
+            .as_deref()
+            .or(self.model.default_task())
+            .unwrap_or("all")
     }
 }
 
 /// Read and validate a mechanism file.
 pub fn load_mechanism(path: impl AsRef<Path>) -> Result<Loaded, MechanismError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|source| MechanismError::Io { file: path.to_path_buf(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| MechanismError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
     load_mechanism_str(&text, path)
 }
 
 /// Parse a mechanism file's text; `path` names it in errors and anchors relative paths.
 pub fn load_mechanism_str(text: &str, path: impl AsRef<Path>) -> Result<Loaded, MechanismError> {
     let ctx = Ctx::new(path.as_ref());
-    let file: MechanismFile =
-        toml::from_str(text).map_err(|e| MechanismError::Parse { file: ctx.file.clone(), message: e.to_string() })?;
+    let file: MechanismFile = toml::from_str(text).map_err(|e| MechanismError::Parse {
+        file: ctx.file.clone(),
+        message: e.to_string(),
+    })?;
     let present: Vec<&str> = [
         ("serial", file.serial.is_some()),
         ("urdf", file.urdf.is_some()),
@@ -107,7 +115,17 @@ pub fn load_mechanism_str(text: &str, path: impl AsRef<Path>) -> Result<Loaded, 
     } else if let Some(s) = &file.parallel {
         Model::Parallel(s.build(name, &ctx)?)
     } else {
-        Model::Direct(file.direct.as_ref().expect("one table present").build(name, &ctx)?)
+        Model::Direct(
+            file.direct
+                .as_ref()
+                .expect("one table present")
+                .build(name, &ctx)?,
+        )
     };
-    Ok(Loaded { name: file.name, source: file.source, task: file.task, model })
+    Ok(Loaded {
+        name: file.name,
+        source: file.source,
+        task: file.task,
+        model,
+    })
 }

@@ -101,7 +101,14 @@ pub struct Data {
 }
 
 impl Data {
-    pub fn new(n: usize, c: usize, n_active_inverse: usize, t_inverse: usize, n_pos: usize, n_frames: usize) -> Self {
+    pub fn new(
+        n: usize,
+        c: usize,
+        n_active_inverse: usize,
+        t_inverse: usize,
+        n_pos: usize,
+        n_frames: usize,
+    ) -> Self {
         Self {
             jt: Mat::zeros(6, n),
             jc: Mat::zeros(c, n),
@@ -157,11 +164,17 @@ pub enum ConfigError {
 /// Shared check used by every model's `compute`.
 pub(crate) fn check_config(q: &[f64], cols: &[ConfigColumn]) -> Result<(), ConfigError> {
     if q.len() != cols.len() {
-        return Err(ConfigError::Arity { expected: cols.len(), got: q.len() });
+        return Err(ConfigError::Arity {
+            expected: cols.len(),
+            got: q.len(),
+        });
     }
     for (v, c) in q.iter().zip(cols) {
         if !v.is_finite() {
-            return Err(ConfigError::NonFinite { column: c.name.clone(), value: *v });
+            return Err(ConfigError::NonFinite {
+                column: c.name.clone(),
+                value: *v,
+            });
         }
     }
     Ok(())

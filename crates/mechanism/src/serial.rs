@@ -8,7 +8,8 @@ use serde::Deserialize;
 use crate::error::{Ctx, MechanismError};
 use crate::spatial::pose;
 use crate::{
-    check_config, ConfigColumn, ConfigError, CoordKind, Coordinate, Data, Mechanism, PositionLimit, Structure, Unit,
+    check_config, ConfigColumn, ConfigError, CoordKind, Coordinate, Data, Mechanism, PositionLimit,
+    Structure, Unit,
 };
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
@@ -173,8 +174,12 @@ impl Limits {
             (Some(l), Some(u)) => {
                 ctx.interval(format!("{field}.lower/upper"), l, u)?;
             }
-            (Some(v), None) => return Err(ctx.field(format!("{field}.upper"), v, "`lower` given without `upper`")),
-            (None, Some(v)) => return Err(ctx.field(format!("{field}.lower"), v, "`upper` given without `lower`")),
+            (Some(v), None) => {
+                return Err(ctx.field(format!("{field}.upper"), v, "`lower` given without `upper`"))
+            }
+            (None, Some(v)) => {
+                return Err(ctx.field(format!("{field}.lower"), v, "`upper` given without `lower`"))
+            }
             (None, None) => {}
         }
         if let Some(v) = self.velocity {
@@ -188,24 +193,48 @@ impl Limits {
 }
 
 impl DhJointSpec {
-    pub fn build(&self, convention: Convention, index: usize, field: &str, ctx: &Ctx) -> Result<ChainJoint, MechanismError> {
-        for (k, v) in [("a", self.a), ("d", self.d), ("alpha", self.alpha), ("theta", self.theta), ("offset", self.offset)] {
+    pub fn build(
+        &self,
+        convention: Convention,
+        index: usize,
+        field: &str,
+        ctx: &Ctx,
+    ) -> Result<ChainJoint, MechanismError> {
+        for (k, v) in [
+            ("a", self.a),
+            ("d", self.d),
+            ("alpha", self.alpha),
+            ("theta", self.theta),
+            ("offset", self.offset),
+        ] {
             ctx.finite(format!("{field}.{k}"), v)?;
         }
-        let lim = Limits { lower: self.lower, upper: self.upper, velocity: self.velocity, effort: self.effort }
-            .check(field, ctx)?;
+        let lim = Limits {
+            lower: self.lower,
+            upper: self.upper,
+            velocity: self.velocity,
+            effort: self.effort,
+        }
+        .check(field, ctx)?;
         let tz = |d: f64| DAffine3::from_translation(DVec3::new(0.0, 0.0, d));
         let tx = DAffine3::from_translation(DVec3::new(self.a, 0.0, 0.0));
         let rx = DAffine3::from_rotation_x(self.alpha);
         let rz = DAffine3::from_rotation_z(self.theta);
         let (pre, post, offset) = match (convention, self.kind) {
-            (Convention::Dh, JointKind::Revolute) => (DAffine3::IDENTITY, tz(self.d) * tx * rx, self.offset),
+            (Convention::Dh, JointKind::Revolute) => {
+                (DAffine3::IDENTITY, tz(self.d) * tx * rx, self.offset)
+            }
             (Convention::Dh, JointKind::Prismatic) => (rz, tx * rx, self.d + self.offset),
             (Convention::Mdh, JointKind::Revolute) => (rx * tx, tz(self.d), self.offset),
-            (Convention::Mdh, JointKind::Prismatic) => (rx * tx * rz, DAffine3::IDENTITY, self.d + self.offset),
+            (Convention::Mdh, JointKind::Prismatic) => {
+                (rx * tx * rz, DAffine3::IDENTITY, self.d + self.offset)
+            }
         };
         Ok(ChainJoint {
-            name: self.name.clone().unwrap_or_else(|| format!("q{}", index + 1)),
+            name: self
+                .name
+                .clone()
+                .unwrap_or_else(|| format!("q{}", index + 1)),
             kind: self.kind,
             pre,
             axis: DVec3::Z,
@@ -252,7 +281,11 @@ pub(crate) fn dh_chain(
     ctx: &Ctx,
 ) -> Result<Chain, MechanismError> {
     if joints.is_empty() {
-        return Err(ctx.field(format!("{field}.joints"), "[]", "a chain needs at least one joint"));
+        return Err(ctx.field(
+            format!("{field}.joints"),
+            "[]",
+            "a chain needs at least one joint",
+        ));
     }
     let joints = joints
         .iter()
@@ -260,15 +293,28 @@ pub(crate) fn dh_chain(
         .map(|(i, j)| j.build(convention, i, &format!("{field}.joints[{i}]"), ctx))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Chain {
-        base: base.map(|b| b.build(&format!("{field}.base"), ctx)).transpose()?.unwrap_or(DAffine3::IDENTITY),
+        base: base
+            .map(|b| b.build(&format!("{field}.base"), ctx))
+            .transpose()?
+            .unwrap_or(DAffine3::IDENTITY),
         joints,
-        tool: tool.map(|t| t.build(&format!("{field}.tool"), ctx)).transpose()?.unwrap_or(DAffine3::IDENTITY),
+        tool: tool
+            .map(|t| t.build(&format!("{field}.tool"), ctx))
+            .transpose()?
+            .unwrap_or(DAffine3::IDENTITY),
     })
 }
 
 impl SerialSpec {
     pub fn build(&self, name: &str, ctx: &Ctx) -> Result<SerialMechanism, MechanismError> {
-        let chain = dh_chain(self.convention, self.base.as_ref(), self.tool.as_ref(), &self.joints, "serial", ctx)?;
+        let chain = dh_chain(
+            self.convention,
+            self.base.as_ref(),
+            self.tool.as_ref(),
+            &self.joints,
+            "serial",
+            ctx,
+        )?;
         SerialMechanism::new(name, chain, self.jacobian_frame, "serial", ctx)
     }
 }
@@ -303,12 +349,25 @@ impl SerialMechanism {
         }
         let coords = chain_coordinates(&chain);
         let columns = chain_columns(&chain);
-        let limited: Vec<usize> = (0..chain.dof()).filter(|&i| chain.joints[i].lower.is_some()).collect();
+        let limited: Vec<usize> = (0..chain.dof())
+            .filter(|&i| chain.joints[i].lower.is_some())
+            .collect();
         let limits = limited
             .iter()
-            .map(|&i| PositionLimit { lower: chain.joints[i].lower.unwrap(), upper: chain.joints[i].upper.unwrap() })
+            .map(|&i| PositionLimit {
+                lower: chain.joints[i].lower.unwrap(),
+                upper: chain.joints[i].upper.unwrap(),
+            })
             .collect();
-        Ok(Self { name: name.to_string(), chain, frame, coords, columns, limits, limited })
+        Ok(Self {
+            name: name.to_string(),
+            chain,
+            frame,
+            coords,
+            columns,
+            limits,
+            limited,
+        })
     }
 
     pub fn chain(&self) -> &Chain {
@@ -381,13 +440,21 @@ impl Mechanism for SerialMechanism {
         &self.limits
     }
     fn new_data(&self) -> Data {
-        Data::new(self.chain.dof(), 0, 0, 0, self.limited.len(), self.chain.dof())
+        Data::new(
+            self.chain.dof(),
+            0,
+            0,
+            0,
+            self.limited.len(),
+            self.chain.dof(),
+        )
     }
     fn compute(&self, q: &[f64], data: &mut Data) -> Result<(), ConfigError> {
         check_config(q, &self.columns)?;
         let tool = self.chain.forward(q, &mut data.frames);
         data.task_pose = tool;
-        self.chain.jacobian(&data.frames, tool.translation, data.jt.as_mut());
+        self.chain
+            .jacobian(&data.frames, tool.translation, data.jt.as_mut());
         if self.frame == JacobianFrame::Tool {
             rotate_rows(tool.matrix3, data.jt.as_mut());
         }

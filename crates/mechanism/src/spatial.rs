@@ -37,7 +37,11 @@ pub fn skew(a: DVec3) -> DMat3 {
 pub fn rotation_log(r: DMat3) -> DVec3 {
     let q = glam::DQuat::from_mat3(&r);
     let (axis, angle) = q.to_axis_angle();
-    let angle = if angle > std::f64::consts::PI { angle - 2.0 * std::f64::consts::PI } else { angle };
+    let angle = if angle > std::f64::consts::PI {
+        angle - 2.0 * std::f64::consts::PI
+    } else {
+        angle
+    };
     axis * angle
 }
 

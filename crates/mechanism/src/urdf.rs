@@ -8,7 +8,9 @@ use glam::{DAffine3, DVec3};
 use serde::Deserialize;
 
 use crate::error::{Ctx, MechanismError};
-use crate::serial::{Chain, ChainJoint, JacobianFrame, JointKind, Limits, PoseSpec, SerialMechanism};
+use crate::serial::{
+    Chain, ChainJoint, JacobianFrame, JointKind, Limits, PoseSpec, SerialMechanism,
+};
 use crate::spatial::pose;
 
 /// `[urdf]` table: a serial arm read from a URDF file.
@@ -31,12 +33,26 @@ impl UrdfSpec {
     pub fn build(&self, name: &str, ctx: &Ctx) -> Result<SerialMechanism, MechanismError> {
         let dir = ctx.file.parent().map(Path::to_path_buf).unwrap_or_default();
         let path: PathBuf = dir.join(&self.file);
-        let err = |message: String| MechanismError::Urdf { file: path.clone(), message };
-        let text = std::fs::read_to_string(&path).map_err(|source| MechanismError::Io { file: path.clone(), source })?;
+        let err = |message: String| MechanismError::Urdf {
+            file: path.clone(),
+            message,
+        };
+        let text = std::fs::read_to_string(&path).map_err(|source| MechanismError::Io {
+            file: path.clone(),
+            source,
+        })?;
         let robot = urdf_rs::read_from_string(&text).map_err(|e| err(e.to_string()))?;
-        let by_child: HashMap<&str, &urdf_rs::Joint> = robot.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+        let by_child: HashMap<&str, &urdf_rs::Joint> = robot
+            .joints
+            .iter()
+            .map(|j| (j.child.link.as_str(), j))
+            .collect();
         if !robot.links.iter().any(|l| l.name == self.tip_link) {
-            return Err(ctx.field("urdf.tip_link", &self.tip_link, format!("no such link in {}", path.display())));
+            return Err(ctx.field(
+                "urdf.tip_link",
+                &self.tip_link,
+                format!("no such link in {}", path.display()),
+            ));
         }
         // Walk tip → base, then reverse.
         let mut path_joints = Vec::new();
@@ -72,16 +88,25 @@ impl UrdfSpec {
             }
             let kind = match j.joint_type {
                 urdf_rs::JointType::Fixed => {
-                    pending = pending * origin;
+                    pending *= origin;
                     continue;
                 }
-                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => JointKind::Revolute,
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                    JointKind::Revolute
+                }
                 urdf_rs::JointType::Prismatic => JointKind::Prismatic,
-                ref other => return Err(err(format!("{field}: joint type {other:?} is not supported in a serial chain"))),
+                ref other => {
+                    return Err(err(format!(
+                        "{field}: joint type {other:?} is not supported in a serial chain"
+                    )))
+                }
             };
             let axis = DVec3::from_array(j.axis.xyz.0);
             if !axis.is_finite() || axis.length() < 1e-12 {
-                return Err(err(format!("{field}: axis {:?} is not a usable direction", j.axis.xyz.0)));
+                return Err(err(format!(
+                    "{field}: axis {:?} is not a usable direction",
+                    j.axis.xyz.0
+                )));
             }
             let l = &j.limit;
             let has_pos = j.joint_type != urdf_rs::JointType::Continuous
@@ -89,7 +114,10 @@ impl UrdfSpec {
                 && l.upper.is_finite()
                 && l.lower != l.upper;
             if j.joint_type != urdf_rs::JointType::Continuous && l.lower > l.upper {
-                return Err(err(format!("{field}: limit lower {} is above upper {}", l.lower, l.upper)));
+                return Err(err(format!(
+                    "{field}: limit lower {} is above upper {}",
+                    l.lower, l.upper
+                )));
             }
             let pos_or = |v: f64| (v.is_finite() && v > 0.0).then_some(v);
             let lim = Limits {
@@ -115,13 +143,28 @@ impl UrdfSpec {
             pending = DAffine3::IDENTITY;
         }
         if joints.is_empty() {
-            return Err(ctx.field("urdf.tip_link", &self.tip_link, "the chain to this link has no moving joint"));
+            return Err(ctx.field(
+                "urdf.tip_link",
+                &self.tip_link,
+                "the chain to this link has no moving joint",
+            ));
         }
         let tool = match &self.tool {
             Some(t) => pending * t.build("urdf.tool", ctx)?,
             None => pending,
         };
-        let base = self.base.as_ref().map(|b| b.build("urdf.base", ctx)).transpose()?.unwrap_or(DAffine3::IDENTITY);
-        SerialMechanism::new(name, Chain { base, joints, tool }, self.jacobian_frame, "urdf", ctx)
+        let base = self
+            .base
+            .as_ref()
+            .map(|b| b.build("urdf.base", ctx))
+            .transpose()?
+            .unwrap_or(DAffine3::IDENTITY);
+        SerialMechanism::new(
+            name,
+            Chain { base, joints, tool },
+            self.jacobian_frame,
+            "urdf",
+            ctx,
+        )
     }
 }

@@ -4,20 +4,20 @@
 use std::path::PathBuf;
 
 use glam::{DAffine3, DVec3};
-use wsmap_mechanism::spatial::rotation_log;
 use wsmap_mechanism::closed::Attachment;
+use wsmap_mechanism::spatial::rotation_log;
 use wsmap_mechanism::{load_mechanism, Mechanism, Model, Structure};
 
 struct Rng(u64);
 impl Rng {
-    fn next(&mut self) -> f64 {
+    fn uniform(&mut self) -> f64 {
         self.0 ^= self.0 << 13;
         self.0 ^= self.0 >> 7;
         self.0 ^= self.0 << 17;
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
     fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
+        lo + (hi - lo) * self.uniform()
     }
 }
 
@@ -31,10 +31,17 @@ fn robots() -> Vec<(String, Model)> {
         let p = entry.unwrap().path();
         if p.extension().is_some_and(|e| e == "toml") {
             let loaded = load_mechanism(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-            out.push((p.file_name().unwrap().to_string_lossy().into_owned(), loaded.model));
+            out.push((
+                p.file_name().unwrap().to_string_lossy().into_owned(),
+                loaded.model,
+            ));
         }
     }
-    assert!(out.len() >= 10, "expected the shipped robots, found {}", out.len());
+    assert!(
+        out.len() >= 10,
+        "expected the shipped robots, found {}",
+        out.len()
+    );
     out
 }
 
@@ -74,7 +81,10 @@ fn serial_jacobians_match_finite_differences() {
                 let fd = fd_twist(arm.chain().tool_pose(&qm), arm.chain().tool_pose(&qp), h);
                 for (r, fd_r) in fd.iter().enumerate() {
                     let got = data.jt[(r, j)];
-                    assert!((got - fd_r).abs() < 1e-7, "{name}: J[{r},{j}] = {got}, finite difference {fd_r} at {q:?}");
+                    assert!(
+                        (got - fd_r).abs() < 1e-7,
+                        "{name}: J[{r},{j}] = {got}, finite difference {fd_r} at {q:?}"
+                    );
                 }
             }
             checked += 1;
@@ -93,7 +103,9 @@ fn closed_chain_constraints_vanish_on_rigid_body_motion() {
     let h = 1e-6;
     let mut checked = 0;
     for (name, model) in robots() {
-        let Model::Closed(mech) = &model else { continue };
+        let Model::Closed(mech) = &model else {
+            continue;
+        };
         let n = mech.coordinates().len();
         let body = n - 6;
         let mut data = mech.new_data();
@@ -103,19 +115,28 @@ fn closed_chain_constraints_vanish_on_rigid_body_motion() {
             let o = data.task_pose.translation;
             for r in 0..6 {
                 for c in 0..n {
-                    assert_eq!(data.jt[(r, c)], if c == body + r { 1.0 } else { 0.0 }, "{name}: J_T[{r},{c}]");
+                    assert_eq!(
+                        data.jt[(r, c)],
+                        if c == body + r { 1.0 } else { 0.0 },
+                        "{name}: J_T[{r},{c}]"
+                    );
                 }
             }
             for view in mech.chains() {
                 let mut qdot = vec![0.0; n];
-                let (mut qp, mut qm) = (q[view.cols.clone()].to_vec(), q[view.cols.clone()].to_vec());
+                let (mut qp, mut qm) =
+                    (q[view.cols.clone()].to_vec(), q[view.cols.clone()].to_vec());
                 for (k, c) in view.cols.clone().enumerate() {
                     qdot[c] = rng.range(-1.0, 1.0);
                     qp[k] += h * qdot[c];
                     qm[k] -= h * qdot[c];
                 }
                 let tip = view.chain.tool_pose(&q[view.cols.clone()]);
-                let t = fd_twist(view.chain.tool_pose(&qm), view.chain.tool_pose(&qp), 1.0 * h);
+                let t = fd_twist(
+                    view.chain.tool_pose(&qm),
+                    view.chain.tool_pose(&qp),
+                    1.0 * h,
+                );
                 let (v, w) = (DVec3::new(t[0], t[1], t[2]), DVec3::new(t[3], t[4], t[5]));
                 let vo = v + w.cross(o - tip.translation);
                 for (k, x) in [vo.x, vo.y, vo.z, w.x, w.y, w.z].into_iter().enumerate() {
@@ -123,7 +144,10 @@ fn closed_chain_constraints_vanish_on_rigid_body_motion() {
                 }
                 for r in view.rows.clone() {
                     let res: f64 = (0..n).map(|c| data.jc[(r, c)] * qdot[c]).sum();
-                    assert!(res.abs() < 1e-7, "{name}: rigid follower violates J_c row {r}: {res}");
+                    assert!(
+                        res.abs() < 1e-7,
+                        "{name}: rigid follower violates J_c row {r}: {res}"
+                    );
                 }
                 // Pure rotation about the contact point, joints still.
                 let w2 = DVec3::new(0.3, -0.5, 0.8);
@@ -132,12 +156,21 @@ fn closed_chain_constraints_vanish_on_rigid_body_motion() {
                 for (k, x) in [v2.x, v2.y, v2.z, w2.x, w2.y, w2.z].into_iter().enumerate() {
                     qd2[body + k] = x;
                 }
-                let res: Vec<f64> =
-                    view.rows.clone().map(|r| (0..n).map(|c| data.jc[(r, c)] * qd2[c]).sum()).collect();
+                let res: Vec<f64> = view
+                    .rows
+                    .clone()
+                    .map(|r| (0..n).map(|c| data.jc[(r, c)] * qd2[c]).sum())
+                    .collect();
                 let lin_ok = res.iter().take(3.min(res.len())).all(|x| x.abs() < 1e-12);
                 match view.attachment {
-                    Attachment::Rigid => assert!(res.iter().any(|x| x.abs() > 1e-3), "{name}: rigid rows ignore rotation"),
-                    _ => assert!(lin_ok, "{name}: point contact rows resist rotation about the contact: {res:?}"),
+                    Attachment::Rigid => assert!(
+                        res.iter().any(|x| x.abs() > 1e-3),
+                        "{name}: rigid rows ignore rotation"
+                    ),
+                    _ => assert!(
+                        lin_ok,
+                        "{name}: point contact rows resist rotation about the contact: {res:?}"
+                    ),
                 }
                 checked += 1;
             }
@@ -152,9 +185,16 @@ fn inverse_jacobians_match_finite_differences_of_leg_lengths() {
     let h = 1e-6;
     let mut checked = 0;
     for (name, model) in robots() {
-        let Structure::Inverse { twist_rows } = model.structure() else { continue };
-        let Model::Parallel(par) = &model else { continue };
-        let home: Vec<f64> = par.home().map(|h| h.to_vec()).unwrap_or_else(|| vec![0.0; model.config_columns().len()]);
+        let Structure::Inverse { twist_rows } = model.structure() else {
+            continue;
+        };
+        let Model::Parallel(par) = &model else {
+            continue;
+        };
+        let home: Vec<f64> = par
+            .home()
+            .map(|h| h.to_vec())
+            .unwrap_or_else(|| vec![0.0; model.config_columns().len()]);
         let mut data = model.new_data();
         let (mut dp, mut dm) = (model.new_data(), model.new_data());
         for _ in 0..20 {
@@ -162,14 +202,20 @@ fn inverse_jacobians_match_finite_differences_of_leg_lengths() {
             let q: Vec<f64> = home.iter().map(|x| x + rng.range(-0.05, 0.05)).collect();
             model.compute(&q, &mut data).unwrap();
             let pose = data.task_pose;
-            let tw: Vec<f64> = (0..twist_rows.len()).map(|_| rng.range(-1.0, 1.0)).collect();
+            let tw: Vec<f64> = (0..twist_rows.len())
+                .map(|_| rng.range(-1.0, 1.0))
+                .collect();
             let mut full = [0.0; 6];
             for (k, &r) in twist_rows.iter().enumerate() {
                 full[r] = tw[k];
             }
-            let (v, w) = (DVec3::new(full[0], full[1], full[2]), DVec3::new(full[3], full[4], full[5]));
+            let (v, w) = (
+                DVec3::new(full[0], full[1], full[2]),
+                DVec3::new(full[3], full[4], full[5]),
+            );
             let moved = |s: f64| {
-                let r = glam::DMat3::from_axis_angle(w.normalize(), s * h * w.length()) * pose.matrix3;
+                let r =
+                    glam::DMat3::from_axis_angle(w.normalize(), s * h * w.length()) * pose.matrix3;
                 let t = pose.translation + s * h * v;
                 pose_to_q(&q, r, t)
             };
@@ -178,12 +224,18 @@ fn inverse_jacobians_match_finite_differences_of_leg_lengths() {
             for i in 0..data.jinv.nrows() {
                 let fd = (dp.joint_positions[i] - dm.joint_positions[i]) / (2.0 * h);
                 let got: f64 = (0..tw.len()).map(|k| data.jinv[(i, k)] * tw[k]).sum();
-                assert!((got - fd).abs() < 1e-7, "{name}: leg {i} rate {got}, finite difference {fd}");
+                assert!(
+                    (got - fd).abs() < 1e-7,
+                    "{name}: leg {i} rate {got}, finite difference {fd}"
+                );
             }
             checked += 1;
         }
     }
-    assert!(checked >= 40, "expected hexapod and 3-RPR data files: {checked}");
+    assert!(
+        checked >= 40,
+        "expected hexapod and 3-RPR data files: {checked}"
+    );
 }
 
 /// Configuration row (x, y, z, roll, pitch, yaw) or planar (x, y, yaw) of pose (r, t).
@@ -202,7 +254,9 @@ fn pose_to_q(like: &[f64], r: glam::DMat3, t: DVec3) -> Vec<f64> {
 #[test]
 fn urdf_and_dh_ur5_agree() {
     let dh = load_mechanism(data_dir().join("ur5.toml")).unwrap().model;
-    let urdf = load_mechanism(data_dir().join("ur5_urdf.toml")).unwrap().model;
+    let urdf = load_mechanism(data_dir().join("ur5_urdf.toml"))
+        .unwrap()
+        .model;
     assert_eq!(dh.config_columns().len(), urdf.config_columns().len());
     let mut rng = Rng(99);
     let (mut a, mut b) = (dh.new_data(), urdf.new_data());
@@ -223,9 +277,16 @@ fn urdf_and_dh_ur5_agree() {
 #[test]
 fn tool_frame_jacobian_is_the_rotated_base_frame_jacobian() {
     let text = std::fs::read_to_string(data_dir().join("ur5.toml")).unwrap();
-    let tool = text.replace("convention = \"dh\"", "convention = \"dh\"\njacobian_frame = \"tool\"");
-    let base = wsmap_mechanism::load_mechanism_str(&text, "ur5.toml").unwrap().model;
-    let tool = wsmap_mechanism::load_mechanism_str(&tool, "ur5.toml").unwrap().model;
+    let tool = text.replace(
+        "convention = \"dh\"",
+        "convention = \"dh\"\njacobian_frame = \"tool\"",
+    );
+    let base = wsmap_mechanism::load_mechanism_str(&text, "ur5.toml")
+        .unwrap()
+        .model;
+    let tool = wsmap_mechanism::load_mechanism_str(&tool, "ur5.toml")
+        .unwrap()
+        .model;
     let q = [0.3, -1.1, 1.4, -0.2, 0.9, 0.4];
     let (mut a, mut b) = (base.new_data(), tool.new_data());
     base.compute(&q, &mut a).unwrap();

@@ -10,6 +10,11 @@ use crate::{MemStack, StackReq, SvdBackend, SvdError, Vectors};
 /// faer's bidiagonalisation + QR / divide-and-conquer SVD, always run sequentially (`Par::Seq`):
 /// wsmap parallelises over configurations with rayon, so nested parallelism would only add
 /// contention.
+///
+/// Calls allocate nothing, with one caveat outside our control: the first call on a thread that
+/// reaches faer's large-matmul kernel (private-gemm-x86; e.g. 36×42, not ≤ 12×12) lazily
+/// detects cache sizes and allocates that thread's packing buffer (a ~2×L3 virtual
+/// reservation). Warm each worker thread up once before timing or allocation-counting.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct FaerSvd;
 
@@ -153,8 +158,16 @@ impl SvdBackend for FaerSvd {
             ));
         }
 
+        // faer's Householder back-transformation assumes zeroed outputs (a full V of a wide
+        // matrix came back wrong when reused with stale contents), so clear them first.
         let mut u = u;
         let mut v = v;
+        if let Some(u) = u.as_mut() {
+            u.fill(0.0);
+        }
+        if let Some(v) = v.as_mut() {
+            v.fill(0.0);
+        }
         fsvd::svd(
             a,
             DiagMut::from_slice_mut(s),

@@ -393,3 +393,47 @@ fn workspace_covers_all_listed_shapes() {
     }
     assert_eq!(B.name(), "faer");
 }
+
+/// Outputs reused from an earlier call hold stale numbers; the result must not depend on them
+/// (regression: a full V of a wide matrix came back wrong from a non-zero output buffer).
+#[test]
+fn stale_output_buffers_do_not_leak_into_the_result() {
+    for (m, n) in [(6, 12), (12, 6), (3, 7), (6, 6), (30, 42)] {
+        let a = faer::Mat::from_fn(m, n, |i, j| {
+            ((i * 7 + j * 3) as f64).sin() + if i == j { 1.0 } else { 0.0 }
+        });
+        let k = m.min(n);
+        let mut s = vec![0.0; k];
+        let mut u = faer::Mat::<f64>::from_fn(m, m, |i, j| (i + 2 * j) as f64);
+        let mut v = faer::Mat::<f64>::from_fn(n, n, |i, j| (3 * i + j) as f64);
+        let mut ws = wsmap_svd::SvdWorkspace::for_backend(
+            &wsmap_svd::FaerSvd,
+            &[(m, n, wsmap_svd::Vectors::Full, wsmap_svd::Vectors::Full)],
+        );
+        use wsmap_svd::SvdBackend;
+        wsmap_svd::FaerSvd
+            .svd(
+                a.as_ref(),
+                &mut s,
+                Some(u.as_mut()),
+                Some(v.as_mut()),
+                ws.stack(),
+            )
+            .unwrap();
+        let eye_u = faer::Mat::<f64>::identity(m, m);
+        let eye_v = faer::Mat::<f64>::identity(n, n);
+        assert!(
+            (u.transpose() * &u - eye_u).norm_l2() < 1e-12,
+            "{m}x{n}: U not orthogonal"
+        );
+        assert!(
+            (v.transpose() * &v - eye_v).norm_l2() < 1e-12,
+            "{m}x{n}: V not orthogonal"
+        );
+        let us = faer::Mat::from_fn(m, n, |i, j| if j < k { u[(i, j)] * s[j] } else { 0.0 });
+        assert!(
+            (us * v.transpose() - &a).norm_l2() < 1e-12 * a.norm_l2(),
+            "{m}x{n}: bad reconstruction"
+        );
+    }
+}
