@@ -1,0 +1,1 @@
+//! MCAP writer (work in progress).

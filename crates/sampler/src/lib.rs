@@ -1,0 +1,1 @@
+//! Configuration samplers (work in progress).
