@@ -1,0 +1,287 @@
+//! `wsmap eval --mechanism FILE --configs CONFIGS.csv [--task …] [--out OUT.csv]`.
+
+use std::path::{Path, PathBuf};
+
+use clap::{Args, ValueEnum};
+use wsmap_analysis::{Analyzer, Evaluation, Settings, TaskSelection, Weighting};
+use wsmap_mechanism::{load_mechanism, Mechanism};
+use wsmap_svd::{FaerSvd, SvdBackend};
+
+use crate::output::{fmt_f64, Output};
+use crate::CliError;
+
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// Mechanism file (TOML; see docs/mechanism-format.md).
+    #[arg(long)]
+    pub mechanism: PathBuf,
+    /// Configurations, one per row, in the mechanism's column order (radians, metres).
+    #[arg(long)]
+    pub configs: PathBuf,
+    /// Task rows: all, trans, rot, planar, or a list like vx,vy,wz. Default: the mechanism
+    /// file's `task`, else all.
+    #[arg(long)]
+    pub task: Option<String>,
+    /// Write the results here (atomically) instead of standard output.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Characteristic length (m) multiplying the rotation rows, making all rows velocities.
+    #[arg(long)]
+    pub length: Option<f64>,
+    /// Weight the ellipsoids by joint limits.
+    #[arg(long, value_enum, default_value_t = WeightArg::None)]
+    pub weight: WeightArg,
+    /// SVD backend.
+    #[arg(long, default_value = "faer")]
+    pub svd: String,
+    /// Also print the principal axes (u{i}_{row} columns).
+    #[arg(long)]
+    pub axes: bool,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum WeightArg {
+    /// Unit balls in joint velocity and torque.
+    None,
+    /// Velocity ellipsoid from velocity limits (force ellipsoid unweighted).
+    Velocity,
+    /// Force ellipsoid from effort limits (velocity ellipsoid unweighted).
+    Effort,
+    /// Both.
+    Both,
+}
+
+impl WeightArg {
+    pub fn weighting(self) -> Weighting {
+        let (v, e) = match self {
+            WeightArg::None => (false, false),
+            WeightArg::Velocity => (true, false),
+            WeightArg::Effort => (false, true),
+            WeightArg::Both => (true, true),
+        };
+        Weighting {
+            velocity_limits: v,
+            effort_limits: e,
+        }
+    }
+}
+
+/// Pick an SVD backend by name.
+pub fn backend(name: &str) -> Result<&'static dyn SvdBackend, CliError> {
+    match name {
+        "faer" => Ok(&FaerSvd),
+        other => Err(CliError::Usage(format!(
+            "--svd {other}: unknown SVD backend (available: faer)"
+        ))),
+    }
+}
+
+/// Build the task selection from the flag or the file default.
+pub fn task_selection(
+    flag: Option<&str>,
+    default: &str,
+    length: Option<f64>,
+) -> Result<TaskSelection, CliError> {
+    let task = TaskSelection::parse(flag.unwrap_or(default))?;
+    Ok(match length {
+        Some(l) => task.with_characteristic_length(l)?,
+        None => task,
+    })
+}
+
+pub fn run(args: &EvalArgs) -> Result<(), CliError> {
+    let loaded = load_mechanism(&args.mechanism)?;
+    let model: &dyn Mechanism = &*loaded.model;
+    let task = task_selection(args.task.as_deref(), loaded.default_task(), args.length)?;
+    let mut settings = Settings::new(task);
+    settings.weighting = args.weight.weighting();
+    let analyzer = Analyzer::new(model, settings)?;
+    let svd = backend(&args.svd)?;
+    let text = std::fs::read_to_string(&args.configs).map_err(|e| CliError::Input {
+        file: args.configs.clone(),
+        message: format!("cannot read: {e}"),
+    })?;
+    let rows = read_configs(&text, &args.configs, model)?;
+
+    let mut out = Output::open(args.out.as_deref())?;
+    let path = out.path();
+    let werr = |source| CliError::Write {
+        path: path.clone(),
+        source,
+    };
+    let m = analyzer.task_dim();
+    let names = analyzer.settings().task.names();
+    writeln!(out.writer(), "{}", header(m, &names, args.axes)).map_err(werr)?;
+
+    let mut data = model.new_data();
+    let mut ws = analyzer.workspace(svd);
+    let mut line = String::new();
+    for (index, (lineno, q)) in rows.iter().enumerate() {
+        model.compute(q, &mut data).map_err(|e| CliError::Config {
+            file: args.configs.clone(),
+            line: *lineno,
+            message: e.to_string(),
+        })?;
+        let ev = analyzer
+            .evaluate(&data, &mut ws, svd)
+            .map_err(|e| CliError::Config {
+                file: args.configs.clone(),
+                line: *lineno,
+                message: e.to_string(),
+            })?;
+        line.clear();
+        format_row(&mut line, index, &ev, args.axes);
+        writeln!(out.writer(), "{line}").map_err(werr)?;
+    }
+    out.commit()?;
+    if let Some(p) = &args.out {
+        eprintln!(
+            "wsmap: wrote {} configurations to {}",
+            rows.len(),
+            p.display()
+        );
+    }
+    Ok(())
+}
+
+/// Output header; see docs/cli.md for the meaning of each column.
+pub fn header(m: usize, rows: &[&str], axes: bool) -> String {
+    let mut h = String::from("index,case,stable,manipulable,singular,singularity,rank");
+    for i in 1..=m {
+        h.push_str(&format!(",sigma_{i}"));
+    }
+    h.push_str(",yoshikawa,inv_condition,sigma_min,sigma_max,condition,isotropy,penalty,penalized");
+    for i in 1..=m {
+        h.push_str(&format!(",force_{i}"));
+    }
+    h.push_str(",unbounded,passive_motions,feasible_dim");
+    if axes {
+        for i in 1..=m {
+            for r in rows {
+                h.push_str(&format!(",u{i}_{r}"));
+            }
+        }
+    }
+    h
+}
+
+pub fn format_row(out: &mut String, index: usize, ev: &Evaluation, axes: bool) {
+    use std::fmt::Write as _;
+    let b = |x: bool| if x { 1 } else { 0 };
+    let kind = ev.singularity.map_or("none", |s| s.label());
+    let _ = write!(
+        out,
+        "{index},{},{},{},{},{kind},{}",
+        ev.case as u8,
+        b(ev.stable),
+        b(ev.manipulable),
+        b(ev.singular),
+        ev.rank
+    );
+    for s in ev.sigma() {
+        let _ = write!(out, ",{}", fmt_f64(*s));
+    }
+    let me = &ev.measures;
+    for x in [
+        me.yoshikawa,
+        me.inv_condition,
+        me.sigma_min,
+        me.sigma_max,
+        me.condition,
+        me.isotropy,
+        me.penalty,
+        me.penalized,
+    ] {
+        let _ = write!(out, ",{}", fmt_f64(x));
+    }
+    for f in &ev.force[..ev.m] {
+        let _ = write!(out, ",{}", fmt_f64(*f));
+    }
+    let _ = write!(
+        out,
+        ",{},{},{}",
+        ev.unbounded, ev.passive_motions, ev.feasible_dim
+    );
+    if axes {
+        for a in &ev.axes[..ev.m] {
+            for x in &a[..ev.m] {
+                let _ = write!(out, ",{}", fmt_f64(*x));
+            }
+        }
+    }
+}
+
+/// Parse CONFIGS.csv: comma-separated numbers in the model's column order; an optional first
+/// row of column names; blank lines and `#` lines skipped. Returns (line number, values).
+pub fn read_configs(
+    text: &str,
+    file: &Path,
+    model: &dyn Mechanism,
+) -> Result<Vec<(usize, Vec<f64>)>, CliError> {
+    let cols = model.config_columns();
+    let err = |line: usize, message: String| CliError::Input {
+        file: file.to_path_buf(),
+        message: format!("line {line}: {message}"),
+    };
+    let mut rows = Vec::new();
+    let mut first = true;
+    for (i, raw) in text.lines().enumerate() {
+        let lineno = i + 1;
+        let l = raw.trim();
+        if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        let cells: Vec<&str> = l.split(',').map(str::trim).collect();
+        if cells.len() != cols.len() {
+            let names: Vec<&str> = cols.iter().map(|c| c.name.as_str()).collect();
+            return Err(err(
+                lineno,
+                format!(
+                    "expected {} columns ({}), found {}",
+                    cols.len(),
+                    names.join(","),
+                    cells.len()
+                ),
+            ));
+        }
+        let is_header = first && cells.iter().any(|c| c.parse::<f64>().is_err());
+        first = false;
+        if is_header {
+            for (k, (cell, col)) in cells.iter().zip(cols).enumerate() {
+                if *cell != col.name {
+                    return Err(err(
+                        lineno,
+                        format!("header column {} is `{cell}`, expected `{}` (the mechanism's column order)", k + 1, col.name),
+                    ));
+                }
+            }
+            continue;
+        }
+        let mut q = Vec::with_capacity(cells.len());
+        for (k, cell) in cells.iter().enumerate() {
+            let v: f64 = cell.parse().map_err(|_| {
+                err(
+                    lineno,
+                    format!(
+                        "column {} (`{}`): `{cell}` is not a number",
+                        k + 1,
+                        cols[k].name
+                    ),
+                )
+            })?;
+            if !v.is_finite() {
+                return Err(err(
+                    lineno,
+                    format!(
+                        "column {} (`{}`): `{cell}` is not finite",
+                        k + 1,
+                        cols[k].name
+                    ),
+                ));
+            }
+            q.push(v);
+        }
+        rows.push((lineno, q));
+    }
+    Ok(rows)
+}

@@ -1,0 +1,99 @@
+//! Output files written under a temporary name and renamed on success, so an interrupted or
+//! failed run leaves the previous file or none, never half a file.
+
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use crate::CliError;
+
+/// Where results go: a file (atomically replaced) or standard output.
+pub enum Output {
+    File(AtomicFile),
+    Stdout(io::BufWriter<io::Stdout>),
+}
+
+impl Output {
+    pub fn open(path: Option<&Path>) -> Result<Self, CliError> {
+        Ok(match path {
+            Some(p) => Output::File(AtomicFile::create(p)?),
+            None => Output::Stdout(BufWriter::new(io::stdout())),
+        })
+    }
+
+    pub fn writer(&mut self) -> &mut dyn Write {
+        match self {
+            Output::File(f) => &mut f.out,
+            Output::Stdout(s) => s,
+        }
+    }
+
+    /// Flush and, for a file, move it into place.
+    pub fn commit(self) -> Result<(), CliError> {
+        match self {
+            Output::File(f) => f.commit(),
+            Output::Stdout(mut s) => s.flush().map_err(|source| CliError::Write {
+                path: "<stdout>".into(),
+                source,
+            }),
+        }
+    }
+
+    pub fn path(&self) -> PathBuf {
+        match self {
+            Output::File(f) => f.path.clone(),
+            Output::Stdout(_) => "<stdout>".into(),
+        }
+    }
+}
+
+pub struct AtomicFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    out: BufWriter<File>,
+    committed: bool,
+}
+
+impl AtomicFile {
+    pub fn create(path: &Path) -> Result<Self, CliError> {
+        let name = path
+            .file_name()
+            .ok_or_else(|| CliError::Usage(format!("{}: not a file path", path.display())))?;
+        let tmp = path.with_file_name(format!(".{}.tmp", name.to_string_lossy()));
+        let file = File::create(&tmp).map_err(|source| CliError::Write {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            tmp,
+            out: BufWriter::new(file),
+            committed: false,
+        })
+    }
+
+    pub fn commit(mut self) -> Result<(), CliError> {
+        let err = |source| CliError::Write {
+            path: self.path.clone(),
+            source,
+        };
+        self.out.flush().map_err(err)?;
+        self.out.get_ref().sync_all().map_err(err)?;
+        std::fs::rename(&self.tmp, &self.path).map_err(err)?;
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Shortest round-trip form of a float (`inf`, `NaN`, `1e-17`, `0.25`).
+pub fn fmt_f64(x: f64) -> String {
+    format!("{x:?}")
+}
