@@ -99,6 +99,9 @@ pub struct Settings {
     pub weighting: Weighting,
     /// Steepness k of the joint-limit penalty `1 − exp(−k Π (q−l)(u−q)/(u−l)²)` (Tsai).
     pub penalty_k: f64,
+    /// Compute the principal axes. Off, `axes`/`force_axes` stay zero and the final SVD
+    /// computes singular values only (cheaper: what maps of scalar measures need).
+    pub axes: bool,
 }
 
 impl Settings {
@@ -108,6 +111,7 @@ impl Settings {
             tolerances: Tolerances::default(),
             weighting: Weighting::default(),
             penalty_k: 100.0,
+            axes: true,
         }
     }
 }
@@ -421,7 +425,7 @@ impl Analyzer {
                 mm[(i, j)] = ws.jsel[(i, a)] / wj;
             }
         }
-        ws.ellipsoid_of_m(m, cols, 0, backend, out)?;
+        ws.ellipsoid_of_m(m, cols, 0, self.settings.axes, backend, out)?;
         out.case = Case::One;
         out.feasible_dim = self.n;
         Ok(())
@@ -611,7 +615,7 @@ impl Analyzer {
                 }
             }
         }
-        ws.ellipsoid_of_m(m, cols, d, backend, out)?;
+        ws.ellipsoid_of_m(m, cols, d, self.settings.axes, backend, out)?;
         for q in 0..d {
             out.sigma[q] = f64::INFINITY;
             for i in 0..m {

@@ -35,6 +35,7 @@ impl Workspace {
             shapes.push((na, k, Vectors::None, Vectors::Full));
             shapes.push((k, k, Vectors::None, Vectors::Full));
             shapes.push((m, k, Vectors::Thin, Vectors::None));
+            shapes.push((m, k, Vectors::None, Vectors::None));
         }
         Self {
             jsel: Mat::zeros(m, n),
@@ -60,20 +61,24 @@ impl Workspace {
         m: usize,
         cols: usize,
         d: usize,
+        axes: bool,
         backend: &dyn SvdBackend,
         out: &mut Ellipsoid,
     ) -> Result<(), AnalysisError> {
+        let u = if axes { Some(self.u_m.as_mut()) } else { None };
         backend.svd(
             self.mm.as_ref().submatrix(0, 0, m, cols),
             &mut self.s_m[..m],
-            Some(self.u_m.as_mut()),
+            u,
             None,
             self.stack.stack(),
         )?;
         for j in 0..m - d {
             out.sigma[d + j] = self.s_m[j];
-            for i in 0..m {
-                out.axes[d + j][i] = self.u_m[(i, j)];
+            if axes {
+                for i in 0..m {
+                    out.axes[d + j][i] = self.u_m[(i, j)];
+                }
             }
         }
         Ok(())

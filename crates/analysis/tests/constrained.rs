@@ -411,3 +411,40 @@ fn inverse_fast_path_matches_general_path_on_the_planar_3rpr() {
         }
     }
 }
+
+#[test]
+fn values_only_mode_gives_the_same_singular_values() {
+    let mut rng = Rng::new(5);
+    let hex = hexapod();
+    let home = hex.home().unwrap().to_vec();
+    let legs = hex.with_form(Form::Legs { no_spin: true });
+    let ur5 = load("ur5.toml");
+    let pinch = closed("two_finger_pinch.toml");
+    let cases: Vec<(&dyn Mechanism, Vec<f64>)> = vec![
+        (&legs, random_pose(&mut rng, &home)),
+        (&*ur5.model, random_q(&*ur5.model, &mut rng)),
+        (&pinch, vec![0.05, 0.7, -1.3, -0.02, 0.9, -1.5]),
+    ];
+    for (mech, q) in cases {
+        let mut settings = Settings::new(TaskSelection::parse("all").unwrap());
+        let full = Analyzer::new(mech, settings.clone()).unwrap();
+        settings.axes = false;
+        let lean = Analyzer::new(mech, settings).unwrap();
+        let data = computed(mech, &q);
+        let a = full
+            .evaluate(&data, &mut full.workspace(&FaerSvd), &FaerSvd)
+            .unwrap();
+        let b = lean
+            .evaluate(&data, &mut lean.workspace(&FaerSvd), &FaerSvd)
+            .unwrap();
+        assert_eq!(a.case, b.case);
+        assert_eq!(a.rank, b.rank);
+        for (x, y) in a.sigma().iter().zip(b.sigma()) {
+            assert!(x == y || rel_close(*x, *y, 1e-12), "{x} vs {y}");
+        }
+        assert_eq!(
+            a.measures.yoshikawa.is_finite(),
+            b.measures.yoshikawa.is_finite()
+        );
+    }
+}
