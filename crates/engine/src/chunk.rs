@@ -1,0 +1,175 @@
+//! Evaluation of one chunk of configurations into a reusable structure-of-arrays buffer.
+//! This is the hot loop: it must not allocate (see tests/no_alloc.rs).
+
+use wsmap_analysis::{Analyzer, Evaluation, Workspace};
+use wsmap_mechanism::{Data, Mechanism};
+use wsmap_sampler::Sampler;
+use wsmap_svd::SvdBackend;
+
+/// Per-configuration scalar measures stored in a chunk, in this order.
+pub const MEASURES: [&str; 8] = [
+    "yoshikawa",
+    "inv_condition",
+    "sigma_min",
+    "sigma_max",
+    "condition",
+    "isotropy",
+    "penalty",
+    "penalized",
+];
+
+/// Bits of [`ChunkBuf::flags`].
+pub mod flag {
+    pub const VALID: u8 = 1;
+    pub const STABLE: u8 = 2;
+    pub const MANIPULABLE: u8 = 4;
+    pub const SINGULAR: u8 = 8;
+}
+
+/// Results of one chunk (sized once for `cap` configurations, reused).
+#[derive(Clone, Debug)]
+pub struct ChunkBuf {
+    pub seq: u64,
+    pub start: u64,
+    pub count: usize,
+    pub dim_q: usize,
+    pub m: usize,
+    pub q: Vec<f64>,
+    pub sigma: Vec<f64>,
+    /// count × MEASURES.len()
+    pub measures: Vec<f64>,
+    pub case: Vec<u8>,
+    pub flags: Vec<u8>,
+    /// 0 none, 1 I, 2 II, 3 III.
+    pub singularity: Vec<u8>,
+    /// Task-frame position (tool point, platform or object origin).
+    pub position: Vec<[f64; 3]>,
+    /// First configuration error in the chunk, if any: (index, message). Set rarely (the
+    /// message allocates; infeasible configurations are not the hot path).
+    pub first_error: Option<(u64, String)>,
+    pub errors: u64,
+}
+
+impl ChunkBuf {
+    pub fn new(cap: usize, dim_q: usize, m: usize) -> Self {
+        Self {
+            seq: 0,
+            start: 0,
+            count: 0,
+            dim_q,
+            m,
+            q: vec![0.0; cap * dim_q],
+            sigma: vec![0.0; cap * m],
+            measures: vec![0.0; cap * MEASURES.len()],
+            case: vec![0; cap],
+            flags: vec![0; cap],
+            singularity: vec![0; cap],
+            position: vec![[0.0; 3]; cap],
+            first_error: None,
+            errors: 0,
+        }
+    }
+
+    pub fn capacity(&self) -> usize {
+        self.case.len()
+    }
+
+    pub fn q(&self, i: usize) -> &[f64] {
+        &self.q[i * self.dim_q..(i + 1) * self.dim_q]
+    }
+    pub fn sigma(&self, i: usize) -> &[f64] {
+        &self.sigma[i * self.m..(i + 1) * self.m]
+    }
+    pub fn measure(&self, i: usize, k: usize) -> f64 {
+        self.measures[i * MEASURES.len() + k]
+    }
+}
+
+/// One worker's state: model data and analysis workspace, created once per thread.
+pub struct Worker<'a> {
+    pub model: &'a dyn Mechanism,
+    pub analyzer: &'a Analyzer,
+    pub svd: &'a dyn SvdBackend,
+    pub data: Data,
+    pub ws: Workspace,
+}
+
+impl<'a> Worker<'a> {
+    pub fn new(model: &'a dyn Mechanism, analyzer: &'a Analyzer, svd: &'a dyn SvdBackend) -> Self {
+        Self {
+            model,
+            analyzer,
+            svd,
+            data: model.new_data(),
+            ws: analyzer.workspace(svd),
+        }
+    }
+
+    /// Evaluate configurations `[start, start + count)` of `sampler` into `buf`.
+    pub fn run_chunk(
+        &mut self,
+        sampler: &Sampler,
+        seq: u64,
+        start: u64,
+        count: usize,
+        buf: &mut ChunkBuf,
+    ) {
+        debug_assert!(count <= buf.capacity());
+        buf.seq = seq;
+        buf.start = start;
+        buf.count = count;
+        buf.first_error = None;
+        buf.errors = 0;
+        let dq = buf.dim_q;
+        sampler.fill_chunk(start, count, &mut buf.q[..count * dq]);
+        for i in 0..count {
+            let q = &buf.q[i * dq..(i + 1) * dq];
+            let result = match self.model.compute(q, &mut self.data) {
+                Ok(()) => self
+                    .analyzer
+                    .evaluate(&self.data, &mut self.ws, self.svd)
+                    .map_err(|e| e.to_string()),
+                Err(e) => Err(e.to_string()),
+            };
+            match result {
+                Ok(ev) => store(buf, i, &ev, self.data.task_pose.translation.to_array()),
+                Err(msg) => {
+                    buf.flags[i] = 0;
+                    buf.case[i] = 0;
+                    buf.singularity[i] = 0;
+                    buf.sigma[i * buf.m..(i + 1) * buf.m].fill(f64::NAN);
+                    buf.measures[i * MEASURES.len()..(i + 1) * MEASURES.len()].fill(f64::NAN);
+                    buf.position[i] = [f64::NAN; 3];
+                    buf.errors += 1;
+                    if buf.first_error.is_none() {
+                        buf.first_error = Some((start + i as u64, msg));
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn store(buf: &mut ChunkBuf, i: usize, ev: &Evaluation, position: [f64; 3]) {
+    let m = buf.m;
+    buf.sigma[i * m..(i + 1) * m].copy_from_slice(ev.sigma());
+    let me = &ev.measures;
+    let vals = [
+        me.yoshikawa,
+        me.inv_condition,
+        me.sigma_min,
+        me.sigma_max,
+        me.condition,
+        me.isotropy,
+        me.penalty,
+        me.penalized,
+    ];
+    buf.measures[i * MEASURES.len()..(i + 1) * MEASURES.len()].copy_from_slice(&vals);
+    buf.case[i] = ev.case as u8;
+    buf.flags[i] = flag::VALID
+        | if ev.stable { flag::STABLE } else { 0 }
+        | if ev.manipulable { flag::MANIPULABLE } else { 0 }
+        | if ev.singular { flag::SINGULAR } else { 0 };
+    buf.singularity[i] = ev.singularity.map_or(0, |s| s as u8 + 1);
+    buf.position[i] = position;
+}

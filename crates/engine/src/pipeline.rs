@@ -1,0 +1,165 @@
+//! Parallel evaluation in chunks with an ordered consumer.
+//!
+//! Workers (a rayon pool, one [`Worker`] per thread, created once) claim chunk numbers from an
+//! atomic counter and fill recycled [`ChunkBuf`]s; the calling thread receives them, puts them
+//! back in order and hands each to `consume`. A fixed pool of buffers bounds memory (and gives
+//! back-pressure): a worker claims a chunk only after it holds a free buffer, so the chunk the
+//! consumer waits for is always being computed and the pipeline cannot deadlock.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{mpsc, Mutex};
+
+use wsmap_analysis::Analyzer;
+use wsmap_mechanism::Mechanism;
+use wsmap_sampler::Sampler;
+use wsmap_svd::SvdBackend;
+
+use crate::chunk::{ChunkBuf, Worker};
+
+/// How a run is cut up.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// Configuration indices to evaluate (a shard, or everything).
+    pub range: Range<u64>,
+    pub chunk_size: usize,
+    pub threads: usize,
+    /// Buffers in flight (≥ threads + 1).
+    pub buffers: usize,
+}
+
+impl Plan {
+    pub fn new(range: Range<u64>, chunk_size: usize, threads: usize) -> Self {
+        let threads = threads.max(1);
+        Self {
+            range,
+            chunk_size: chunk_size.max(1),
+            threads,
+            buffers: 4 * threads,
+        }
+    }
+
+    pub fn chunks(&self) -> u64 {
+        let len = self.range.end - self.range.start;
+        len.div_ceil(self.chunk_size as u64)
+    }
+
+    fn chunk(&self, seq: u64) -> (u64, usize) {
+        let start = self.range.start + seq * self.chunk_size as u64;
+        let count = (self.range.end - start).min(self.chunk_size as u64) as usize;
+        (start, count)
+    }
+}
+
+/// Outcome of [`run`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Progress {
+    /// Chunks consumed, in order: the run covered `[range.start, range.start + covered)`.
+    pub chunks: u64,
+    pub covered: u64,
+    /// False when stopped early (`stop` set) or by a consumer error.
+    pub complete: bool,
+}
+
+/// Evaluate `plan.range` of `sampler`, calling `consume` for each chunk in index order.
+/// Setting `stop` ends the run after the chunks already claimed; `consume`'s first error ends
+/// it too and is returned.
+#[allow(clippy::too_many_arguments)]
+pub fn run<E>(
+    model: &dyn Mechanism,
+    analyzer: &Analyzer,
+    svd: &dyn SvdBackend,
+    sampler: &Sampler,
+    plan: &Plan,
+    stop: &AtomicBool,
+    mut consume: impl FnMut(&ChunkBuf) -> Result<(), E>,
+) -> Result<Progress, E> {
+    let n_chunks = plan.chunks();
+    let dim_q = sampler.dim();
+    let m = analyzer.task_dim();
+    let (free_tx, free_rx) = mpsc::channel::<ChunkBuf>();
+    for _ in 0..plan.buffers.max(plan.threads + 1) {
+        free_tx
+            .send(ChunkBuf::new(plan.chunk_size, dim_q, m))
+            .expect("receiver alive");
+    }
+    let free_rx = Mutex::new(free_rx);
+    let (done_tx, done_rx) = mpsc::channel::<ChunkBuf>();
+    let next = AtomicU64::new(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(plan.threads)
+        .thread_name(|i| format!("wsmap-worker-{i}"))
+        .build()
+        .expect("thread pool");
+
+    let mut progress = Progress {
+        chunks: 0,
+        covered: 0,
+        complete: false,
+    };
+    let mut failure = None;
+    std::thread::scope(|scope| {
+        let (free_rx, next) = (&free_rx, &next);
+        let done_tx_workers = done_tx.clone();
+        scope.spawn(move || {
+            pool.scope(|ps| {
+                for _ in 0..plan.threads {
+                    let done_tx = done_tx_workers.clone();
+                    ps.spawn(move |_| {
+                        let mut worker = Worker::new(model, analyzer, svd);
+                        loop {
+                            if stop.load(Ordering::Relaxed) {
+                                break;
+                            }
+                            let Ok(mut buf) = free_rx.lock().expect("no poisoned lock").recv()
+                            else {
+                                break;
+                            };
+                            let seq = next.fetch_add(1, Ordering::Relaxed);
+                            if seq >= n_chunks {
+                                break;
+                            }
+                            let (start, count) = plan.chunk(seq);
+                            worker.run_chunk(sampler, seq, start, count, &mut buf);
+                            if done_tx.send(buf).is_err() {
+                                break;
+                            }
+                        }
+                    });
+                }
+            });
+            drop(done_tx_workers);
+        });
+        drop(done_tx);
+
+        let mut pending: BTreeMap<u64, ChunkBuf> = BTreeMap::new();
+        let mut expected = 0u64;
+        while let Ok(buf) = done_rx.recv() {
+            pending.insert(buf.seq, buf);
+            while let Some(buf) = pending.remove(&expected) {
+                if failure.is_none() {
+                    match consume(&buf) {
+                        Ok(()) => {
+                            progress.chunks += 1;
+                            progress.covered += buf.count as u64;
+                        }
+                        Err(e) => {
+                            failure = Some(e);
+                            stop.store(true, Ordering::Relaxed);
+                        }
+                    }
+                }
+                expected += 1;
+                // The free channel outlives the workers: a send can only fail after they stop.
+                let _ = free_tx.send(buf);
+            }
+        }
+        drop(free_tx);
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    progress.complete = progress.chunks == n_chunks;
+    Ok(progress)
+}

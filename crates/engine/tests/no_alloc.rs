@@ -1,0 +1,86 @@
+//! The per-configuration hot loop does not allocate: a counting global allocator sees no
+//! allocation while a warmed-up worker evaluates chunks, for serial, parallel and grasp models.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use wsmap_analysis::{Analyzer, Settings, TaskSelection};
+use wsmap_engine::{ChunkBuf, Worker};
+use wsmap_mechanism::{load_mechanism, Mechanism};
+use wsmap_sampler::{Axis, Sampler, UniformRandom};
+use wsmap_svd::FaerSvd;
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+#[global_allocator]
+static A: Counting = Counting;
+
+fn check(file: &str, task: &str, axes: Vec<(f64, f64)>) {
+    let model = load_mechanism(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../data/robots")
+            .join(file),
+    )
+    .unwrap()
+    .model;
+    let m: &dyn Mechanism = &*model;
+    let an = Analyzer::new(m, Settings::new(TaskSelection::parse(task).unwrap())).unwrap();
+    let cols = m.config_columns();
+    let axes = cols
+        .iter()
+        .zip(axes)
+        .map(|(c, (lo, hi))| Axis::new(c.name.clone(), lo, hi))
+        .collect();
+    let s = Sampler::Random(UniformRandom::new(axes, 100_000, 3).unwrap());
+    let mut w = Worker::new(m, &an, &FaerSvd);
+    let mut buf = ChunkBuf::new(512, s.dim(), an.task_dim());
+    w.run_chunk(&s, 0, 0, 512, &mut buf); // warm-up: faer sizes its thread-local caches once
+    let before = ALLOCS.load(Ordering::Relaxed);
+    for k in 1..6 {
+        w.run_chunk(&s, k, k * 512, 512, &mut buf);
+    }
+    let after = ALLOCS.load(Ordering::Relaxed);
+    assert_eq!(buf.errors, 0, "{file}: {:?}", buf.first_error);
+    assert_eq!(
+        after - before,
+        0,
+        "{file}: {} allocations in 2560 configurations",
+        after - before
+    );
+}
+
+#[test]
+fn hot_loop_does_not_allocate() {
+    check("ur5.toml", "all", vec![(-3.0, 3.0); 6]);
+    check("panda.toml", "trans", vec![(-1.0, 1.0); 7]);
+    let pose = vec![
+        (-0.05, 0.05),
+        (-0.05, 0.05),
+        (0.65, 0.75),
+        (-0.1, 0.1),
+        (-0.1, 0.1),
+        (-0.3, 0.3),
+    ];
+    check("hexapod.toml", "all", pose.clone());
+    check(
+        "three_finger_grasp.toml",
+        "all",
+        (0..9)
+            .map(|i| [(-0.2, 0.2), (0.6, 1.0), (-1.6, -1.2)][i % 3])
+            .collect(),
+    );
+}

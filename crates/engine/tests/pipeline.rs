@@ -1,0 +1,150 @@
+//! The pipeline gives the same numbers for any thread count, chunk size or shard split.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use wsmap_analysis::{Analyzer, Settings, TaskSelection};
+use wsmap_engine::maps::Aggregate;
+use wsmap_engine::{pipeline, ChunkBuf, Plan};
+use wsmap_mechanism::{load_mechanism, Mechanism};
+use wsmap_sampler::{Axis, Sampler, Sobol};
+use wsmap_svd::FaerSvd;
+
+fn ur5() -> wsmap_mechanism::Model {
+    load_mechanism(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/robots/ur5.toml"))
+        .unwrap()
+        .model
+}
+
+fn sobol(model: &dyn Mechanism, n: u64) -> Sampler {
+    let axes = model
+        .config_columns()
+        .iter()
+        .map(|c| Axis::new(c.name.clone(), -3.0, 3.0))
+        .collect();
+    Sampler::Sobol(Sobol::new(axes, n, Some(7)).unwrap())
+}
+
+/// Every per-configuration number of a run, concatenated, plus its aggregate.
+fn run(model: &dyn Mechanism, sampler: &Sampler, plan: &Plan) -> (Vec<u64>, Aggregate) {
+    let an = Analyzer::new(model, Settings::new(TaskSelection::parse("all").unwrap())).unwrap();
+    let stop = AtomicBool::new(false);
+    let mut bits = Vec::new();
+    let mut agg = Aggregate::new(Some(0.1), 1000, 97, 50);
+    let progress = pipeline::run(
+        model,
+        &an,
+        &FaerSvd,
+        sampler,
+        plan,
+        &stop,
+        |c: &ChunkBuf| {
+            for i in 0..c.count {
+                bits.push(c.start + i as u64);
+                bits.extend(c.sigma(i).iter().map(|x| x.to_bits()));
+                bits.extend((0..8).map(|k| c.measure(i, k).to_bits()));
+                bits.push(c.flags[i] as u64);
+            }
+            agg.add_chunk(c);
+            Ok::<(), ()>(())
+        },
+    )
+    .unwrap();
+    assert!(progress.complete);
+    assert_eq!(progress.covered, plan.range.end - plan.range.start);
+    (bits, agg)
+}
+
+#[test]
+fn results_do_not_depend_on_threads_or_chunking() {
+    let model = ur5();
+    let n = 3000;
+    let s = sobol(&*model, n);
+    let (a, agg_a) = run(&*model, &s, &Plan::new(0..n, 256, 1));
+    let (b, agg_b) = run(&*model, &s, &Plan::new(0..n, 100, 2));
+    let (c, agg_c) = run(&*model, &s, &Plan::new(0..n, 7, 3));
+    assert_eq!(a, b);
+    assert_eq!(a, c);
+    assert_eq!(agg_a.totals, agg_b.totals);
+    assert_eq!(agg_a.totals, agg_c.totals);
+    assert_eq!(
+        agg_a.voxels.as_ref().unwrap().sorted(),
+        agg_c.voxels.as_ref().unwrap().sorted()
+    );
+    assert_eq!(agg_a.singular, agg_c.singular);
+    assert_eq!(agg_a.ellipsoids, agg_c.ellipsoids);
+    assert_eq!(agg_a.totals.evaluated, n);
+}
+
+#[test]
+fn shards_reproduce_the_full_run() {
+    let model = ur5();
+    let n = 1000;
+    let s = sobol(&*model, n);
+    let (full, _) = run(&*model, &s, &Plan::new(0..n, 64, 2));
+    let mut joined = Vec::new();
+    for k in 0..3 {
+        let r = wsmap_sampler::shard(n, k, 3);
+        joined.extend(run(&*model, &s, &Plan::new(r, 50, 2)).0);
+    }
+    assert_eq!(full, joined);
+}
+
+#[test]
+fn stopping_early_gives_a_contiguous_prefix() {
+    let model = ur5();
+    let n = 5000;
+    let s = sobol(&*model, n);
+    let an = Analyzer::new(&*model, Settings::new(TaskSelection::parse("all").unwrap())).unwrap();
+    let stop = AtomicBool::new(false);
+    let mut seen = Vec::new();
+    let progress = pipeline::run(
+        &*model,
+        &an,
+        &FaerSvd,
+        &s,
+        &Plan::new(0..n, 100, 2),
+        &stop,
+        |c: &ChunkBuf| {
+            seen.push(c.start);
+            if seen.len() == 5 {
+                stop.store(true, std::sync::atomic::Ordering::Relaxed);
+            }
+            Ok::<(), ()>(())
+        },
+    )
+    .unwrap();
+    assert!(!progress.complete);
+    assert!(progress.chunks >= 5);
+    assert_eq!(
+        seen,
+        (0..progress.chunks).map(|k| k * 100).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn a_consumer_error_stops_the_run_and_is_returned() {
+    let model = ur5();
+    let s = sobol(&*model, 2000);
+    let an = Analyzer::new(&*model, Settings::new(TaskSelection::parse("all").unwrap())).unwrap();
+    let stop = AtomicBool::new(false);
+    let mut calls = 0;
+    let r = pipeline::run(
+        &*model,
+        &an,
+        &FaerSvd,
+        &s,
+        &Plan::new(0..2000, 100, 2),
+        &stop,
+        |_c: &ChunkBuf| {
+            calls += 1;
+            if calls == 3 {
+                Err("disk full")
+            } else {
+                Ok(())
+            }
+        },
+    );
+    assert_eq!(r, Err("disk full"));
+    assert_eq!(calls, 3);
+}
