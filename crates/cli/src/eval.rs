@@ -19,7 +19,7 @@ pub struct EvalArgs {
     #[arg(long)]
     pub configs: PathBuf,
     /// Task rows: all, trans, rot, planar, or a list like vx,vy,wz. Default: the mechanism
-    /// file's `task`, else all.
+    /// file's `task`, else the model's (planar mechanisms: planar), else all.
     #[arg(long)]
     pub task: Option<String>,
     /// Write the results here (atomically) instead of standard output.
@@ -76,13 +76,21 @@ pub fn backend(name: &str) -> Result<&'static dyn SvdBackend, CliError> {
     }
 }
 
-/// Build the task selection from the flag or the file default.
+/// Build the task selection from the flag, else the mechanism's default (the file's `task`,
+/// else the model's).
 pub fn task_selection(
     flag: Option<&str>,
-    default: &str,
+    loaded: &wsmap_mechanism::Loaded,
+    file: &Path,
     length: Option<f64>,
 ) -> Result<TaskSelection, CliError> {
-    let task = TaskSelection::parse(flag.unwrap_or(default))?;
+    let task = match flag {
+        Some(t) => TaskSelection::parse(t)?,
+        None => TaskSelection::parse(loaded.default_task()).map_err(|e| CliError::Input {
+            file: file.to_path_buf(),
+            message: format!("field `task`: {e}"),
+        })?,
+    };
     Ok(match length {
         Some(l) => task.with_characteristic_length(l)?,
         None => task,
@@ -92,47 +100,44 @@ pub fn task_selection(
 pub fn run(args: &EvalArgs) -> Result<(), CliError> {
     let loaded = load_mechanism(&args.mechanism)?;
     let model: &dyn Mechanism = &*loaded.model;
-    let task = task_selection(args.task.as_deref(), loaded.default_task(), args.length)?;
+    let task = task_selection(args.task.as_deref(), &loaded, &args.mechanism, args.length)?;
     let mut settings = Settings::new(task);
     settings.weighting = args.weight.weighting();
     let analyzer = Analyzer::new(model, settings)?;
     let svd = backend(&args.svd)?;
-    let text = std::fs::read_to_string(&args.configs).map_err(|e| CliError::Input {
+    let csv = std::fs::read_to_string(&args.configs).map_err(|e| CliError::Input {
         file: args.configs.clone(),
         message: format!("cannot read: {e}"),
     })?;
-    let rows = read_configs(&text, &args.configs, model)?;
+    let rows = read_configs(&csv, &args.configs, model)?;
 
-    let mut out = Output::open(args.out.as_deref())?;
-    let path = out.path();
-    let werr = |source| CliError::Write {
-        path: path.clone(),
-        source,
-    };
+    // Evaluate everything first: a configuration that fails leaves no partial output.
     let m = analyzer.task_dim();
     let names = analyzer.settings().task.names();
-    writeln!(out.writer(), "{}", header(m, &names, args.axes)).map_err(werr)?;
-
+    let mut text = header(m, &names, args.axes);
+    text.push('\n');
     let mut data = model.new_data();
     let mut ws = analyzer.workspace(svd);
-    let mut line = String::new();
     for (index, (lineno, q)) in rows.iter().enumerate() {
-        model.compute(q, &mut data).map_err(|e| CliError::Config {
+        let fail = |message: String| CliError::Config {
             file: args.configs.clone(),
             line: *lineno,
-            message: e.to_string(),
-        })?;
+            message,
+        };
+        model
+            .compute(q, &mut data)
+            .map_err(|e| fail(e.to_string()))?;
         let ev = analyzer
             .evaluate(&data, &mut ws, svd)
-            .map_err(|e| CliError::Config {
-                file: args.configs.clone(),
-                line: *lineno,
-                message: e.to_string(),
-            })?;
-        line.clear();
-        format_row(&mut line, index, &ev, args.axes);
-        writeln!(out.writer(), "{line}").map_err(werr)?;
+            .map_err(|e| fail(e.to_string()))?;
+        format_row(&mut text, index, &ev, args.axes);
+        text.push('\n');
     }
+    let mut out = Output::open(args.out.as_deref())?;
+    let path = out.path();
+    out.writer()
+        .write_all(text.as_bytes())
+        .map_err(|source| CliError::Write { path, source })?;
     out.commit()?;
     if let Some(p) = &args.out {
         eprintln!(

@@ -324,3 +324,61 @@ fn unknown_task_and_backend_are_usage_errors() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("nope"));
 }
+
+#[test]
+fn a_failing_configuration_prints_no_partial_output() {
+    let dir = tmpdir("partial");
+    let p = dir.join("pose.csv");
+    // Second row: platform point 0 on base point 0 (zero-length leg).
+    let hex = wsmap_mechanism::load_mechanism(root().join("data/robots/hexapod.toml")).unwrap();
+    let wsmap_mechanism::Model::Parallel(par) = &hex.model else {
+        panic!()
+    };
+    let (b, pp) = (par.base_points()[0], par.platform_points()[0]);
+    std::fs::write(
+        &p,
+        format!(
+            "0,0,0.7,0,0,0\n{},{},{},0,0,0\n",
+            b.x - pp.x,
+            b.y - pp.y,
+            b.z - pp.z
+        ),
+    )
+    .unwrap();
+    let o = wsmap(&[
+        "eval",
+        "--mechanism",
+        "data/robots/hexapod.toml",
+        "--configs",
+        p.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        o.stdout.is_empty(),
+        "partial output: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+}
+
+#[test]
+fn a_bad_task_in_the_mechanism_file_names_the_file_and_field() {
+    let dir = tmpdir("filetask");
+    let text = std::fs::read_to_string(root().join("data/robots/planar_2r.toml"))
+        .unwrap()
+        .replace("task = \"vx,vy\"", "task = \"vx,vq\"");
+    let m = dir.join("m.toml");
+    std::fs::write(&m, text).unwrap();
+    let o = wsmap(&[
+        "eval",
+        "--mechanism",
+        m.to_str().unwrap(),
+        "--configs",
+        "data/configs/ur5.csv",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        err.contains("m.toml") && err.contains("task") && err.contains("vq"),
+        "{err}"
+    );
+}
