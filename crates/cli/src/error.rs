@@ -24,13 +24,21 @@ pub enum CliError {
     },
     #[error("{0}")]
     Usage(String),
+    #[error(transparent)]
+    Engine(wsmap_engine::EngineError),
+    #[error(transparent)]
+    Mcap(wsmap_mcap::Error),
+    #[error("interrupted: {0} holds the configurations evaluated so far (marked incomplete)")]
+    Interrupted(PathBuf),
 }
 
 impl CliError {
     /// 2 for bad input or usage, 1 for failures while running.
     pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::Write { .. } => 1,
+            CliError::Write { .. } | CliError::Mcap(_) => 1,
+            CliError::Engine(wsmap_engine::EngineError::Output(_)) => 1,
+            CliError::Interrupted(_) => 130,
             _ => 2,
         }
     }

@@ -6,7 +6,9 @@ use clap::{Parser, Subcommand};
 
 mod error;
 mod eval;
+mod inspect;
 mod output;
+mod run;
 
 pub use error::CliError;
 
@@ -25,12 +27,18 @@ struct Cli {
 enum Command {
     /// Evaluate the configurations listed in a CSV file and print one row of results per configuration.
     Eval(eval::EvalArgs),
+    /// Run a map job (or, without a job file, the built-in UR5 example) and write an MCAP file.
+    Run(run::RunArgs),
+    /// Print an MCAP file's summary, channels, message counts and the job it came from.
+    Inspect(inspect::InspectArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Eval(args) => eval::run(&args),
+        Command::Run(args) => run::run(&args),
+        Command::Inspect(args) => inspect::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

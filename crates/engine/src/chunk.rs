@@ -36,7 +36,7 @@ pub struct ChunkBuf {
     pub m: usize,
     pub q: Vec<f64>,
     pub sigma: Vec<f64>,
-    /// count × MEASURES.len()
+    /// Measure-major: measure k of configuration i at `k * capacity + i`.
     pub measures: Vec<f64>,
     pub case: Vec<u8>,
     pub flags: Vec<u8>,
@@ -81,7 +81,13 @@ impl ChunkBuf {
         &self.sigma[i * self.m..(i + 1) * self.m]
     }
     pub fn measure(&self, i: usize, k: usize) -> f64 {
-        self.measures[i * MEASURES.len() + k]
+        self.measures[k * self.capacity() + i]
+    }
+
+    /// Measure k of the chunk's configurations.
+    pub fn measure_column(&self, k: usize) -> &[f64] {
+        let cap = self.capacity();
+        &self.measures[k * cap..k * cap + self.count]
     }
 }
 
@@ -138,7 +144,10 @@ impl<'a> Worker<'a> {
                     buf.case[i] = 0;
                     buf.singularity[i] = 0;
                     buf.sigma[i * buf.m..(i + 1) * buf.m].fill(f64::NAN);
-                    buf.measures[i * MEASURES.len()..(i + 1) * MEASURES.len()].fill(f64::NAN);
+                    let cap = buf.capacity();
+                    for k in 0..MEASURES.len() {
+                        buf.measures[k * cap + i] = f64::NAN;
+                    }
                     buf.position[i] = [f64::NAN; 3];
                     buf.errors += 1;
                     if buf.first_error.is_none() {
@@ -164,7 +173,10 @@ fn store(buf: &mut ChunkBuf, i: usize, ev: &Evaluation, position: [f64; 3]) {
         me.penalty,
         me.penalized,
     ];
-    buf.measures[i * MEASURES.len()..(i + 1) * MEASURES.len()].copy_from_slice(&vals);
+    let cap = buf.capacity();
+    for (k, v) in vals.into_iter().enumerate() {
+        buf.measures[k * cap + i] = v;
+    }
     buf.case[i] = ev.case as u8;
     buf.flags[i] = flag::VALID
         | if ev.stable { flag::STABLE } else { 0 }

@@ -138,7 +138,11 @@ pub struct OutputSpec {
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        Self { path: None, raw: false, compression: default_compression() }
+        Self {
+            path: None,
+            raw: false,
+            compression: default_compression(),
+        }
     }
 }
 
@@ -171,8 +175,10 @@ impl ToleranceSpec {
 impl Job {
     /// Parse a job's text; `path` names it in errors and anchors relative paths.
     pub fn from_str(text: &str, path: &Path) -> Result<Self, EngineError> {
-        let mut job: Job =
-            toml::from_str(text).map_err(|e| EngineError::Job { file: path.to_path_buf(), message: e.to_string() })?;
+        let mut job: Job = toml::from_str(text).map_err(|e| EngineError::Job {
+            file: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
         let dir = path.parent().unwrap_or(Path::new(""));
         if job.mechanism.is_relative() {
             job.mechanism = dir.join(&job.mechanism);
@@ -183,29 +189,51 @@ impl Job {
             message: format!("field `{field}`: {why} (got {value})"),
         };
         if job.chunk_size == 0 || job.chunk_size > 1 << 20 {
-            return Err(bad("chunk_size", job.chunk_size.to_string(), "must be between 1 and 1048576"));
+            return Err(bad(
+                "chunk_size",
+                job.chunk_size.to_string(),
+                "must be between 1 and 1048576",
+            ));
         }
         let r = job.maps.voxel_resolution;
         if !(r.is_finite() && r >= 0.0) {
-            return Err(bad("maps.voxel_resolution", r.to_string(), "must be a finite number ≥ 0 (0 turns it off)"));
+            return Err(bad(
+                "maps.voxel_resolution",
+                r.to_string(),
+                "must be a finite number ≥ 0 (0 turns it off)",
+            ));
         }
         if !["zstd", "lz4", "none"].contains(&job.output.compression.as_str()) {
-            return Err(bad("output.compression", job.output.compression.clone(), "must be zstd, lz4 or none"));
+            return Err(bad(
+                "output.compression",
+                job.output.compression.clone(),
+                "must be zstd, lz4 or none",
+            ));
         }
         for (i, s) in job.maps.slices.iter().enumerate() {
             if s.columns[0] == s.columns[1] {
-                return Err(bad(&format!("maps.slices[{i}].columns"), format!("{:?}", s.columns), "needs two different columns"));
+                return Err(bad(
+                    &format!("maps.slices[{i}].columns"),
+                    format!("{:?}", s.columns),
+                    "needs two different columns",
+                ));
             }
             if s.counts.iter().any(|&c| c < 2 || c > 10_000) {
-                return Err(bad(&format!("maps.slices[{i}].counts"), format!("{:?}", s.counts), "each must be between 2 and 10000"));
+                return Err(bad(
+                    &format!("maps.slices[{i}].counts"),
+                    format!("{:?}", s.counts),
+                    "each must be between 2 and 10000",
+                ));
             }
         }
         Ok(job)
     }
 
     pub fn load(path: &Path) -> Result<(Self, String), EngineError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| EngineError::Job { file: path.to_path_buf(), message: format!("cannot read: {e}") })?;
+        let text = std::fs::read_to_string(path).map_err(|e| EngineError::Job {
+            file: path.to_path_buf(),
+            message: format!("cannot read: {e}"),
+        })?;
         Ok((Self::from_str(&text, path)?, text))
     }
 }

@@ -3,11 +3,18 @@
 //!
 //! Stages (REACH's seams): sampling (`wsmap-sampler`) → kinematics (`wsmap-mechanism`) →
 //! analysis (`wsmap-analysis`) → aggregation ([`maps`]) → output (`wsmap-mcap`). The job file
-//! ([`job`]) wires them; [`pipeline`] runs them with one worker per thread.
+//! ([`job`]) wires them; [`pipeline`] runs them with one worker per thread; [`run`] does a
+//! whole job.
 
 pub mod chunk;
+mod error;
+pub mod job;
 pub mod maps;
 pub mod pipeline;
+pub mod run;
 
 pub use chunk::{ChunkBuf, Worker, MEASURES};
+pub use error::EngineError;
+pub use job::Job;
 pub use pipeline::{Plan, Progress};
+pub use run::{run_job, RunOptions, RunReport};

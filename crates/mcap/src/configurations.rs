@@ -226,7 +226,9 @@ impl ConfigurationBatch<'_> {
             if len == want {
                 Ok(())
             } else {
-                Err(format!("{what} has {len} values, expected {want} for {n} configurations"))
+                Err(format!(
+                    "{what} has {len} values, expected {want} for {n} configurations"
+                ))
             }
         };
         check("q", self.q.len(), n * layout.dim_q as usize)?;
@@ -301,7 +303,10 @@ mod tests {
     #[test]
     fn bad_measure_names_are_rejected() {
         for bad in ["", "1x", "a-b", "q", "case", "x y"] {
-            assert!(ConfigurationLayout::new(2, 2, &[bad]).validate().is_err(), "{bad:?}");
+            assert!(
+                ConfigurationLayout::new(2, 2, &[bad]).validate().is_err(),
+                "{bad:?}"
+            );
         }
         assert!(ConfigurationLayout::new(2, 2, &["a", "a"])
             .validate()

@@ -10,11 +10,13 @@ use std::path::PathBuf;
 /// space left on device (os error 28)").
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// The output path has no file name component (e.g. `/` or `dir/..`).
-    #[error("invalid MCAP output path {}: it has no file name", path.display())]
+    /// The output path has no file name component (e.g. `/` or `dir/..`) or is a directory.
+    #[error("invalid MCAP output path {}: {reason}", path.display())]
     InvalidPath {
         /// The path as given.
         path: PathBuf,
+        /// What is wrong with it.
+        reason: &'static str,
     },
 
     /// The temporary output file could not be created (missing or read-only directory, ...).

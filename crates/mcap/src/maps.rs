@@ -352,8 +352,7 @@ pub(crate) fn grid(grid: &GridData<'_>, frame_id: &str, log_time_ns: u64) -> Res
     let n = grid.column_count as usize * grid.row_count as usize;
     let packing = pack_layout(grid.fields.iter().map(|f| (f.name, f.values)), n)?;
     let row_stride = packing.stride * grid.column_count as usize;
-    let row_stride =
-        u32::try_from(row_stride).map_err(|_| "grid row is over 4 GiB".to_owned())?;
+    let row_stride = u32::try_from(row_stride).map_err(|_| "grid row is over 4 GiB".to_owned())?;
     Ok(Grid {
         timestamp: Some(timestamp(log_time_ns)),
         frame_id: frame_id.to_owned(),

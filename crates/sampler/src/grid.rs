@@ -55,9 +55,12 @@ pub fn count_for_step(lower: f64, upper: f64, step: f64) -> Option<u64> {
         return Some(1);
     }
     let ratio = (upper - lower) / step;
+    // 2^64 (what u64::MAX rounds to) does not fit, and neither does an infinite ratio.
+    if ratio >= u64::MAX as f64 {
+        return None;
+    }
     let intervals = (ratio - 1e-9 * ratio.max(1.0)).ceil().max(1.0);
-    // 2^64 as f64 is the first value that does not fit; leave room for the `+ 1`.
-    if !intervals.is_finite() || intervals >= 18_446_744_073_709_551_615.0 {
+    if intervals >= u64::MAX as f64 {
         return None;
     }
     (intervals as u64).checked_add(1)

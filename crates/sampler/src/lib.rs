@@ -20,6 +20,8 @@
 //! table of the spec is implemented); the quasi-random kinds spend their dimensions on the free
 //! axes only.
 
+#![warn(missing_docs)]
+
 mod error;
 mod grid;
 mod halton;
@@ -88,14 +90,17 @@ pub(crate) fn check_axis(j: usize, axis: &Axis) -> Result<(), SamplerError> {
             return Err(SamplerError::invalid(
                 format!("sampler.axes[{j}].{what}"),
                 v,
-                format!("the bound of column `{}` must be a finite number", axis.name),
+                format!(
+                    "the bound of column `{}` must be a finite number",
+                    axis.name
+                ),
             ));
         }
     }
     if axis.lower > axis.upper {
         return Err(SamplerError::invalid(
             format!("sampler.axes[{j}]"),
-            format!("lower = {}, upper = {}", axis.lower, axis.upper),
+            format!("{{ lower = {}, upper = {} }}", axis.lower, axis.upper),
             format!("column `{}` needs lower < upper", axis.name),
         ));
     }

@@ -147,8 +147,8 @@ mod tests {
         for d in 0..32 {
             let v = direction_numbers(d);
             for (k, vk) in v.iter().enumerate() {
-                // Bit 31 − k is the leading bit of V_{k+1} (m_k odd), none above it.
-                assert_eq!(vk.leading_zeros() as usize, k, "d = {d}, k = {k}");
+                // V_{k+1} = m_{k+1} · 2^{31−k} with m odd: lowest set bit at 31 − k.
+                assert_eq!(vk.trailing_zeros() as usize, 31 - k, "d = {d}, k = {k}");
             }
         }
     }

@@ -1,0 +1,60 @@
+//! `wsmap inspect OUT.mcap`: summary, channels, message counts, the job it came from.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use crate::CliError;
+
+#[derive(Args, Debug)]
+pub struct InspectArgs {
+    /// An MCAP file written by `wsmap run`.
+    pub file: PathBuf,
+    /// Also print the job file it came from.
+    #[arg(long)]
+    pub job: bool,
+}
+
+pub fn run(args: &InspectArgs) -> Result<(), CliError> {
+    let s = wsmap_mcap::inspect(&args.file).map_err(CliError::Mcap)?;
+    println!("{}", args.file.display());
+    let run = s.metadata(wsmap_mcap::METADATA_RUN);
+    if let Some(r) = run {
+        for k in [
+            "wsmap_version",
+            "mechanism",
+            "sampler",
+            "svd_backend",
+            "threads",
+            "host",
+            "start_time",
+            "complete",
+        ] {
+            if let Some(v) = r.get(k) {
+                println!("  {k:<14} {v}");
+            }
+        }
+    }
+    println!("channels:");
+    for (topic, schema, count) in &s.channels {
+        println!("  {topic:<32} {schema:<28} {count} messages");
+    }
+    println!(
+        "statistics: {} messages, {} chunks",
+        s.statistics.message_count, s.statistics.chunk_count
+    );
+    if let Some(sum) = s.metadata(wsmap_mcap::METADATA_SUMMARY) {
+        println!("summary:");
+        for (k, v) in sum {
+            println!("  {k:<26} {v}");
+        }
+    }
+    if args.job {
+        if let Some(j) = run.and_then(|r| r.get("job")) {
+            println!("job:\n{j}");
+        }
+    } else if run.is_some_and(|r| r.contains_key("job")) {
+        println!("(the job file is stored in the metadata: --job prints it)");
+    }
+    Ok(())
+}

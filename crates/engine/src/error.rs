@@ -1,0 +1,27 @@
+//! Engine errors: each names the file and field (or the output path) and the value.
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// The job file is malformed or a field is out of range.
+    #[error("{file}: {message}")]
+    Job { file: PathBuf, message: String },
+    #[error(transparent)]
+    Mechanism(#[from] wsmap_mechanism::MechanismError),
+    /// The sampler does not fit the mechanism or the set is too large.
+    #[error("{file}: [sampler]: {source}")]
+    Sampler {
+        file: PathBuf,
+        #[source]
+        source: wsmap_sampler::SamplerError,
+    },
+    #[error("{file}: {source}")]
+    Analysis {
+        file: PathBuf,
+        #[source]
+        source: wsmap_analysis::AnalysisError,
+    },
+    #[error(transparent)]
+    Output(#[from] wsmap_mcap::Error),
+}

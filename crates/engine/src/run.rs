@@ -1,0 +1,630 @@
+//! A whole job: mechanism + sampler → pipeline → maps → MCAP.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use wsmap_analysis::{Analyzer, Settings, TaskSelection, Weighting};
+use wsmap_mcap::{
+    Compression, ConfigurationBatch, ConfigurationLayout, Ellipsoid, GridData, MapWriter,
+    PointCloudData, RunInfo, ScalarField, WriterOptions,
+};
+use wsmap_mechanism::{load_mechanism, Loaded, Mechanism};
+use wsmap_sampler::{Axis, Grid, GridAxis, Limit, Sampler};
+use wsmap_svd::SvdBackend;
+
+use crate::chunk::{flag, ChunkBuf, MEASURES};
+use crate::job::{Job, SliceSpec};
+use crate::maps::{Aggregate, VoxelMap};
+use crate::pipeline::{self, Plan};
+use crate::EngineError;
+
+/// Command-line overrides of a job.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Output path (overrides `output.path`).
+    pub output: Option<PathBuf>,
+    /// Write per-configuration records (or the job's `output.raw`).
+    pub raw: bool,
+    /// SVD backend (overrides `svd`).
+    pub svd: Option<String>,
+    /// Threads (overrides `threads`; 0 = all cores).
+    pub threads: Option<usize>,
+    /// Evaluate shard k of n only.
+    pub shard: Option<(u64, u64)>,
+    /// Lift the sampler's size limit.
+    pub yes_large: bool,
+    /// Mechanism file text to use instead of reading `job.mechanism` (the built-in example).
+    pub mechanism_text: Option<&'static str>,
+}
+
+/// What a run did.
+#[derive(Clone, Debug)]
+pub struct RunReport {
+    pub path: PathBuf,
+    pub complete: bool,
+    pub evaluated: u64,
+    pub seconds: f64,
+    /// Global indices, as written to the MCAP summary metadata.
+    pub summary: BTreeMap<String, String>,
+}
+
+impl RunReport {
+    pub fn rate(&self) -> f64 {
+        self.evaluated as f64 / self.seconds.max(1e-9)
+    }
+}
+
+/// Everything a job resolves to before running.
+pub struct Prepared {
+    pub loaded: Loaded,
+    pub analyzer: Analyzer,
+    pub sampler: Sampler,
+    pub svd: &'static dyn SvdBackend,
+    pub svd_name: String,
+    pub threads: usize,
+    pub range: std::ops::Range<u64>,
+}
+
+/// Look up an SVD backend by name.
+pub fn svd_backend(name: &str) -> Option<&'static dyn SvdBackend> {
+    match name {
+        "faer" => Some(&wsmap_svd::FaerSvd),
+        _ => None,
+    }
+}
+
+fn parse_weight(job_file: &Path, w: Option<&str>) -> Result<Weighting, EngineError> {
+    let (v, e) =
+        match w.unwrap_or("none") {
+            "none" => (false, false),
+            "velocity" => (true, false),
+            "effort" => (false, true),
+            "both" => (true, true),
+            other => return Err(EngineError::Job {
+                file: job_file.to_path_buf(),
+                message: format!(
+                    "field `task.weight`: must be none, velocity, effort or both (got {other:?})"
+                ),
+            }),
+        };
+    Ok(Weighting {
+        velocity_limits: v,
+        effort_limits: e,
+    })
+}
+
+/// Resolve a job: load its mechanism, build the analyzer and sampler.
+pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared, EngineError> {
+    let loaded = match opts.mechanism_text {
+        Some(text) => wsmap_mechanism::load_mechanism_str(text, &job.mechanism)?,
+        None => load_mechanism(&job.mechanism)?,
+    };
+    let model: &dyn Mechanism = &*loaded.model;
+    let analysis_err = |source| EngineError::Analysis {
+        file: job_file.to_path_buf(),
+        source,
+    };
+    let rows = job.task.rows.as_deref().unwrap_or(loaded.default_task());
+    let mut task = TaskSelection::parse(rows).map_err(analysis_err)?;
+    if let Some(l) = job.task.length {
+        task = task.with_characteristic_length(l).map_err(analysis_err)?;
+    }
+    let mut settings = Settings::new(task);
+    settings.weighting = parse_weight(job_file, job.task.weight.as_deref())?;
+    settings.tolerances = job.tolerances.resolve();
+    // Maps need scalar measures only: skip the principal axes in the hot loop.
+    settings.axes = false;
+    let analyzer = Analyzer::new(model, settings).map_err(analysis_err)?;
+
+    let svd_name = opts.svd.clone().unwrap_or_else(|| job.svd.clone());
+    let svd = svd_backend(&svd_name).ok_or_else(|| EngineError::Job {
+        file: job_file.to_path_buf(),
+        message: format!("field `svd`: unknown SVD backend {svd_name:?} (available: faer)"),
+    })?;
+
+    let defaults = default_axes(model);
+    let limit = if opts.yes_large {
+        Limit {
+            confirmed: true,
+            ..Limit::default()
+        }
+    } else {
+        Limit::default()
+    };
+    let sampler = job
+        .sampler
+        .build(&defaults, limit)
+        .map_err(|source| EngineError::Sampler {
+            file: job_file.to_path_buf(),
+            source,
+        })?;
+    if sampler.dim() != model.config_columns().len() {
+        return Err(EngineError::Job {
+            file: job_file.to_path_buf(),
+            message: format!(
+                "[sampler] gives {} values per configuration; the mechanism has {} columns",
+                sampler.dim(),
+                model.config_columns().len()
+            ),
+        });
+    }
+    let threads = match opts.threads.unwrap_or(job.threads) {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
+    let len = sampler.len();
+    let range = match opts.shard {
+        Some((k, n)) => {
+            if n == 0 || k >= n {
+                return Err(EngineError::Job {
+                    file: job_file.to_path_buf(),
+                    message: format!("shard {k} of {n}: need 0 ≤ k < n"),
+                });
+            }
+            wsmap_sampler::shard(len, k, n)
+        }
+        None => 0..len,
+    };
+    Ok(Prepared {
+        loaded,
+        analyzer,
+        sampler,
+        svd,
+        svd_name,
+        threads,
+        range,
+    })
+}
+
+/// The mechanism's columns as sampler defaults (its limits; ±∞ where it has none).
+pub fn default_axes(model: &dyn Mechanism) -> Vec<Axis> {
+    model
+        .config_columns()
+        .iter()
+        .map(|c| {
+            Axis::new(
+                c.name.clone(),
+                c.lower.unwrap_or(f64::NEG_INFINITY),
+                c.upper.unwrap_or(f64::INFINITY),
+            )
+        })
+        .collect()
+}
+
+/// Run a job to `path`, calling `on_progress(done, total)` after each chunk.
+pub fn run_job(
+    job: &Job,
+    job_file: &Path,
+    job_text: &str,
+    opts: &RunOptions,
+    stop: &AtomicBool,
+    on_progress: &mut dyn FnMut(u64, u64),
+) -> Result<RunReport, EngineError> {
+    let started = Instant::now();
+    let prep = prepare(job, job_file, opts)?;
+    let path = opts
+        .output
+        .clone()
+        .or_else(|| job.output.path.clone())
+        .unwrap_or_else(|| PathBuf::from("wsmap-out").join(default_name(job_file)));
+    let model: &dyn Mechanism = &*prep.loaded.model;
+    let compression: Compression =
+        job.output
+            .compression
+            .parse()
+            .map_err(|message| EngineError::Job {
+                file: job_file.to_path_buf(),
+                message: format!("field `output.compression`: {message}"),
+            })?;
+    let mut run_info = RunInfo::now(job_text, prep.svd_name.clone());
+    run_info
+        .extra
+        .insert("mechanism".into(), prep.loaded.name.clone());
+    run_info
+        .extra
+        .insert("sampler".into(), prep.sampler.describe());
+    run_info
+        .extra
+        .insert("threads".into(), prep.threads.to_string());
+    run_info.extra.insert(
+        "range".into(),
+        format!("{}..{}", prep.range.start, prep.range.end),
+    );
+    if let Some(dir) = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty() && !d.exists())
+    {
+        std::fs::create_dir_all(dir).map_err(|e| EngineError::Job {
+            file: job_file.to_path_buf(),
+            message: format!("cannot create the output directory {}: {e}", dir.display()),
+        })?;
+    }
+    let mut writer = MapWriter::create(
+        &path,
+        WriterOptions {
+            compression,
+            run: run_info,
+            ..WriterOptions::default()
+        },
+    )?;
+
+    let raw = opts.raw || job.output.raw;
+    let m = prep.analyzer.task_dim();
+    let dim_q = prep.sampler.dim();
+    let raw_channel = if raw {
+        Some(writer.add_configuration_channel(
+            wsmap_mcap::TOPIC_CONFIGURATIONS,
+            ConfigurationLayout::new(dim_q as u32, m as u32, &MEASURES),
+        )?)
+    } else {
+        None
+    };
+    let resolution = (job.maps.voxel_resolution > 0.0).then_some(job.maps.voxel_resolution);
+    let total = prep.range.end - prep.range.start;
+    let stride = if job.maps.ellipsoids == 0 {
+        u64::MAX
+    } else {
+        (total / job.maps.ellipsoids as u64).max(1)
+    };
+    let mut agg = Aggregate::new(
+        resolution,
+        job.maps.max_singular_points,
+        stride,
+        job.maps.ellipsoids,
+    );
+    let plan = Plan::new(prep.range.clone(), job.chunk_size, prep.threads);
+
+    // Reused conversion buffers for the raw batches.
+    let (mut index, mut flags, mut case, mut kind) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut done = 0u64;
+    let progress = pipeline::run(
+        model,
+        &prep.analyzer,
+        prep.svd,
+        &prep.sampler,
+        &plan,
+        stop,
+        |c: &ChunkBuf| -> Result<(), EngineError> {
+            agg.add_chunk(c);
+            if let Some(ch) = raw_channel {
+                index.clear();
+                index.extend((0..c.count as u64).map(|i| c.start + i));
+                flags.clear();
+                flags.extend(c.flags[..c.count].iter().map(|&f| f as u32));
+                case.clear();
+                case.extend(c.case[..c.count].iter().map(|&x| x as u32));
+                kind.clear();
+                kind.extend(c.singularity[..c.count].iter().map(|&x| x as u32));
+                let cols: Vec<&[f64]> = (0..MEASURES.len()).map(|k| c.measure_column(k)).collect();
+                writer.write_configurations(
+                    ch,
+                    &ConfigurationBatch {
+                        index: &index,
+                        q: &c.q[..c.count * dim_q],
+                        sigma: &c.sigma[..c.count * m],
+                        measures: &cols,
+                        flags: &flags,
+                        case: &case,
+                        singularity_type: &kind,
+                    },
+                )?;
+            }
+            done += c.count as u64;
+            on_progress(done, total);
+            Ok(())
+        },
+    )?;
+    let eval_seconds = started.elapsed().as_secs_f64();
+
+    if let Some(v) = &agg.voxels {
+        write_voxels(&mut writer, v)?;
+    }
+    if job.maps.singularities {
+        let ch = writer.add_point_cloud_channel(wsmap_mcap::TOPIC_SINGULARITIES)?;
+        let pos: Vec<[f32; 3]> = agg
+            .singular
+            .iter()
+            .map(|p| p.position.map(|x| x as f32))
+            .collect();
+        let types: Vec<u8> = agg.singular.iter().map(|p| p.kind).collect();
+        let idx: Vec<u32> = agg
+            .singular
+            .iter()
+            .map(|p| p.index.min(u32::MAX as u64) as u32)
+            .collect();
+        writer.write_singularities(ch, &pos, &types, &[ScalarField::u32("index", &idx)])?;
+    }
+    if !agg.ellipsoids.is_empty() {
+        let ells = ellipsoids(model, &prep, &agg)?;
+        let ch = writer.add_scene_channel(wsmap_mcap::TOPIC_ELLIPSOIDS)?;
+        writer.write_ellipsoids(ch, "velocity_ellipsoids", &ells)?;
+    }
+    if progress.complete {
+        for (i, s) in job.maps.slices.iter().enumerate() {
+            write_slice(&mut writer, job_file, &prep, s, i, stop)?;
+        }
+    }
+
+    let summary = summarize(&agg, progress.complete, eval_seconds, prep.threads);
+    writer.set_summary(summary.clone());
+    let path = writer.finish(progress.complete)?;
+    Ok(RunReport {
+        path,
+        complete: progress.complete,
+        evaluated: agg.totals.evaluated,
+        seconds: started.elapsed().as_secs_f64(),
+        summary,
+    })
+}
+
+fn default_name(job_file: &Path) -> String {
+    let stem = job_file
+        .file_stem()
+        .map_or("wsmap".into(), |s| s.to_string_lossy().into_owned());
+    format!("{stem}.mcap")
+}
+
+fn write_voxels(writer: &mut MapWriter, v: &VoxelMap) -> Result<(), EngineError> {
+    let cells = v.sorted();
+    let pos: Vec<[f32; 3]> = cells
+        .iter()
+        .map(|(k, _)| v.centre(*k).map(|x| x as f32))
+        .collect();
+    let col = |f: &dyn Fn(&crate::maps::VoxelStats) -> f64| -> Vec<f32> {
+        cells.iter().map(|(_, s)| f(s) as f32).collect()
+    };
+    let count: Vec<u32> = cells
+        .iter()
+        .map(|(_, s)| s.count.min(u32::MAX as u64) as u32)
+        .collect();
+    let best = col(&|s| s.best_yoshikawa);
+    let mean = col(&|s| s.mean_yoshikawa());
+    let invk = col(&|s| s.best_inv_condition);
+    let sing = col(&|s| s.fraction_singular());
+    let unst = col(&|s| s.unstable as f64 / s.count as f64);
+    let ch = writer.add_point_cloud_channel(wsmap_mcap::TOPIC_VOXELS)?;
+    writer.write_point_cloud(
+        ch,
+        &PointCloudData {
+            positions: &pos,
+            fields: &[
+                ScalarField::u32("count", &count),
+                ScalarField::f32("best_yoshikawa", &best),
+                ScalarField::f32("yoshikawa", &mean),
+                ScalarField::f32("inv_condition", &invk),
+                ScalarField::f32("fraction_singular", &sing),
+                ScalarField::f32("fraction_unstable", &unst),
+            ],
+        },
+    )?;
+    Ok(())
+}
+
+/// Translational velocity ellipsoids of the decimated subset (re-evaluated with axes).
+fn ellipsoids(
+    model: &dyn Mechanism,
+    prep: &Prepared,
+    agg: &Aggregate,
+) -> Result<Vec<Ellipsoid>, EngineError> {
+    let settings = Settings {
+        task: TaskSelection::parse("trans").expect("valid"),
+        axes: true,
+        ..prep.analyzer.settings().clone()
+    };
+    let Ok(an) = Analyzer::new(model, settings) else {
+        return Ok(Vec::new());
+    };
+    let mut data = model.new_data();
+    let mut ws = an.workspace(prep.svd);
+    let mut q = vec![0.0; prep.sampler.dim()];
+    let mut out = Vec::new();
+    for e in &agg.ellipsoids {
+        prep.sampler.fill(e.index, &mut q);
+        if model.compute(&q, &mut data).is_err() {
+            continue;
+        }
+        let Ok(ev) = an.evaluate(&data, &mut ws, prep.svd) else {
+            continue;
+        };
+        if ev.unbounded > 0 {
+            continue;
+        }
+        let axes = [0, 1, 2].map(|i| [ev.axes[i][0], ev.axes[i][1], ev.axes[i][2]]);
+        out.push(Ellipsoid::new(
+            e.position,
+            axes,
+            [ev.sigma[0], ev.sigma[1], ev.sigma[2]],
+        ));
+    }
+    Ok(out)
+}
+
+/// A 2-D slice: grid over two columns, the others fixed; written as a `foxglove.Grid`.
+fn write_slice(
+    writer: &mut MapWriter,
+    job_file: &Path,
+    prep: &Prepared,
+    s: &SliceSpec,
+    i: usize,
+    stop: &AtomicBool,
+) -> Result<(), EngineError> {
+    let model: &dyn Mechanism = &*prep.loaded.model;
+    let cols = model.config_columns();
+    let field = |f: &str, msg: String| EngineError::Job {
+        file: job_file.to_path_buf(),
+        message: format!("field `maps.slices[{i}].{f}`: {msg}"),
+    };
+    let pos = |name: &str| {
+        cols.iter().position(|c| c.name == name).ok_or_else(|| {
+            let names: Vec<&str> = cols.iter().map(|c| c.name.as_str()).collect();
+            field(
+                "columns",
+                format!("no column {name:?} (columns: {})", names.join(", ")),
+            )
+        })
+    };
+    let (a, b) = (pos(&s.columns[0])?, pos(&s.columns[1])?);
+    for name in s.fixed.keys() {
+        let k = pos(name)?;
+        if k == a || k == b {
+            return Err(field(
+                "fixed",
+                format!("{name:?} is one of the slice's columns"),
+            ));
+        }
+    }
+    let mut axes = Vec::new();
+    for (k, c) in cols.iter().enumerate() {
+        let range = |j: usize| -> Result<(f64, f64), EngineError> {
+            match (s.ranges, c.lower, c.upper) {
+                (Some(r), _, _) => Ok((r[j][0], r[j][1])),
+                (None, Some(l), Some(u)) => Ok((l, u)),
+                _ => Err(field(
+                    "ranges",
+                    format!("column {:?} has no limits: give `ranges`", c.name),
+                )),
+            }
+        };
+        let axis = if k == a || k == b {
+            let j = if k == a { 0 } else { 1 };
+            let (lo, hi) = range(j)?;
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(field(
+                    "ranges",
+                    format!("[{lo}, {hi}] for {:?} is not an interval", c.name),
+                ));
+            }
+            GridAxis::new(Axis::new(c.name.clone(), lo, hi), s.counts[j])
+        } else {
+            let v = s
+                .fixed
+                .get(&c.name)
+                .copied()
+                .unwrap_or(match (c.lower, c.upper) {
+                    (Some(l), Some(u)) => 0.5 * (l + u),
+                    _ => 0.0,
+                });
+            if !v.is_finite() {
+                return Err(field("fixed", format!("{:?} = {v} is not finite", c.name)));
+            }
+            GridAxis::new(Axis::fixed(c.name.clone(), v), 1)
+        };
+        axes.push(axis);
+    }
+    let grid = Grid::new(axes).map_err(|source| EngineError::Sampler {
+        file: job_file.to_path_buf(),
+        source,
+    })?;
+    let ga = grid.axes();
+    let (na, nb) = (s.counts[0] as usize, s.counts[1] as usize);
+    let (lo_a, hi_a, lo_b, hi_b) = (
+        ga[a].axis.lower,
+        ga[a].axis.upper,
+        ga[b].axis.lower,
+        ga[b].axis.upper,
+    );
+    let sampler = Sampler::Grid(grid);
+    let n = sampler.len();
+    let plan = Plan::new(0..n, 4096, prep.threads);
+    let (mut w, mut k, mut sing) = (vec![0f32; na * nb], vec![0f32; na * nb], vec![0u8; na * nb]);
+    pipeline::run(
+        model,
+        &prep.analyzer,
+        prep.svd,
+        &sampler,
+        &plan,
+        stop,
+        |c: &ChunkBuf| -> Result<(), EngineError> {
+            for j in 0..c.count {
+                let idx = (c.start + j as u64) as usize;
+                // Grid order: last column fastest.
+                let (ia, ib) = if a < b {
+                    (idx / nb, idx % nb)
+                } else {
+                    (idx % na, idx / na)
+                };
+                let cell = ib * na + ia;
+                w[cell] = c.measure(j, 0) as f32;
+                k[cell] = c.measure(j, 1) as f32;
+                sing[cell] = if c.flags[j] & flag::VALID == 0 {
+                    255
+                } else {
+                    c.singularity[j]
+                };
+            }
+            Ok(())
+        },
+    )?;
+    let (da, db) = (
+        (hi_a - lo_a) / (na - 1) as f64,
+        (hi_b - lo_b) / (nb - 1) as f64,
+    );
+    let ch = writer.add_grid_channel(&format!("{}/{}", wsmap_mcap::TOPIC_SLICE, i))?;
+    writer.write_grid(
+        ch,
+        &GridData {
+            origin: [lo_a - 0.5 * da, lo_b - 0.5 * db, 0.0],
+            orientation: [0.0, 0.0, 0.0, 1.0],
+            cell_size: [da, db],
+            column_count: na as u32,
+            row_count: nb as u32,
+            fields: &[
+                ScalarField::f32("yoshikawa", &w),
+                ScalarField::f32("inv_condition", &k),
+                ScalarField::u8("singularity_type", &sing),
+            ],
+        },
+    )?;
+    Ok(())
+}
+
+fn summarize(
+    agg: &Aggregate,
+    complete: bool,
+    seconds: f64,
+    threads: usize,
+) -> BTreeMap<String, String> {
+    let t = &agg.totals;
+    let valid = t.valid().max(1) as f64;
+    let mut s = BTreeMap::new();
+    let mut put = |k: &str, v: String| {
+        s.insert(k.to_string(), v);
+    };
+    put("complete", complete.to_string());
+    put("configurations", t.evaluated.to_string());
+    put("invalid", t.invalid.to_string());
+    put("singular", t.singular.to_string());
+    put("unstable", t.unstable.to_string());
+    put("type_i", t.type_i.to_string());
+    put("type_ii", t.type_ii.to_string());
+    put("type_iii", t.type_iii.to_string());
+    put(
+        "fraction_singular",
+        format!("{:?}", t.singular as f64 / valid),
+    );
+    put(
+        "fraction_unstable",
+        format!("{:?}", t.unstable as f64 / valid),
+    );
+    put("mean_yoshikawa", format!("{:?}", t.mean_yoshikawa()));
+    put("max_yoshikawa", format!("{:?}", t.max_yoshikawa));
+    put("gci", format!("{:?}", t.gci()));
+    if let Some(v) = &agg.voxels {
+        put("voxels", v.cells.len().to_string());
+        put("voxel_resolution", format!("{:?}", v.resolution));
+        put("workspace_volume", format!("{:?}", v.volume()));
+    }
+    put("seconds", format!("{seconds:.3}"));
+    put("threads", threads.to_string());
+    put(
+        "configurations_per_second",
+        format!("{:.0}", t.evaluated as f64 / seconds.max(1e-9)),
+    );
+    if let Some((i, msg)) = &agg.first_error {
+        put("first_error", format!("configuration {i}: {msg}"));
+    }
+    s
+}

@@ -1,0 +1,746 @@
+//! [`MapWriter`]: temp-file-and-rename MCAP output with wsmap's channels.
+
+use std::collections::BTreeMap;
+use std::fs::{self, File, OpenOptions};
+use std::io::{self, BufWriter};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use foxglove::messages::{Grid, PointCloud, SceneUpdate};
+use foxglove::Encode;
+use mcap::records::{MessageHeader, Metadata};
+use mcap::McapError;
+
+use crate::configurations::{ConfigurationBatch, ConfigurationLayout, CONFIGURATION_BATCH_SCHEMA};
+use crate::error::{Error, Result};
+use crate::maps::{self, Ellipsoid, GridData, PointCloudData, ScalarField};
+
+/// Name of the metadata record describing the run (job, version, host, `complete`, ...).
+pub const METADATA_RUN: &str = "wsmap";
+/// Name of the metadata record holding the engine's summary (global indices as strings).
+pub const METADATA_SUMMARY: &str = "wsmap_summary";
+/// Key of the `wsmap` metadata record that says whether the run finished: `"true"`/`"false"`.
+pub const KEY_COMPLETE: &str = "complete";
+/// Value of the `format` key of the `wsmap` metadata record.
+pub const FORMAT: &str = "wsmap-mcap/1";
+/// How message log times are assigned, as recorded under the `log_time` metadata key.
+pub const LOG_TIME_CONVENTION: &str =
+    "message log_time = publish_time = 0-based message ordinal in the file, in ns since the \
+     Unix epoch (deterministic; not wall-clock)";
+
+/// Default topic of the per-configuration batches.
+pub const TOPIC_CONFIGURATIONS: &str = "/wsmap/configurations";
+/// Default topic of the voxel map point cloud.
+pub const TOPIC_VOXELS: &str = "/wsmap/map/voxels";
+/// Default topic of 2-D map slices (grids).
+pub const TOPIC_SLICE: &str = "/wsmap/map/slice";
+/// Default topic of the singular/unstable configurations' tool points.
+pub const TOPIC_SINGULARITIES: &str = "/wsmap/singularities";
+/// Default topic of the ellipsoid scene.
+pub const TOPIC_ELLIPSOIDS: &str = "/wsmap/ellipsoids";
+
+/// Chunk compression.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Compression {
+    /// Zstandard (the default): best ratio, fast enough.
+    #[default]
+    Zstd,
+    /// LZ4: faster, larger files.
+    Lz4,
+    /// Uncompressed chunks.
+    None,
+}
+
+impl Compression {
+    fn to_mcap(self) -> Option<mcap::Compression> {
+        match self {
+            Self::Zstd => Some(mcap::Compression::Zstd),
+            Self::Lz4 => Some(mcap::Compression::Lz4),
+            Self::None => None,
+        }
+    }
+}
+
+impl std::str::FromStr for Compression {
+    type Err = String;
+
+    /// Parses `zstd`, `lz4` or `none` (case-insensitive), e.g. from a job file or CLI flag.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "zstd" => Ok(Self::Zstd),
+            "lz4" => Ok(Self::Lz4),
+            "none" | "" => Ok(Self::None),
+            other => Err(format!(
+                "unknown MCAP compression {other:?} (expected zstd, lz4 or none)"
+            )),
+        }
+    }
+}
+
+/// Facts about the run, written to the `wsmap` metadata record by [`MapWriter::finish`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RunInfo {
+    /// The job file's text, verbatim.
+    pub job: String,
+    /// wsmap version (defaults to this crate's version, which is the workspace version).
+    pub wsmap_version: String,
+    /// SVD backend name (e.g. `faer`, `nalgebra`, `lapack`).
+    pub svd_backend: String,
+    /// Host name of the machine that ran the job.
+    pub host: String,
+    /// Start of the run; `None` leaves the `start_time` keys empty.
+    pub start_time: Option<SystemTime>,
+    /// Further key/value pairs (the fixed keys above win on a clash).
+    pub extra: BTreeMap<String, String>,
+}
+
+impl Default for RunInfo {
+    fn default() -> Self {
+        Self {
+            job: String::new(),
+            wsmap_version: env!("CARGO_PKG_VERSION").to_owned(),
+            svd_backend: String::new(),
+            host: String::new(),
+            start_time: None,
+            extra: BTreeMap::new(),
+        }
+    }
+}
+
+impl RunInfo {
+    /// Run info for `job` starting now on this host.
+    pub fn now(job: impl Into<String>, svd_backend: impl Into<String>) -> Self {
+        Self {
+            job: job.into(),
+            svd_backend: svd_backend.into(),
+            host: host_name(),
+            start_time: Some(SystemTime::now()),
+            ..Self::default()
+        }
+    }
+
+    fn to_metadata(&self, complete: bool) -> BTreeMap<String, String> {
+        let mut m = self.extra.clone();
+        let start_ns = self.start_time.map(|t| {
+            t.duration_since(UNIX_EPOCH)
+                .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+        });
+        let fixed = [
+            ("format", FORMAT.to_owned()),
+            ("job", self.job.clone()),
+            ("wsmap_version", self.wsmap_version.clone()),
+            ("svd_backend", self.svd_backend.clone()),
+            ("host", self.host.clone()),
+            (
+                "start_time",
+                start_ns.map(format_rfc3339).unwrap_or_default(),
+            ),
+            (
+                "start_time_unix_ns",
+                start_ns.map(|n| n.to_string()).unwrap_or_default(),
+            ),
+            ("log_time", LOG_TIME_CONVENTION.to_owned()),
+            (KEY_COMPLETE, complete.to_string()),
+        ];
+        for (k, v) in fixed {
+            m.insert(k.to_owned(), v);
+        }
+        m
+    }
+}
+
+/// This machine's host name, or `"unknown"`.
+pub fn host_name() -> String {
+    let from_file = |p: &str| fs::read_to_string(p).ok().map(|s| s.trim().to_owned());
+    from_file("/proc/sys/kernel/hostname")
+        .or_else(|| from_file("/etc/hostname"))
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .or_else(|| std::env::var("COMPUTERNAME").ok())
+        .filter(|h| !h.is_empty())
+        .unwrap_or_else(|| "unknown".to_owned())
+}
+
+/// Formats ns since the Unix epoch as RFC 3339 UTC, e.g. `2026-05-01T12:00:00.000000000Z`.
+pub fn format_rfc3339(unix_ns: u64) -> String {
+    let secs = unix_ns / 1_000_000_000;
+    let nanos = unix_ns % 1_000_000_000;
+    let days = secs / 86_400;
+    let rem = secs % 86_400;
+    // Civil-from-days (H. Hinnant), restricted to dates after 1970.
+    let z = days + 719_468;
+    let era = z / 146_097;
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1_460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + u64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{nanos:09}Z",
+        rem / 3_600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
+/// Options of [`MapWriter::create`].
+#[derive(Clone, Debug)]
+pub struct WriterOptions {
+    /// Chunk compression (default zstd).
+    pub compression: Compression,
+    /// Compression level; 0 = the codec's default.
+    pub compression_level: u32,
+    /// Target uncompressed chunk size in bytes (default 4 MiB). A message larger than this
+    /// (a big configuration batch) gets a chunk of its own.
+    pub chunk_size: u64,
+    /// zstd worker threads; 0 compresses on the calling thread. The output is the same for
+    /// every value ≥ 1 (zstd's multi-threaded mode does not depend on the worker count; the
+    /// tests check 1, 2 and 4) but may differ from 0, so keep it ≥ 1 for reproducible files.
+    /// mcap's own default is the number of physical CPUs; ours is 1 (one helper thread).
+    pub compression_threads: u32,
+    /// Frame id of all Foxglove messages (e.g. the robot's base frame).
+    pub frame_id: String,
+    /// Run facts for the `wsmap` metadata record.
+    pub run: RunInfo,
+}
+
+impl Default for WriterOptions {
+    fn default() -> Self {
+        Self {
+            compression: Compression::Zstd,
+            compression_level: 0,
+            chunk_size: 4 * 1024 * 1024,
+            compression_threads: 1,
+            frame_id: "world".to_owned(),
+            run: RunInfo::default(),
+        }
+    }
+}
+
+/// Handle of a per-configuration channel (from [`MapWriter::add_configuration_channel`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ConfigurationChannel(Handle);
+/// Handle of a `foxglove.PointCloud` channel (from [`MapWriter::add_point_cloud_channel`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PointCloudChannel(Handle);
+/// Handle of a `foxglove.Grid` channel (from [`MapWriter::add_grid_channel`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GridChannel(Handle);
+/// Handle of a `foxglove.SceneUpdate` channel (from [`MapWriter::add_scene_channel`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SceneChannel(Handle);
+
+/// Index into the writer's channel table plus the writer's identity, so a handle used with
+/// another writer is an error instead of silently writing to the wrong channel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Handle {
+    writer: u64,
+    slot: usize,
+}
+
+static NEXT_WRITER_ID: AtomicU64 = AtomicU64::new(1);
+
+struct ChannelState {
+    id: u16,
+    topic: String,
+    /// Messages written so far on this channel (the next MCAP `sequence`).
+    sequence: u32,
+    /// Present for per-configuration channels.
+    layout: Option<ConfigurationLayout>,
+}
+
+type Sink = BufWriter<File>;
+
+/// Writes one wsmap MCAP file.
+///
+/// Output goes to `<path>.tmp` (same directory, so the final rename is atomic) and is renamed
+/// to `path` only by a successful [`finish`](Self::finish). If the writer is dropped without
+/// `finish` (a panic unwinding, an early `?` return), the temporary file is removed and nothing
+/// appears at `path`.
+///
+/// Messages get deterministic times: the `n`-th message written (0-based, all channels
+/// together) has `log_time = publish_time = n` ns and the same value as its Foxglove
+/// `timestamp`; its MCAP `sequence` is its 0-based ordinal on its channel. The same job
+/// therefore gives byte-identical files except for the metadata (start time, host).
+pub struct MapWriter {
+    path: PathBuf,
+    temp: PathBuf,
+    writer_id: u64,
+    /// `None` once finished or handed back for cleanup.
+    mcap: Option<mcap::Writer<Sink>>,
+    channels: Vec<ChannelState>,
+    next_log_time: u64,
+    frame_id: String,
+    run: RunInfo,
+    summary: Option<BTreeMap<String, String>>,
+    /// The first error, after which every call fails fast.
+    poisoned: Option<String>,
+    /// Set once the temp file has been renamed; Drop then leaves the file alone.
+    renamed: bool,
+}
+
+impl std::fmt::Debug for MapWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MapWriter")
+            .field("path", &self.path)
+            .field("temp", &self.temp)
+            .field("channels", &self.channels.len())
+            .field("messages", &self.next_log_time)
+            .field("poisoned", &self.poisoned)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The temporary name used for `path`: `<file name>.tmp` in the same directory.
+pub fn temp_path(path: &Path) -> Result<PathBuf> {
+    let name = path.file_name().ok_or_else(|| Error::InvalidPath {
+        path: path.to_owned(),
+        reason: "it has no file name",
+    })?;
+    let mut temp = name.to_os_string();
+    temp.push(".tmp");
+    Ok(path.with_file_name(temp))
+}
+
+impl MapWriter {
+    /// Starts writing `path` (via `<path>.tmp`, e.g. `out.mcap.tmp`).
+    ///
+    /// Fails with [`Error::Create`] if the temporary file cannot be created (missing or
+    /// read-only directory), or [`Error::InvalidPath`] if `path` has no file name or is a
+    /// directory. A stale temporary file from a killed run is overwritten.
+    pub fn create(path: impl AsRef<Path>, options: WriterOptions) -> Result<Self> {
+        let path = path.as_ref().to_owned();
+        let temp = temp_path(&path)?;
+        if path.is_dir() {
+            // Fail now rather than at the rename after hours of computing.
+            return Err(Error::InvalidPath {
+                path,
+                reason: "it is a directory",
+            });
+        }
+        let file = OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&temp)
+            .map_err(|source| Error::Create {
+                path: path.clone(),
+                temp: temp.clone(),
+                source,
+            })?;
+        let mcap_options = mcap::WriteOptions::new()
+            .compression(options.compression.to_mcap())
+            .compression_level(options.compression_level)
+            .compression_threads(options.compression_threads)
+            .chunk_size(Some(options.chunk_size.max(1)))
+            .library(format!("wsmap-mcap {}", env!("CARGO_PKG_VERSION")));
+        let mut this = Self {
+            path,
+            temp,
+            writer_id: NEXT_WRITER_ID.fetch_add(1, Ordering::Relaxed),
+            mcap: None,
+            channels: Vec::new(),
+            next_log_time: 0,
+            frame_id: options.frame_id,
+            run: options.run,
+            summary: None,
+            poisoned: None,
+            renamed: false,
+        };
+        // 8 MiB buffer: batches are written in large pieces; fewer syscalls.
+        let sink = BufWriter::with_capacity(8 << 20, file);
+        match mcap_options.create(sink) {
+            Ok(w) => this.mcap = Some(w),
+            // `this` drops here and removes the temp file.
+            Err(e) => return Err(this.fail(e)),
+        }
+        Ok(this)
+    }
+
+    /// The final output path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The temporary file being written.
+    pub fn temp_path(&self) -> &Path {
+        &self.temp
+    }
+
+    /// Number of messages written so far (all channels).
+    pub fn message_count(&self) -> u64 {
+        self.next_log_time
+    }
+
+    /// Replaces the run facts written by [`finish`](Self::finish).
+    pub fn set_run_info(&mut self, run: RunInfo) {
+        self.run = run;
+    }
+
+    /// Sets the `wsmap_summary` metadata record written by [`finish`](Self::finish)
+    /// (the engine's global indices, as strings). Replaces any earlier summary.
+    pub fn set_summary(&mut self, summary: BTreeMap<String, String>) {
+        self.summary = Some(summary);
+    }
+
+    /// Adds a per-configuration channel (schema `wsmap.ConfigurationBatch`, encoding
+    /// `protobuf`, schema data = a `FileDescriptorSet` built from `layout`).
+    ///
+    /// The channel metadata repeats the layout: `dim_q`, `dim_sigma`, `measures`
+    /// (comma-separated).
+    pub fn add_configuration_channel(
+        &mut self,
+        topic: &str,
+        layout: ConfigurationLayout,
+    ) -> Result<ConfigurationChannel> {
+        layout.validate().map_err(|reason| Error::Channel {
+            topic: topic.to_owned(),
+            reason,
+        })?;
+        let schema = layout.file_descriptor_set();
+        let metadata = BTreeMap::from([
+            ("dim_q".to_owned(), layout.dim_q.to_string()),
+            ("dim_sigma".to_owned(), layout.dim_sigma.to_string()),
+            ("measures".to_owned(), layout.measures.join(",")),
+        ]);
+        let handle = self.add_channel(
+            topic,
+            CONFIGURATION_BATCH_SCHEMA,
+            "protobuf",
+            &schema,
+            &metadata,
+            Some(layout),
+        )?;
+        Ok(ConfigurationChannel(handle))
+    }
+
+    /// Adds a `foxglove.PointCloud` channel (voxel maps, singularity points).
+    pub fn add_point_cloud_channel(&mut self, topic: &str) -> Result<PointCloudChannel> {
+        self.add_foxglove_channel::<PointCloud>(topic)
+            .map(PointCloudChannel)
+    }
+
+    /// Adds a `foxglove.Grid` channel (2-D map slices).
+    pub fn add_grid_channel(&mut self, topic: &str) -> Result<GridChannel> {
+        self.add_foxglove_channel::<Grid>(topic).map(GridChannel)
+    }
+
+    /// Adds a `foxglove.SceneUpdate` channel (ellipsoids).
+    pub fn add_scene_channel(&mut self, topic: &str) -> Result<SceneChannel> {
+        self.add_foxglove_channel::<SceneUpdate>(topic)
+            .map(SceneChannel)
+    }
+
+    /// Writes one batch of configurations as one message.
+    ///
+    /// Fails with [`Error::InvalidData`] (writing nothing) if the slice lengths don't match the
+    /// channel's layout.
+    pub fn write_configurations(
+        &mut self,
+        channel: ConfigurationChannel,
+        batch: &ConfigurationBatch<'_>,
+    ) -> Result<()> {
+        let slot = self.slot(channel.0)?;
+        let state = &self.channels[slot];
+        let layout = state.layout.as_ref().ok_or_else(|| Error::Channel {
+            topic: state.topic.clone(),
+            reason: "not a per-configuration channel".to_owned(),
+        })?;
+        batch
+            .validate(layout)
+            .map_err(|reason| Error::InvalidData {
+                topic: state.topic.clone(),
+                reason,
+            })?;
+        let data = batch.encode(layout);
+        self.write_message(slot, &data)
+    }
+
+    /// Writes a point cloud (x, y, z as `FLOAT32` plus the given fields) as one message.
+    pub fn write_point_cloud(
+        &mut self,
+        channel: PointCloudChannel,
+        cloud: &PointCloudData<'_>,
+    ) -> Result<()> {
+        let slot = self.slot(channel.0)?;
+        let msg = maps::point_cloud(cloud, &self.frame_id, self.next_log_time)
+            .map_err(|reason| self.invalid(slot, reason))?;
+        self.write_foxglove(slot, &msg)
+    }
+
+    /// Writes singular/unstable configurations' tool points as a point cloud whose first
+    /// extra field is `type` (`UINT8`: 1 = type I, 2 = type II, 3 = type III), followed by
+    /// `fields`.
+    pub fn write_singularities(
+        &mut self,
+        channel: PointCloudChannel,
+        positions: &[[f32; 3]],
+        types: &[u8],
+        fields: &[ScalarField<'_>],
+    ) -> Result<()> {
+        let mut all = Vec::with_capacity(fields.len() + 1);
+        all.push(ScalarField::u8("type", types));
+        all.extend_from_slice(fields);
+        self.write_point_cloud(
+            channel,
+            &PointCloudData {
+                positions,
+                fields: &all,
+            },
+        )
+    }
+
+    /// Writes a 2-D grid slice as one message.
+    pub fn write_grid(&mut self, channel: GridChannel, grid: &GridData<'_>) -> Result<()> {
+        let slot = self.slot(channel.0)?;
+        let msg = maps::grid(grid, &self.frame_id, self.next_log_time)
+            .map_err(|reason| self.invalid(slot, reason))?;
+        self.write_foxglove(slot, &msg)
+    }
+
+    /// Writes ellipsoids as one `SceneUpdate` holding a single `SceneEntity` with id
+    /// `entity_id` and one `SpherePrimitive` per ellipsoid. A later update with the same id
+    /// replaces it in Foxglove.
+    pub fn write_ellipsoids(
+        &mut self,
+        channel: SceneChannel,
+        entity_id: &str,
+        ellipsoids: &[Ellipsoid],
+    ) -> Result<()> {
+        let slot = self.slot(channel.0)?;
+        let msg = maps::ellipsoids(entity_id, ellipsoids, &self.frame_id, self.next_log_time);
+        self.write_foxglove(slot, &msg)
+    }
+
+    /// Writes the `wsmap_summary` (if set) and `wsmap` metadata records (with
+    /// `complete = "true"` or `"false"`), finishes the MCAP (summary section, indexes,
+    /// statistics), syncs it to disk and renames it to the final path, which is returned.
+    ///
+    /// An interrupted run calls `finish(false)`: the result is a valid, readable file marked
+    /// incomplete. On error the temporary file is removed and nothing appears at the final
+    /// path.
+    pub fn finish(mut self, complete: bool) -> Result<PathBuf> {
+        self.check_usable()?;
+        let mut w = self.mcap.take().expect("present until finished");
+        let result = self.finish_inner(&mut w, complete);
+        match result {
+            Ok(()) => {}
+            Err(e) => {
+                // Close the file without writing more, then Drop removes the temp file.
+                drop(w.into_inner());
+                return Err(self.fail(e));
+            }
+        }
+        let file = w
+            .into_inner()
+            .into_inner()
+            .map_err(|e| self.write_error(e.into_error()))?;
+        // Data must be durable before the rename makes it visible under the final name.
+        file.sync_all().map_err(|e| self.write_error(e))?;
+        drop(file);
+        fs::rename(&self.temp, &self.path).map_err(|source| Error::Rename {
+            path: self.path.clone(),
+            temp: self.temp.clone(),
+            source,
+        })?;
+        self.renamed = true;
+        Ok(self.path.clone())
+    }
+
+    fn finish_inner(
+        &mut self,
+        w: &mut mcap::Writer<Sink>,
+        complete: bool,
+    ) -> std::result::Result<(), McapError> {
+        if let Some(summary) = self.summary.take() {
+            w.write_metadata(&Metadata {
+                name: METADATA_SUMMARY.to_owned(),
+                metadata: summary,
+            })?;
+        }
+        w.write_metadata(&Metadata {
+            name: METADATA_RUN.to_owned(),
+            metadata: self.run.to_metadata(complete),
+        })?;
+        w.finish()?;
+        Ok(())
+    }
+
+    fn add_foxglove_channel<T: Encode>(&mut self, topic: &str) -> Result<Handle> {
+        let schema = T::get_schema().ok_or_else(|| Error::Channel {
+            topic: topic.to_owned(),
+            reason: "foxglove type has no schema".to_owned(),
+        })?;
+        self.add_channel(
+            topic,
+            &schema.name,
+            &schema.encoding,
+            &schema.data,
+            &BTreeMap::new(),
+            None,
+        )
+    }
+
+    fn add_channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        encoding: &str,
+        schema_data: &[u8],
+        metadata: &BTreeMap<String, String>,
+        layout: Option<ConfigurationLayout>,
+    ) -> Result<Handle> {
+        self.check_usable()?;
+        if self.channels.iter().any(|c| c.topic == topic) {
+            return Err(Error::Channel {
+                topic: topic.to_owned(),
+                reason: "topic already added".to_owned(),
+            });
+        }
+        let w = self.mcap.as_mut().expect("present until finished");
+        let added = w
+            .add_schema(schema_name, encoding, schema_data)
+            .and_then(|schema_id| w.add_channel(schema_id, topic, encoding, metadata));
+        let id = added.map_err(|e| self.fail(e))?;
+        self.channels.push(ChannelState {
+            id,
+            topic: topic.to_owned(),
+            sequence: 0,
+            layout,
+        });
+        Ok(Handle {
+            writer: self.writer_id,
+            slot: self.channels.len() - 1,
+        })
+    }
+
+    fn slot(&self, handle: Handle) -> Result<usize> {
+        self.check_usable()?;
+        if handle.writer != self.writer_id || handle.slot >= self.channels.len() {
+            return Err(Error::Channel {
+                topic: String::new(),
+                reason: "channel handle belongs to another MapWriter".to_owned(),
+            });
+        }
+        Ok(handle.slot)
+    }
+
+    fn invalid(&self, slot: usize, reason: String) -> Error {
+        Error::InvalidData {
+            topic: self.channels[slot].topic.clone(),
+            reason,
+        }
+    }
+
+    fn write_foxglove<T: Encode>(&mut self, slot: usize, msg: &T) -> Result<()> {
+        let mut data = Vec::with_capacity(msg.encoded_len().unwrap_or(0));
+        // Encoding into a Vec cannot run out of space; map the error anyway, never panic.
+        msg.encode(&mut data)
+            .map_err(|e| self.invalid(slot, e.to_string()))?;
+        self.write_message(slot, &data)
+    }
+
+    fn write_message(&mut self, slot: usize, data: &[u8]) -> Result<()> {
+        let state = &self.channels[slot];
+        let header = MessageHeader {
+            channel_id: state.id,
+            sequence: state.sequence,
+            log_time: self.next_log_time,
+            publish_time: self.next_log_time,
+        };
+        let w = self.mcap.as_mut().expect("present until finished");
+        w.write_to_known_channel(&header, data)
+            .map_err(|e| self.fail(e))?;
+        self.channels[slot].sequence = self.channels[slot].sequence.wrapping_add(1);
+        self.next_log_time += 1;
+        Ok(())
+    }
+
+    fn check_usable(&self) -> Result<()> {
+        match &self.poisoned {
+            Some(first) => Err(Error::Poisoned {
+                path: self.path.clone(),
+                first: first.clone(),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    fn write_error(&mut self, source: io::Error) -> Error {
+        let e = Error::Write {
+            path: self.path.clone(),
+            temp: self.temp.clone(),
+            source,
+        };
+        self.poisoned = Some(e.to_string());
+        e
+    }
+
+    /// Converts an mcap error (naming our paths) and poisons the writer.
+    fn fail(&mut self, e: McapError) -> Error {
+        match e {
+            // McapError::Io's message omits the cause; unwrap it so "No space left on
+            // device" reaches the user.
+            McapError::Io(source) => self.write_error(source),
+            other => {
+                let e = Error::Mcap {
+                    path: self.path.clone(),
+                    source: other,
+                };
+                self.poisoned = Some(e.to_string());
+                e
+            }
+        }
+    }
+}
+
+impl Drop for MapWriter {
+    fn drop(&mut self) {
+        if self.renamed {
+            return;
+        }
+        if let Some(w) = self.mcap.take() {
+            // into_inner() skips the summary that mcap's own Drop would write.
+            drop(w.into_inner());
+        }
+        // Best effort: Drop cannot report errors, and a missing file is fine.
+        let _ = fs::remove_file(&self.temp);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rfc3339_matches_known_dates() {
+        assert_eq!(format_rfc3339(0), "1970-01-01T00:00:00.000000000Z");
+        assert_eq!(
+            format_rfc3339(951_782_400_000_000_000),
+            "2000-02-29T00:00:00.000000000Z"
+        );
+        assert_eq!(
+            format_rfc3339(1_700_000_000_123_456_789),
+            "2023-11-14T22:13:20.123456789Z"
+        );
+    }
+
+    #[test]
+    fn temp_path_appends_tmp() {
+        assert_eq!(
+            temp_path(Path::new("out/run.mcap")).unwrap(),
+            PathBuf::from("out/run.mcap.tmp")
+        );
+        assert!(temp_path(Path::new("/")).is_err());
+    }
+
+    #[test]
+    fn compression_parses() {
+        assert_eq!("ZSTD".parse::<Compression>(), Ok(Compression::Zstd));
+        assert_eq!("lz4".parse::<Compression>(), Ok(Compression::Lz4));
+        assert_eq!("none".parse::<Compression>(), Ok(Compression::None));
+        assert!("gzip".parse::<Compression>().is_err());
+    }
+}
