@@ -113,7 +113,8 @@ pub struct SliceSpec {
     pub counts: [u64; 2],
     /// Ranges of the two columns; default: their limits.
     pub ranges: Option<[[f64; 2]; 2]>,
-    /// Values of the other columns; default: the middle of their limits (0 without limits).
+    /// Values of the other columns; default: the middle of their limits, else the
+    /// mechanism's home pose, else 0.
     #[serde(default)]
     pub fixed: BTreeMap<String, f64>,
 }

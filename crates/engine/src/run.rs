@@ -76,19 +76,20 @@ pub fn svd_backend(name: &str) -> Option<&'static dyn SvdBackend> {
 }
 
 fn parse_weight(job_file: &Path, w: Option<&str>) -> Result<Weighting, EngineError> {
-    let (v, e) =
-        match w.unwrap_or("none") {
-            "none" => (false, false),
-            "velocity" => (true, false),
-            "effort" => (false, true),
-            "both" => (true, true),
-            other => return Err(EngineError::Job {
+    let (v, e) = match w.unwrap_or("none") {
+        "none" => (false, false),
+        "velocity" => (true, false),
+        "effort" => (false, true),
+        "both" => (true, true),
+        other => {
+            return Err(EngineError::Job {
                 file: job_file.to_path_buf(),
                 message: format!(
                     "field `task.weight`: must be none, velocity, effort or both (got {other:?})"
                 ),
-            }),
-        };
+            })
+        }
+    };
     Ok(Weighting {
         velocity_limits: v,
         effort_limits: e,
@@ -488,30 +489,30 @@ fn write_slice(
                 )),
             }
         };
-        let axis = if k == a || k == b {
-            let j = if k == a { 0 } else { 1 };
-            let (lo, hi) = range(j)?;
-            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(field(
-                    "ranges",
-                    format!("[{lo}, {hi}] for {:?} is not an interval", c.name),
-                ));
-            }
-            GridAxis::new(Axis::new(c.name.clone(), lo, hi), s.counts[j])
-        } else {
-            let v = s
-                .fixed
-                .get(&c.name)
-                .copied()
-                .unwrap_or(match (c.lower, c.upper) {
-                    (Some(l), Some(u)) => 0.5 * (l + u),
-                    _ => 0.0,
-                });
-            if !v.is_finite() {
-                return Err(field("fixed", format!("{:?} = {v} is not finite", c.name)));
-            }
-            GridAxis::new(Axis::fixed(c.name.clone(), v), 1)
-        };
+        let axis =
+            if k == a || k == b {
+                let j = if k == a { 0 } else { 1 };
+                let (lo, hi) = range(j)?;
+                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                    return Err(field(
+                        "ranges",
+                        format!("[{lo}, {hi}] for {:?} is not an interval", c.name),
+                    ));
+                }
+                GridAxis::new(Axis::new(c.name.clone(), lo, hi), s.counts[j])
+            } else {
+                let v = s.fixed.get(&c.name).copied().unwrap_or(
+                    match (c.lower, c.upper, model.home()) {
+                        (Some(l), Some(u), _) => 0.5 * (l + u),
+                        (_, _, Some(home)) => home[k],
+                        _ => 0.0,
+                    },
+                );
+                if !v.is_finite() {
+                    return Err(field("fixed", format!("{:?} = {v} is not finite", c.name)));
+                }
+                GridAxis::new(Axis::fixed(c.name.clone(), v), 1)
+            };
         axes.push(axis);
     }
     let grid = Grid::new(axes).map_err(|source| EngineError::Sampler {

@@ -144,6 +144,11 @@ pub trait Mechanism: Send + Sync {
     fn default_task(&self) -> Option<&str> {
         None
     }
+    /// A reference configuration (e.g. a parallel mechanism's home pose), used where a column
+    /// without limits needs a default value.
+    fn home(&self) -> Option<&[f64]> {
+        None
+    }
     /// A workspace sized for this model.
     fn new_data(&self) -> Data;
     /// Fill `data` for configuration `q` (`config_columns().len()` values). Must not allocate.

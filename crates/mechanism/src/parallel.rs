@@ -713,6 +713,10 @@ impl Mechanism for ParallelMechanism {
         self.planar.then_some("planar")
     }
 
+    fn home(&self) -> Option<&[f64]> {
+        ParallelMechanism::home(self)
+    }
+
     fn new_data(&self) -> Data {
         let l = self.leg_count();
         let t = self.twist_rows().len();
