@@ -4,6 +4,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod bench;
+mod bench_svd;
 mod error;
 mod eval;
 mod inspect;
@@ -31,6 +33,8 @@ enum Command {
     Run(run::RunArgs),
     /// Print an MCAP file's summary, channels, message counts and the job it came from.
     Inspect(inspect::InspectArgs),
+    /// Measure map-job throughput (`wsmap bench`) or compare SVD backends (`wsmap bench svd`).
+    Bench(bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -39,6 +43,7 @@ fn main() -> ExitCode {
         Command::Eval(args) => eval::run(&args),
         Command::Run(args) => run::run(&args),
         Command::Inspect(args) => inspect::run(&args),
+        Command::Bench(args) => bench::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,6 +6,7 @@
 //! ([`job`]) wires them; [`pipeline`] runs them with one worker per thread; [`run`] does a
 //! whole job.
 
+pub mod bench;
 pub mod chunk;
 mod error;
 pub mod job;
