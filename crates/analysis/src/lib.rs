@@ -278,7 +278,7 @@ impl Analyzer {
         };
         let structure = model.structure();
         let inverse_fast = match &structure {
-            Structure::Inverse { twist_rows } => {
+            Structure::Inverse { twist_rows } | Structure::Eliminated { twist_rows, .. } => {
                 *twist_rows == settings.task.rows
                     && settings.task.unweighted()
                     && active.len() == twist_rows.len()
@@ -346,7 +346,15 @@ impl Analyzer {
                 match (&self.structure, fast) {
                     (Structure::Serial, true) => self.serial(ws, w, backend, out),
                     (Structure::Inverse { .. }, true) if self.inverse_fast => {
-                        self.inverse(data.jinv.as_ref(), ws, w, backend, out)
+                        self.inverse(data.jinv.as_ref(), 0, ws, w, backend, out)
+                    }
+                    (
+                        Structure::Eliminated {
+                            passive_motions, ..
+                        },
+                        true,
+                    ) if self.inverse_fast => {
+                        self.inverse(data.jinv.as_ref(), *passive_motions, ws, w, backend, out)
                     }
                     _ => self.general(data.jc.as_ref(), None, ws, w, backend, out),
                 }
@@ -431,10 +439,12 @@ impl Analyzer {
         Ok(())
     }
 
-    /// Pose-configured parallel mechanism: X = W J_inv (t × t); σ(M) = 1/σ(X).
+    /// Pose-configured parallel mechanism: X = W J_inv (t × t); σ(M) = 1/σ(X). `spins`
+    /// passive motions that move no task coordinate (eliminated chains) make case 2.
     fn inverse(
         &self,
         jinv: MatRef<'_, f64>,
+        spins: usize,
         ws: &mut Workspace,
         w: &[f64],
         backend: &dyn SvdBackend,
@@ -461,10 +471,14 @@ impl Analyzer {
         )?;
         let r = rank(&ws.s_a[..t], self.settings.tolerances.active);
         let d = t - r;
-        out.case = if d == 0 { Case::One } else { Case::Three };
+        out.case = match (d, spins) {
+            (0, 0) => Case::One,
+            (0, _) => Case::Two,
+            _ => Case::Three,
+        };
         out.unbounded = d;
-        out.passive_motions = d;
-        out.feasible_dim = t;
+        out.passive_motions = d + spins;
+        out.feasible_dim = t + spins;
         // Unbounded directions: N(X) (right singular vectors of the zero singular values).
         for i in 0..d {
             out.sigma[i] = f64::INFINITY;

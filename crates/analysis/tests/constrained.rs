@@ -51,10 +51,22 @@ fn stewart_forty_two_coordinate_form_matches_the_inverse_jacobian() {
         // Independent truth: σ(M) = 1/σ(J_inv), in descending order.
         let s_inv = singular_values(&data.jinv);
         let expect: Vec<f64> = s_inv.iter().rev().map(|s| 1.0 / s).collect();
-        let a = eval(&free, "all", &q);
-        let b = eval(&nospin, "all", &q);
+        // The dense null-space path on the 42 coordinates (independent of the per-leg
+        // elimination the fast path uses), then the fast paths.
+        let a = eval_general(&free, "all", &q);
+        let b = eval_general(&nospin, "all", &q);
         let c = eval(&inv, "all", &q);
         let d = eval_general(&inv, "all", &q);
+        let a_fast = eval(&free, "all", &q);
+        let b_fast = eval(&nospin, "all", &q);
+        assert_eq!(
+            (a_fast.case, a_fast.passive_motions),
+            (a.case, a.passive_motions)
+        );
+        assert_eq!(
+            (b_fast.case, b_fast.passive_motions),
+            (b.case, b.passive_motions)
+        );
         assert_eq!(
             a.case,
             Case::Two,
@@ -68,7 +80,7 @@ fn stewart_forty_two_coordinate_form_matches_the_inverse_jacobian() {
         );
         assert_eq!(c.case, Case::One);
         assert_eq!(d.case, Case::One);
-        for ev in [&a, &b, &c, &d] {
+        for ev in [&a, &b, &c, &d, &a_fast, &b_fast] {
             assert!(ev.stable && ev.manipulable && !ev.singular);
             for (x, y) in ev.sigma().iter().zip(&expect) {
                 assert!(rel_close(*x, *y, 1e-9), "σ {x} vs 1/σ(J_inv) {y} at {q:?}");
@@ -90,7 +102,18 @@ fn fichter_singularity_at_ninety_degrees() {
         for z in [0.45, 0.7, 0.9] {
             for yaw in [std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2] {
                 let q = [0.0, 0.0, z, 0.0, 0.0, yaw];
+                let dense = eval_general(&m, "all", &q);
+                assert_eq!(
+                    dense.case,
+                    Case::Three,
+                    "{form:?} z={z} yaw={yaw} (dense path)"
+                );
+                assert_eq!(dense.singularity, Some(Singularity::II));
                 let ev = eval(&m, "all", &q);
+                assert_eq!(
+                    (ev.unbounded, ev.passive_motions),
+                    (dense.unbounded, dense.passive_motions)
+                );
                 assert_eq!(ev.case, Case::Three, "{form:?} z={z} yaw={yaw}");
                 assert!(!ev.stable && ev.singular);
                 assert_eq!(

@@ -76,6 +76,14 @@ pub enum Structure {
     /// `twist_rows` (indices into `[vx, vy, vz, wx, wy, wz]`) to the active rates. `jt`/`jc`
     /// are filled as well, so the general path gives the same answer.
     Inverse { twist_rows: Vec<usize> },
+    /// Constrained mechanism whose passive coordinates eliminate chain by chain (the Stewart
+    /// platform's 42-coordinate form): `jinv` (n_a × t) is the reduced map from the task twist
+    /// components `twist_rows` to the active rates, and `passive_motions` passive motions
+    /// move no task coordinate (leg spins). `jt`/`jc` are filled too, for the general path.
+    Eliminated {
+        twist_rows: Vec<usize>,
+        passive_motions: usize,
+    },
     /// General constrained mechanism: use `jt`, `jc` and the active mask.
     Constrained,
 }
@@ -87,7 +95,8 @@ pub struct Data {
     pub jt: Mat<f64>,
     /// Constraint Jacobian, c × n.
     pub jc: Mat<f64>,
-    /// Inverse Jacobian, n_a × t (only for [`Structure::Inverse`]; otherwise 0 × 0).
+    /// Inverse Jacobian, n_a × t (for [`Structure::Inverse`] and [`Structure::Eliminated`];
+    /// otherwise 0 × 0).
     pub jinv: Mat<f64>,
     /// Pose of the task frame in the base/world frame.
     pub task_pose: DAffine3,

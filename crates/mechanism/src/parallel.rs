@@ -672,6 +672,27 @@ impl ParallelMechanism {
     }
 }
 
+/// Local elimination of leg `i`'s passive coordinates. Its six equations
+/// `ḋ_i e_i + w_i × d_i e_i = v + ω × R p_i`, `w_i + W_i = ω` give, for a platform twist V:
+/// `W_i = ω − w_i`; the component of the node velocity along e_i is `ḋ_i` (w_i × e_i ⟂ e_i), so
+/// `ḋ_i = e_iᵀ v + (R p_i × e_i)ᵀ ω`; the perpendicular part fixes `w_i⊥ = e_i × v_node / d_i`;
+/// and `e_iᵀ w_i` (the spin) is free unless `no_spin`. So the feasible motions are
+/// `(J_inv V, spins)` and the active rates depend on V through row i of J_inv only: the
+/// analysis' reduced map, exactly what the dense null space of J_c gives (tests check it).
+fn fill_eliminated(data: &mut Data, i: usize, r: DVec3, e: DVec3, planar: bool) {
+    let m = r.cross(e);
+    if planar {
+        data.jinv[(i, 0)] = e.x;
+        data.jinv[(i, 1)] = e.y;
+        data.jinv[(i, 2)] = m.z;
+    } else {
+        for k in 0..3 {
+            data.jinv[(i, k)] = e[k];
+            data.jinv[(i, 3 + k)] = m[k];
+        }
+    }
+}
+
 impl Mechanism for ParallelMechanism {
     fn name(&self) -> &str {
         &self.name
@@ -701,7 +722,16 @@ impl Mechanism for ParallelMechanism {
             Form::Inverse => Structure::Inverse {
                 twist_rows: self.twist_rows().to_vec(),
             },
-            Form::Legs { .. } => Structure::Constrained,
+            // Each leg's passive coordinates eliminate locally (see `fill_eliminated`): the
+            // analysis may use the reduced L × t active map plus the leg spins.
+            Form::Legs { .. } => Structure::Eliminated {
+                twist_rows: self.twist_rows().to_vec(),
+                passive_motions: if self.has_no_spin_rows() || self.planar {
+                    0
+                } else {
+                    self.leg_count()
+                },
+            },
         }
     }
 
@@ -720,11 +750,7 @@ impl Mechanism for ParallelMechanism {
     fn new_data(&self) -> Data {
         let l = self.leg_count();
         let t = self.twist_rows().len();
-        let (na, ti) = match self.form {
-            Form::Inverse => (l, t),
-            Form::Legs { .. } => (0, 0),
-        };
-        Data::new(self.coords.len(), self.constraint_rows(), na, ti, l, 0)
+        Data::new(self.coords.len(), self.constraint_rows(), l, t, l, 0)
     }
 
     fn compute(&self, q: &[f64], data: &mut Data) -> Result<(), ConfigError> {
@@ -741,17 +767,7 @@ impl Mechanism for ParallelMechanism {
                 for i in 0..l {
                     let (r, d, e) = self.leg(i, rot, t).map_err(ConfigError::Infeasible)?;
                     data.joint_positions[i] = d;
-                    let m = r.cross(e);
-                    if self.planar {
-                        data.jinv[(i, 0)] = e.x;
-                        data.jinv[(i, 1)] = e.y;
-                        data.jinv[(i, 2)] = m.z;
-                    } else {
-                        for k in 0..3 {
-                            data.jinv[(i, k)] = e[k];
-                            data.jinv[(i, 3 + k)] = m[k];
-                        }
-                    }
+                    fill_eliminated(data, i, r, e, self.planar);
                     data.jc[(i, i)] = 1.0;
                     for k in 0..tw {
                         data.jc[(i, l + k)] = -data.jinv[(i, k)];
@@ -811,6 +827,7 @@ impl Mechanism for ParallelMechanism {
                             }
                         }
                     }
+                    fill_eliminated(data, i, r, e, self.planar);
                     if self.has_no_spin_rows() {
                         let row = tw * (l - 1) + i;
                         for k in 0..3 {

@@ -491,7 +491,14 @@ fn check_legs_form(planar: bool, legs: usize, seed: u64) {
         let inv = build_points(&base, &plat, planar);
         for no_spin in [false, true] {
             let m = inv.with_form(Form::Legs { no_spin });
-            assert_eq!(m.structure(), Structure::Constrained);
+            let spins = if no_spin || planar { 0 } else { legs };
+            assert_eq!(
+                m.structure(),
+                Structure::Eliminated {
+                    twist_rows: inv.twist_rows().to_vec(),
+                    passive_motions: spins
+                }
+            );
             let per = if planar { 3 } else { 7 };
             let n = per * legs;
             assert_eq!(m.coordinates().len(), n);
