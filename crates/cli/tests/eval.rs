@@ -1,26 +1,9 @@
 //! `wsmap eval` end to end: output contract, agreement with the library, bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn wsmap(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wsmap"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("run wsmap")
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("wsmap-cli-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::{root, tmpdir, wsmap};
 
 fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<String>>) {
     let mut lines = text.lines();

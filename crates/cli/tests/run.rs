@@ -1,27 +1,11 @@
 //! `wsmap run` and `wsmap inspect` end to end: MCAP output read back by an independent reader
 //! (Python's `mcap` + `protobuf`) and checked against `wsmap eval`; bad jobs; interruption.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
+use std::process::{Command, Stdio};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn wsmap(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_wsmap"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("run wsmap")
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("wsmap-run-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::{root, tmpdir, wsmap};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
