@@ -219,7 +219,7 @@ impl Job {
                     "needs two different columns",
                 ));
             }
-            if s.counts.iter().any(|&c| c < 2 || c > 10_000) {
+            if s.counts.iter().any(|c| !(2..=10_000).contains(c)) {
                 return Err(bad(
                     &format!("maps.slices[{i}].counts"),
                     format!("{:?}", s.counts),
