@@ -102,6 +102,10 @@ pub struct Settings {
     /// Compute the principal axes. Off, `axes`/`force_axes` stay zero and the final SVD
     /// computes singular values only (cheaper: what maps of scalar measures need).
     pub axes: bool,
+    /// Compute a separately weighted force ellipsoid when the weighting asks for one. Off,
+    /// `force`/`force_axes` are the polar of the velocity ellipsoid (maps of velocity measures
+    /// skip the second pass).
+    pub force_ellipsoid: bool,
 }
 
 impl Settings {
@@ -112,6 +116,7 @@ impl Settings {
             weighting: Weighting::default(),
             penalty_k: 100.0,
             axes: true,
+            force_ellipsoid: true,
         }
     }
 }
@@ -268,7 +273,9 @@ impl Analyzer {
         } else {
             vec![1.0; active.len()]
         };
-        let force_w = if settings.weighting.effort_limits {
+        let force_w = if !settings.force_ellipsoid {
+            None
+        } else if settings.weighting.effort_limits {
             Some(limit("effort", &|c| c.effort_limit)?)
         } else if settings.weighting.velocity_limits {
             // The force ellipsoid is unweighted while the velocity one is: compute it apart.
@@ -361,7 +368,7 @@ impl Analyzer {
             };
         let mut vel = Ellipsoid::new(m);
         path(ws, &self.vel_w, &mut vel)?;
-        self.finish(&vel, data, &mut ev);
+        self.finish(&vel, self.penalty(data), &mut ev);
         if let Some(fw) = &self.force_w {
             let mut f = Ellipsoid::new(m);
             path(ws, fw, &mut f)?;
@@ -394,7 +401,7 @@ impl Analyzer {
             backend,
             &mut vel,
         )?;
-        self.finish(&vel, data, &mut ev);
+        self.finish(&vel, self.penalty(data), &mut ev);
         if let Some(fw) = &self.force_w {
             let mut f = Ellipsoid::new(m);
             self.general(data.jc.as_ref(), Some(s), ws, fw, backend, &mut f)?;
@@ -640,7 +647,7 @@ impl Analyzer {
     }
 
     /// Measures and flags from the velocity ellipsoid; force = polar.
-    fn finish(&self, e: &Ellipsoid, data: &Data, ev: &mut Evaluation) {
+    fn finish(&self, e: &Ellipsoid, penalty: f64, ev: &mut Evaluation) {
         let m = ev.m;
         ev.case = e.case;
         ev.unbounded = e.unbounded;
@@ -668,9 +675,52 @@ impl Analyzer {
             (false, true) => Some(Singularity::II),
             (false, false) => Some(Singularity::III),
         };
-        let penalty =
-            joint_limit_penalty(&data.joint_positions, &self.limits, self.settings.penalty_k);
         ev.measures = Measures::from_sigma(&e.sigma[..m], penalty);
+    }
+
+    /// Joint-limit penalty of the configuration in `data`.
+    pub fn penalty(&self, data: &Data) -> f64 {
+        joint_limit_penalty(&data.joint_positions, &self.limits, self.settings.penalty_k)
+    }
+
+    /// Whether the serial fast path may take its singular values from a batched kernel: a
+    /// serial arm, no principal axes wanted, no separate force ellipsoid.
+    pub fn serial_batchable(&self) -> bool {
+        self.structure == Structure::Serial && !self.settings.axes && self.force_w.is_none()
+    }
+
+    /// Columns of the serial fast path's matrix M = J_T W_v (padded to at least m).
+    pub fn serial_matrix_cols(&self) -> usize {
+        self.n.max(self.task_dim())
+    }
+
+    /// Write the serial fast path's matrix M (m × `serial_matrix_cols`, padding zero) entry by
+    /// entry through `put(row, col, value)`.
+    pub fn write_serial_matrix(&self, data: &Data, mut put: impl FnMut(usize, usize, f64)) {
+        let task = &self.settings.task;
+        let cols = self.serial_matrix_cols();
+        for (i, (&r, &wt)) in task.rows.iter().zip(&task.weights).enumerate() {
+            for j in 0..cols {
+                let v = match self.active.get(j) {
+                    Some(&a) if j < self.vel_w.len() => wt * data.jt[(r, a)] / self.vel_w[j],
+                    _ => 0.0,
+                };
+                put(i, j, v);
+            }
+        }
+    }
+
+    /// The evaluation of a serial arm from the singular values of its matrix M (descending,
+    /// `task_dim()` of them) and its joint-limit penalty: what `evaluate` gives.
+    pub fn serial_from_sigma(&self, sigma: &[f64], penalty: f64) -> Evaluation {
+        let m = self.task_dim();
+        let mut e = Ellipsoid::new(m);
+        e.sigma[..m].copy_from_slice(&sigma[..m]);
+        e.case = Case::One;
+        e.feasible_dim = self.n;
+        let mut ev = Evaluation::empty(m);
+        self.finish(&e, penalty, &mut ev);
+        ev
     }
 }
 

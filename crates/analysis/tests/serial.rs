@@ -166,3 +166,39 @@ fn det6(mut a: [[f64; 6]; 6]) -> f64 {
     }
     det
 }
+
+#[test]
+fn batched_serial_interface_reproduces_evaluate() {
+    use wsmap_analysis::{Analyzer, Settings, TaskSelection, Weighting};
+    use wsmap_svd::{FaerSvd, SvdBackend, SvdWorkspace, Vectors};
+    let r = load("panda.toml");
+    let mut rng = Rng::new(17);
+    for (task, weighted) in [("all", false), ("trans", true), ("vx,vy,wz", false)] {
+        let mut s = Settings::new(TaskSelection::parse(task).unwrap());
+        s.axes = false;
+        s.force_ellipsoid = false;
+        s.weighting = Weighting {
+            velocity_limits: weighted,
+            effort_limits: false,
+        };
+        let an = Analyzer::new(&*r.model, s).unwrap();
+        assert!(an.serial_batchable());
+        let (m, cols) = (an.task_dim(), an.serial_matrix_cols());
+        let mut ws = an.workspace(&FaerSvd);
+        let mut sw =
+            SvdWorkspace::for_backend(&FaerSvd, &[(m, cols, Vectors::None, Vectors::None)]);
+        for _ in 0..20 {
+            let q = random_q(&*r.model, &mut rng);
+            let data = computed(&*r.model, &q);
+            let mut mat = faer::Mat::<f64>::zeros(m, cols);
+            an.write_serial_matrix(&data, |i, j, v| mat[(i, j)] = v);
+            let mut sigma = [0.0; 6];
+            FaerSvd
+                .singular_values(mat.as_ref(), &mut sigma[..m], sw.stack())
+                .unwrap();
+            let a = an.serial_from_sigma(&sigma[..m], an.penalty(&data));
+            let b = an.evaluate(&data, &mut ws, &FaerSvd).unwrap();
+            assert_eq!(a, b, "{task}");
+        }
+    }
+}

@@ -212,7 +212,9 @@ impl Aggregate {
                     kind: c.singularity[i],
                 });
             }
-            if index.is_multiple_of(self.ellipsoid_stride) && self.ellipsoids.len() < self.max_ellipsoids {
+            if index.is_multiple_of(self.ellipsoid_stride)
+                && self.ellipsoids.len() < self.max_ellipsoids
+            {
                 self.ellipsoids.push(EllipsoidSample { index, position: p });
             }
         }

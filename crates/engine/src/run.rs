@@ -117,6 +117,7 @@ pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared
     settings.tolerances = job.tolerances.resolve();
     // Maps need scalar measures only: skip the principal axes in the hot loop.
     settings.axes = false;
+    settings.force_ellipsoid = false;
     let analyzer = Analyzer::new(model, settings).map_err(analysis_err)?;
 
     let svd_name = opts.svd.clone().unwrap_or_else(|| job.svd.clone());
