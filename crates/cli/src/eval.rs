@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use clap::{Args, ValueEnum};
 use wsmap_analysis::{Analyzer, Evaluation, Settings, TaskSelection, Weighting};
 use wsmap_mechanism::{load_mechanism, Mechanism};
-use wsmap_svd::{FaerSvd, SvdBackend};
+use wsmap_svd::SvdBackend;
 
 use crate::output::{fmt_f64, Output};
 use crate::CliError;
@@ -66,14 +66,17 @@ impl WeightArg {
     }
 }
 
-/// Pick an SVD backend by name.
+/// Pick an SVD backend by name (a batched kernel's name selects its scalar counterpart: eval
+/// decomposes one configuration at a time).
 pub fn backend(name: &str) -> Result<&'static dyn SvdBackend, CliError> {
-    match name {
-        "faer" => Ok(&FaerSvd),
-        other => Err(CliError::Usage(format!(
-            "--svd {other}: unknown SVD backend (available: faer)"
-        ))),
-    }
+    wsmap_engine::run::svd_backend(name)
+        .map(|(b, _)| b)
+        .ok_or_else(|| {
+            CliError::Usage(format!(
+                "--svd {name}: unknown SVD backend (available: {})",
+                wsmap_engine::run::svd_names().join(", ")
+            ))
+        })
 }
 
 /// Build the task selection from the flag, else the mechanism's default (the file's `task`,

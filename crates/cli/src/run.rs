@@ -1,6 +1,6 @@
 //! `wsmap run [JOB.toml] [-o OUT.mcap]`: the batch map job.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -108,48 +108,57 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
 }
 
 fn print_report(r: &wsmap_engine::RunReport) {
+    // A closed stdout (e.g. `| head`) must not turn into a panic: ignore write errors.
+    let mut out = std::io::stdout().lock();
     let s = &r.summary;
     let get = |k: &str| s.get(k).map(String::as_str).unwrap_or("-");
-    println!(
+    let _ = writeln!(
+        out,
         "wsmap: {} configurations in {:.2} s ({:.0} configurations/s, {} threads)",
         r.evaluated,
         r.seconds,
         r.rate(),
         get("threads")
     );
-    println!("  fraction singular   {}", get("fraction_singular"));
-    println!("  fraction unstable   {}", get("fraction_unstable"));
-    println!(
+    let _ = writeln!(out, "  fraction singular   {}", get("fraction_singular"));
+    let _ = writeln!(out, "  fraction unstable   {}", get("fraction_unstable"));
+    let _ = writeln!(
+        out,
         "  singularity types   I: {}  II: {}  III: {}",
         get("type_i"),
         get("type_ii"),
         get("type_iii")
     );
-    println!(
+    let _ = writeln!(
+        out,
         "  mean / max w        {} / {}",
         get("mean_yoshikawa"),
         get("max_yoshikawa")
     );
-    println!("  GCI (mean 1/κ)      {}", get("gci"));
+    let _ = writeln!(out, "  GCI (mean 1/κ)      {}", get("gci"));
     if let Some(v) = s.get("workspace_volume") {
-        println!(
+        let _ = writeln!(
+            out,
             "  workspace volume    {v} m³ ({} voxels of {} m)",
             get("voxels"),
             get("voxel_resolution")
         );
     }
     if let Some(e) = s.get("first_error") {
-        println!(
+        let _ = writeln!(
+            out,
             "  skipped             {} configurations (first: {e})",
             get("invalid")
         );
     }
-    println!(
+    let _ = writeln!(
+        out,
         "wrote {}{}",
         r.path.display(),
         if r.complete { "" } else { " (incomplete)" }
     );
-    println!(
+    let _ = writeln!(
+        out,
         "  open it in Foxglove, `wsmap inspect {}`, or `python3 scripts/read_wsmap.py {}`",
         r.path.display(),
         r.path.display()

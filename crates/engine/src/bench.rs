@@ -96,7 +96,7 @@ pub fn svd_share(
     let n = n.min(prep.sampler.len() as usize).max(1);
     let m = prep.analyzer.task_dim();
     let dq = prep.sampler.dim();
-    let mut worker = Worker::new(model, &prep.analyzer, prep.svd);
+    let mut worker = Worker::with_batch(model, &prep.analyzer, prep.svd, prep.batch.as_ref());
     let mut buf = ChunkBuf::new(n, dq, m);
     worker.run_chunk(&prep.sampler, 0, 0, n, &mut buf); // warm-up
 
@@ -120,6 +120,13 @@ pub fn svd_share(
     }
     let mut ws = SvdWorkspace::for_backend(prep.svd, &[(m, cols, Vectors::None, Vectors::None)]);
     let mut s = vec![0.0; m];
+    let mut batch = if worker.is_batched() {
+        prep.batch
+            .as_ref()
+            .and_then(|b| b.workspace(m, cols, false).ok())
+    } else {
+        None
+    };
     // Alternate the two measurements and keep each one's best: the machine is shared.
     let (mut total, mut svd) = (f64::INFINITY, f64::INFINITY);
     for _ in 0..5 {
@@ -127,8 +134,27 @@ pub fn svd_share(
         worker.run_chunk(&prep.sampler, 0, 0, n, &mut buf);
         total = total.min(t0.elapsed().as_secs_f64());
         let t1 = Instant::now();
-        for a in &mats {
-            let _ = prep.svd.singular_values(a.as_ref(), &mut s, ws.stack());
+        match &mut batch {
+            // The batched kernel on the same matrices, lanes filled as the worker fills them.
+            Some(bw) => {
+                let lanes = bw.lanes();
+                for group in mats.chunks(lanes) {
+                    let input = bw.input_mut();
+                    for (l, a) in group.iter().enumerate() {
+                        for r in 0..m {
+                            for c in 0..cols {
+                                input[(r * cols + c) * lanes + l] = a[(r, c)];
+                            }
+                        }
+                    }
+                    let _ = bw.run(group.len());
+                }
+            }
+            None => {
+                for a in &mats {
+                    let _ = prep.svd.singular_values(a.as_ref(), &mut s, ws.stack());
+                }
+            }
         }
         svd = svd.min(t1.elapsed().as_secs_f64());
     }

@@ -4,7 +4,7 @@
 use wsmap_analysis::{Analyzer, Evaluation, Workspace};
 use wsmap_mechanism::{Data, Mechanism};
 use wsmap_sampler::Sampler;
-use wsmap_svd::SvdBackend;
+use wsmap_svd::{BatchJacobi, BatchWorkspace, SvdBackend};
 
 /// Per-configuration scalar measures stored in a chunk, in this order.
 pub const MEASURES: [&str; 8] = [
@@ -98,17 +98,55 @@ pub struct Worker<'a> {
     pub svd: &'a dyn SvdBackend,
     pub data: Data,
     pub ws: Workspace,
+    /// Lockstep SIMD singular values for serial arms (a chunk's matrices share one shape).
+    batch: Option<Batch>,
+}
+
+struct Batch {
+    ws: BatchWorkspace,
+    penalty: [f64; 8],
+    position: [[f64; 3]; 8],
+    /// Chunk slot of each filled lane.
+    slot: [usize; 8],
 }
 
 impl<'a> Worker<'a> {
     pub fn new(model: &'a dyn Mechanism, analyzer: &'a Analyzer, svd: &'a dyn SvdBackend) -> Self {
+        Self::with_batch(model, analyzer, svd, None)
+    }
+
+    /// A worker that, where the analysis allows it (serial arms, scalar measures), computes the
+    /// singular values with `batch` across configurations instead of one matrix at a time.
+    pub fn with_batch(
+        model: &'a dyn Mechanism,
+        analyzer: &'a Analyzer,
+        svd: &'a dyn SvdBackend,
+        batch: Option<&BatchJacobi>,
+    ) -> Self {
+        let batch = batch.filter(|_| analyzer.serial_batchable()).and_then(|b| {
+            let ws = b
+                .workspace(analyzer.task_dim(), analyzer.serial_matrix_cols(), false)
+                .ok()?;
+            Some(Batch {
+                ws,
+                penalty: [0.0; 8],
+                position: [[0.0; 3]; 8],
+                slot: [0; 8],
+            })
+        });
         Self {
             model,
             analyzer,
             svd,
             data: model.new_data(),
             ws: analyzer.workspace(svd),
+            batch,
         }
+    }
+
+    /// Whether chunks go through the batched kernel.
+    pub fn is_batched(&self) -> bool {
+        self.batch.is_some()
     }
 
     /// Evaluate configurations `[start, start + count)` of `sampler` into `buf`.
@@ -128,6 +166,10 @@ impl<'a> Worker<'a> {
         buf.errors = 0;
         let dq = buf.dim_q;
         sampler.fill_chunk(start, count, &mut buf.q[..count * dq]);
+        if self.batch.is_some() {
+            self.run_batched(start, count, buf);
+            return;
+        }
         for i in 0..count {
             let q = &buf.q[i * dq..(i + 1) * dq];
             let result = match self.model.compute(q, &mut self.data) {
@@ -139,23 +181,89 @@ impl<'a> Worker<'a> {
             };
             match result {
                 Ok(ev) => store(buf, i, &ev, self.data.task_pose.translation.to_array()),
-                Err(msg) => {
-                    buf.flags[i] = 0;
-                    buf.case[i] = 0;
-                    buf.singularity[i] = 0;
-                    buf.sigma[i * buf.m..(i + 1) * buf.m].fill(f64::NAN);
-                    let cap = buf.capacity();
-                    for k in 0..MEASURES.len() {
-                        buf.measures[k * cap + i] = f64::NAN;
+                Err(msg) => invalid(buf, i, start, msg),
+            }
+        }
+    }
+
+    /// The serial fast path with singular values from the lockstep kernel: lanes are filled
+    /// with M = J_T W_v of consecutive configurations, then decomposed together.
+    fn run_batched(&mut self, start: u64, count: usize, buf: &mut ChunkBuf) {
+        let b = self.batch.as_mut().expect("batched worker");
+        let lanes = b.ws.lanes();
+        let (m, cols) = b.ws.shape();
+        let dq = buf.dim_q;
+        let mut i = 0;
+        let mut sigma = [0.0; 6];
+        while i < count {
+            let mut filled = 0;
+            while filled < lanes && i < count {
+                let q = &buf.q[i * dq..(i + 1) * dq];
+                match self.model.compute(q, &mut self.data) {
+                    Ok(()) => {
+                        let input = b.ws.input_mut();
+                        self.analyzer.write_serial_matrix(&self.data, |r, c, v| {
+                            input[(r * cols + c) * lanes + filled] = v
+                        });
+                        b.penalty[filled] = self.analyzer.penalty(&self.data);
+                        b.position[filled] = self.data.task_pose.translation.to_array();
+                        b.slot[filled] = i;
+                        filled += 1;
                     }
-                    buf.position[i] = [f64::NAN; 3];
-                    buf.errors += 1;
-                    if buf.first_error.is_none() {
-                        buf.first_error = Some((start + i as u64, msg));
-                    }
+                    Err(e) => invalid(buf, i, start, e.to_string()),
+                }
+                i += 1;
+            }
+            if filled == 0 {
+                continue;
+            }
+            if b.ws.run(filled).is_ok() {
+                for lane in 0..filled {
+                    b.ws.lane_singular_values(lane, &mut sigma[..m]);
+                    let ev = self
+                        .analyzer
+                        .serial_from_sigma(&sigma[..m], b.penalty[lane]);
+                    store(buf, b.slot[lane], &ev, b.position[lane]);
+                }
+                continue;
+            }
+            // A lane that will not converge (or a non-finite Jacobian): evaluate these
+            // configurations one matrix at a time so the others still count.
+            for lane in 0..filled {
+                let slot = b.slot[lane];
+                let q = &buf.q[slot * dq..(slot + 1) * dq];
+                let r = self
+                    .model
+                    .compute(q, &mut self.data)
+                    .map_err(|e| e.to_string())
+                    .and_then(|()| {
+                        self.analyzer
+                            .evaluate(&self.data, &mut self.ws, self.svd)
+                            .map_err(|e| e.to_string())
+                    });
+                match r {
+                    Ok(ev) => store(buf, slot, &ev, self.data.task_pose.translation.to_array()),
+                    Err(msg) => invalid(buf, slot, start, msg),
                 }
             }
         }
+    }
+}
+
+/// Mark configuration `i` as not evaluable; keep the first message.
+fn invalid(buf: &mut ChunkBuf, i: usize, start: u64, msg: String) {
+    buf.flags[i] = 0;
+    buf.case[i] = 0;
+    buf.singularity[i] = 0;
+    buf.sigma[i * buf.m..(i + 1) * buf.m].fill(f64::NAN);
+    let cap = buf.capacity();
+    for k in 0..MEASURES.len() {
+        buf.measures[k * cap + i] = f64::NAN;
+    }
+    buf.position[i] = [f64::NAN; 3];
+    buf.errors += 1;
+    if buf.first_error.is_none() {
+        buf.first_error = Some((start + i as u64, msg));
     }
 }
 

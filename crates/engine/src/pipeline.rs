@@ -14,7 +14,7 @@ use std::sync::{mpsc, Mutex};
 use wsmap_analysis::Analyzer;
 use wsmap_mechanism::Mechanism;
 use wsmap_sampler::Sampler;
-use wsmap_svd::SvdBackend;
+use wsmap_svd::{BatchJacobi, SvdBackend};
 
 use crate::chunk::{ChunkBuf, Worker};
 
@@ -70,6 +70,7 @@ pub fn run<E>(
     model: &dyn Mechanism,
     analyzer: &Analyzer,
     svd: &dyn SvdBackend,
+    batch: Option<&BatchJacobi>,
     sampler: &Sampler,
     plan: &Plan,
     stop: &AtomicBool,
@@ -107,7 +108,7 @@ pub fn run<E>(
                 for _ in 0..plan.threads {
                     let done_tx = done_tx_workers.clone();
                     ps.spawn(move |_| {
-                        let mut worker = Worker::new(model, analyzer, svd);
+                        let mut worker = Worker::with_batch(model, analyzer, svd, batch);
                         loop {
                             if stop.load(Ordering::Relaxed) {
                                 break;

@@ -12,7 +12,7 @@ use wsmap_mcap::{
 };
 use wsmap_mechanism::{load_mechanism, Loaded, Mechanism};
 use wsmap_sampler::{Axis, Grid, GridAxis, Limit, Sampler};
-use wsmap_svd::SvdBackend;
+use wsmap_svd::{BatchJacobi, SvdBackend};
 
 use crate::chunk::{flag, ChunkBuf, MEASURES};
 use crate::job::{Job, SliceSpec};
@@ -62,17 +62,33 @@ pub struct Prepared {
     pub analyzer: Analyzer,
     pub sampler: Sampler,
     pub svd: &'static dyn SvdBackend,
+    pub batch: Option<BatchJacobi>,
     pub svd_name: String,
     pub threads: usize,
     pub range: std::ops::Range<u64>,
 }
 
 /// Look up an SVD backend by name.
-pub fn svd_backend(name: &str) -> Option<&'static dyn SvdBackend> {
-    match name {
-        "faer" => Some(&wsmap_svd::FaerSvd),
-        _ => None,
+/// Look up an SVD backend by name: a per-matrix backend from the registry, or a batched
+/// kernel (`jacobi-batch…`) with the scalar Jacobi for the paths it does not cover.
+pub fn svd_backend(name: &str) -> Option<(&'static dyn SvdBackend, Option<BatchJacobi>)> {
+    match BatchJacobi::by_name(name) {
+        Some(Ok(b)) => Some((wsmap_svd::backend_by_name("jacobi")?, Some(b))),
+        Some(Err(_)) => None,
+        None => wsmap_svd::backend_by_name(name).map(|b| (b, None)),
     }
+}
+
+/// Every name `--svd` accepts.
+pub fn svd_names() -> Vec<&'static str> {
+    let mut v = wsmap_svd::backend_names().to_vec();
+    v.push(BatchJacobi::NAME);
+    v.extend(
+        BatchJacobi::ISA_NAMES
+            .iter()
+            .filter(|n| matches!(BatchJacobi::by_name(n), Some(Ok(_)))),
+    );
+    v
 }
 
 fn parse_weight(job_file: &Path, w: Option<&str>) -> Result<Weighting, EngineError> {
@@ -121,9 +137,12 @@ pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared
     let analyzer = Analyzer::new(model, settings).map_err(analysis_err)?;
 
     let svd_name = opts.svd.clone().unwrap_or_else(|| job.svd.clone());
-    let svd = svd_backend(&svd_name).ok_or_else(|| EngineError::Job {
+    let (svd, batch) = svd_backend(&svd_name).ok_or_else(|| EngineError::Job {
         file: job_file.to_path_buf(),
-        message: format!("field `svd`: unknown SVD backend {svd_name:?} (available: faer)"),
+        message: format!(
+            "field `svd`: unknown SVD backend {svd_name:?} (available: {})",
+            svd_names().join(", ")
+        ),
     })?;
 
     let defaults = default_axes(model);
@@ -174,6 +193,7 @@ pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared
         analyzer,
         sampler,
         svd,
+        batch,
         svd_name,
         threads,
         range,
@@ -286,6 +306,7 @@ pub fn run_job(
         model,
         &prep.analyzer,
         prep.svd,
+        prep.batch.as_ref(),
         &prep.sampler,
         &plan,
         stop,
@@ -536,6 +557,7 @@ fn write_slice(
         model,
         &prep.analyzer,
         prep.svd,
+        prep.batch.as_ref(),
         &sampler,
         &plan,
         stop,

@@ -30,6 +30,17 @@ unsafe impl GlobalAlloc for Counting {
 static A: Counting = Counting;
 
 fn check(file: &str, task: &str, axes: Vec<(f64, f64)>) {
+    check_with(file, task, axes.clone(), None);
+    let batch = wsmap_svd::BatchJacobi::new();
+    check_with(file, task, axes, Some(&batch));
+}
+
+fn check_with(
+    file: &str,
+    task: &str,
+    axes: Vec<(f64, f64)>,
+    batch: Option<&wsmap_svd::BatchJacobi>,
+) {
     let model = load_mechanism(
         PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("../../data/robots")
@@ -38,7 +49,10 @@ fn check(file: &str, task: &str, axes: Vec<(f64, f64)>) {
     .unwrap()
     .model;
     let m: &dyn Mechanism = &*model;
-    let an = Analyzer::new(m, Settings::new(TaskSelection::parse(task).unwrap())).unwrap();
+    let mut settings = Settings::new(TaskSelection::parse(task).unwrap());
+    settings.axes = batch.is_none();
+    settings.force_ellipsoid = false;
+    let an = Analyzer::new(m, settings).unwrap();
     let cols = m.config_columns();
     let axes = cols
         .iter()
@@ -46,7 +60,7 @@ fn check(file: &str, task: &str, axes: Vec<(f64, f64)>) {
         .map(|(c, (lo, hi))| Axis::new(c.name.clone(), lo, hi))
         .collect();
     let s = Sampler::Random(UniformRandom::new(axes, 100_000, 3).unwrap());
-    let mut w = Worker::new(m, &an, &FaerSvd);
+    let mut w = Worker::with_batch(m, &an, &FaerSvd, batch);
     let mut buf = ChunkBuf::new(512, s.dim(), an.task_dim());
     w.run_chunk(&s, 0, 0, 512, &mut buf); // warm-up: faer sizes its thread-local caches once
     let before = ALLOCS.load(Ordering::Relaxed);

@@ -14,6 +14,76 @@ pub use faer_backend::FaerSvd;
 mod workspace;
 pub use workspace::SvdWorkspace;
 
+mod lanes;
+mod util;
+
+mod jacobi;
+mod jacobi_kernel;
+pub use jacobi::JacobiSvd;
+
+mod batch;
+pub use batch::{BatchIsa, BatchJacobi, BatchWorkspace};
+
+mod nalgebra_backend;
+pub use nalgebra_backend::NalgebraSvd;
+
+mod gram;
+pub use gram::GramSvd;
+
+#[cfg(feature = "lapack")]
+mod lapack_backend;
+#[cfg(feature = "lapack")]
+pub use lapack_backend::{LapackDriver, LapackSvd};
+
+mod dd;
+pub mod harness;
+
+pub mod bench;
+
+/// Names accepted by [`backend_by_name`], in a stable order (the default comparison order).
+#[cfg(not(feature = "lapack"))]
+const BACKEND_NAMES: &[&str] = &[
+    FaerSvd::NAME,
+    JacobiSvd::NAME,
+    NalgebraSvd::NAME,
+    GramSvd::NAME,
+];
+#[cfg(feature = "lapack")]
+const BACKEND_NAMES: &[&str] = &[
+    FaerSvd::NAME,
+    JacobiSvd::NAME,
+    NalgebraSvd::NAME,
+    GramSvd::NAME,
+    "lapack-dgesdd",
+    "lapack-dgesvd",
+];
+
+/// Names of every [`SvdBackend`] compiled into this build (`lapack-dgesdd` and `lapack-dgesvd`
+/// only with the `lapack` feature). The batched Jacobi is not an `SvdBackend` (it decomposes
+/// several matrices per call): see [`BatchJacobi`], reported as [`BatchJacobi::NAME`].
+pub fn backend_names() -> &'static [&'static str] {
+    BACKEND_NAMES
+}
+
+/// The backend called `name` (as in `--svd NAME`), or `None` if unknown or not compiled in.
+pub fn backend_by_name(name: &str) -> Option<&'static dyn SvdBackend> {
+    static FAER: FaerSvd = FaerSvd;
+    static JACOBI: JacobiSvd = JacobiSvd;
+    static NALGEBRA: NalgebraSvd = NalgebraSvd;
+    static GRAM: GramSvd = GramSvd;
+    match name {
+        FaerSvd::NAME => Some(&FAER),
+        JacobiSvd::NAME => Some(&JACOBI),
+        NalgebraSvd::NAME => Some(&NALGEBRA),
+        GramSvd::NAME => Some(&GRAM),
+        #[cfg(feature = "lapack")]
+        "lapack-dgesdd" => Some(&LapackSvd::GESDD),
+        #[cfg(feature = "lapack")]
+        "lapack-dgesvd" => Some(&LapackSvd::GESVD),
+        _ => None,
+    }
+}
+
 /// Which singular vectors a call computes, for sizing scratch.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Vectors {

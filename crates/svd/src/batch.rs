@@ -1,0 +1,434 @@
+//! Batched Jacobi: up to [`BatchWorkspace::lanes`] matrices of one shape in lockstep, one per
+//! SIMD lane.
+//!
+//! The engine evaluates many configurations of one mechanism, so every Jacobian in a chunk has
+//! the same shape. Running them through the Jacobi kernel side by side turns each rotation into
+//! a handful of vector instructions for 4 (AVX2) or 8 (AVX-512) matrices at once. Lanes run the
+//! same number of sweeps (the maximum over the batch); converged lanes get identity rotations.
+//!
+//! ```
+//! use wsmap_svd::BatchJacobi;
+//! # use faer::Mat;
+//! let jacobians: Vec<Mat<f64>> = (0..10)
+//!     .map(|c| Mat::from_fn(6, 7, |i, j| ((i * 7 + j + c) % 5) as f64 - 2.0 + (i == j) as u8 as f64))
+//!     .collect();
+//! let mut ws = BatchJacobi::new().workspace(6, 7, true).unwrap();
+//! let mut s = [0.0; 6];
+//! for chunk in jacobians.chunks(ws.lanes()) {
+//!     for (lane, j) in chunk.iter().enumerate() {
+//!         ws.set_lane(lane, j.as_ref()).unwrap();
+//!     }
+//!     ws.run(chunk.len()).unwrap();
+//!     for lane in 0..chunk.len() {
+//!         ws.lane_singular_values(lane, &mut s);
+//!         // ... ws.lane_u(lane, u.as_mut()) for the ellipsoid axes
+//!     }
+//! }
+//! ```
+
+use faer::{MatMut, MatRef};
+
+use crate::jacobi::map_err;
+use crate::jacobi_kernel::{self, Buffers, Plan};
+use crate::lanes::{F64x4, F64x8, Lane};
+use crate::{SvdError, Vectors};
+
+/// Instruction set of the batched kernel. Chosen at run time, so one binary runs everywhere.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BatchIsa {
+    /// 8 lanes in 512-bit registers (`avx512f`).
+    Avx512,
+    /// 4 lanes in 256-bit registers (`avx2`).
+    Avx2,
+    /// 4 lanes, baseline instructions only (any CPU).
+    Portable,
+}
+
+impl BatchIsa {
+    /// All variants, fastest first.
+    pub const ALL: [BatchIsa; 3] = [BatchIsa::Avx512, BatchIsa::Avx2, BatchIsa::Portable];
+
+    /// Lanes (matrices per run).
+    pub const fn lanes(self) -> usize {
+        match self {
+            BatchIsa::Avx512 => 8,
+            BatchIsa::Avx2 | BatchIsa::Portable => 4,
+        }
+    }
+
+    /// Short name for reports.
+    pub const fn name(self) -> &'static str {
+        match self {
+            BatchIsa::Avx512 => "avx512",
+            BatchIsa::Avx2 => "avx2",
+            BatchIsa::Portable => "portable",
+        }
+    }
+
+    /// Whether this CPU supports it.
+    pub fn is_available(self) -> bool {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            BatchIsa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(target_arch = "x86_64")]
+            BatchIsa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(not(target_arch = "x86_64"))]
+            BatchIsa::Avx512 | BatchIsa::Avx2 => false,
+            BatchIsa::Portable => true,
+        }
+    }
+
+    /// The default for this CPU.
+    pub fn detect() -> Self {
+        Self::ALL
+            .into_iter()
+            .find(|isa| isa.is_available())
+            .unwrap_or(BatchIsa::Portable)
+    }
+}
+
+/// Factory for [`BatchWorkspace`]s: the batched counterpart of [`crate::JacobiSvd`].
+///
+/// Same algorithm and results (bitwise, up to the signs of zeros) as the scalar backend, for
+/// shapes up to [`BatchJacobi::MAX_ROWS`] × [`BatchJacobi::MAX_COLS`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BatchJacobi {
+    isa: BatchIsa,
+}
+
+impl Default for BatchJacobi {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl BatchJacobi {
+    /// Largest `m` a batch accepts (task-space dimension).
+    pub const MAX_ROWS: usize = 6;
+    /// Largest `n` a batch accepts.
+    pub const MAX_COLS: usize = 12;
+    /// Name of the batched rows in benchmark and accuracy reports.
+    pub const NAME: &'static str = "jacobi-batch";
+
+    /// Report names for a specific instruction set, accepted by [`BatchJacobi::by_name`] (and
+    /// so by the benchmark and the accuracy harness) besides [`BatchJacobi::NAME`].
+    pub const ISA_NAMES: [&'static str; 3] = [
+        "jacobi-batch-avx512",
+        "jacobi-batch-avx2",
+        "jacobi-batch-portable",
+    ];
+
+    /// `None` if `name` is not a batch name; `Some(Err)` if it names an instruction set this
+    /// CPU lacks.
+    pub fn by_name(name: &str) -> Option<Result<Self, SvdError>> {
+        if name == Self::NAME {
+            return Some(Ok(Self::new()));
+        }
+        let i = Self::ISA_NAMES.iter().position(|&n| n == name)?;
+        Some(Self::with_isa(BatchIsa::ALL[i]).ok_or(SvdError::Shape(
+            "this CPU lacks the instruction set of that batch variant",
+        )))
+    }
+
+    /// Uses [`BatchIsa::detect`].
+    pub fn new() -> Self {
+        Self {
+            isa: BatchIsa::detect(),
+        }
+    }
+
+    /// A specific instruction set; `None` if this CPU lacks it.
+    pub fn with_isa(isa: BatchIsa) -> Option<Self> {
+        isa.is_available().then_some(Self { isa })
+    }
+
+    /// The instruction set in use.
+    pub fn isa(&self) -> BatchIsa {
+        self.isa
+    }
+
+    /// Matrices per [`BatchWorkspace::run`].
+    pub fn lanes(&self) -> usize {
+        self.isa.lanes()
+    }
+
+    /// Allocates a reusable workspace for `m × n` matrices (`1 ≤ m ≤ 6`, `1 ≤ n ≤ 12`), with or
+    /// without the `m × m` left singular vectors. All allocation happens here.
+    pub fn workspace(&self, m: usize, n: usize, want_u: bool) -> Result<BatchWorkspace, SvdError> {
+        if !(1..=Self::MAX_ROWS).contains(&m) || !(1..=Self::MAX_COLS).contains(&n) {
+            return Err(SvdError::Shape(
+                "batched Jacobi takes 1 ≤ m ≤ 6 rows and 1 ≤ n ≤ 12 columns",
+            ));
+        }
+        let uk = if want_u { Vectors::Full } else { Vectors::None };
+        let (plan, tall) = crate::jacobi::plan(m, n, uk, Vectors::None);
+        let lanes = self.lanes();
+        let k = m.min(n);
+        let len = plan.arena_len();
+        let arena = match self.isa.lanes() {
+            8 => Arena::X8(vec![F64x8([0.0; 8]); len]),
+            _ => Arena::X4(vec![F64x4([0.0; 4]); len]),
+        };
+        let mut pairs = vec![[0u32; 2]; plan.pair_count()];
+        jacobi_kernel::round_robin(plan.q, &mut pairs);
+        Ok(BatchWorkspace {
+            isa: self.isa,
+            m,
+            n,
+            want_u,
+            plan,
+            tall,
+            pairs,
+            arena,
+            input: vec![0.0; m * n * lanes],
+            s: vec![0.0; k * lanes],
+            u: vec![0.0; if want_u { m * m * lanes } else { 0 }],
+            sweeps: 0,
+        })
+    }
+}
+
+enum Arena {
+    X4(Vec<F64x4>),
+    X8(Vec<F64x8>),
+}
+
+/// Reusable buffers for batches of `m × n` matrices. Structure-of-arrays throughout, lane index
+/// innermost: entry `(i, j)` of lane `l` is at `(i·n + j)·lanes + l`.
+///
+/// Fill lanes (through [`BatchWorkspace::set_lane`] or directly in
+/// [`BatchWorkspace::input_mut`]), call [`BatchWorkspace::run`], read the results. Nothing
+/// allocates after construction.
+pub struct BatchWorkspace {
+    isa: BatchIsa,
+    m: usize,
+    n: usize,
+    want_u: bool,
+    plan: Plan,
+    tall: bool,
+    pairs: Vec<[u32; 2]>,
+    arena: Arena,
+    input: Vec<f64>,
+    s: Vec<f64>,
+    u: Vec<f64>,
+    sweeps: usize,
+}
+
+impl std::fmt::Debug for BatchWorkspace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BatchWorkspace")
+            .field("isa", &self.isa)
+            .field("m", &self.m)
+            .field("n", &self.n)
+            .field("want_u", &self.want_u)
+            .finish()
+    }
+}
+
+impl BatchWorkspace {
+    /// Matrices per run.
+    pub fn lanes(&self) -> usize {
+        self.isa.lanes()
+    }
+
+    /// Instruction set in use.
+    pub fn isa(&self) -> BatchIsa {
+        self.isa
+    }
+
+    /// `(m, n)` of every matrix in the batch.
+    pub fn shape(&self) -> (usize, usize) {
+        (self.m, self.n)
+    }
+
+    /// Whether [`BatchWorkspace::run`] computes U.
+    pub fn computes_u(&self) -> bool {
+        self.want_u
+    }
+
+    /// Input buffer, `m · n · lanes` values: entry `(i, j)` of lane `l` at `(i·n + j)·lanes + l`.
+    /// Kept across runs (`run` reads it and does not modify lanes below `count`).
+    pub fn input_mut(&mut self) -> &mut [f64] {
+        &mut self.input
+    }
+
+    /// Copies `a` (`m × n`) into lane `lane`.
+    pub fn set_lane(&mut self, lane: usize, a: MatRef<'_, f64>) -> Result<(), SvdError> {
+        let lanes = self.lanes();
+        if lane >= lanes {
+            return Err(SvdError::Shape("lane index ≥ lanes()"));
+        }
+        if a.shape() != (self.m, self.n) {
+            return Err(SvdError::Shape("matrix shape differs from the workspace's"));
+        }
+        for i in 0..self.m {
+            for j in 0..self.n {
+                self.input[(i * self.n + j) * lanes + lane] = a[(i, j)];
+            }
+        }
+        Ok(())
+    }
+
+    /// Decomposes lanes `0..count` (`count ≤ lanes`); lanes `count..` are reset to the identity
+    /// pattern first so they converge at once and never hold back the batch. Returns the number
+    /// of sweeps (the maximum over the lanes).
+    ///
+    /// Errors: [`SvdError::NonFinite`] if any of the `count` matrices has a non-finite entry,
+    /// [`SvdError::NoConvergence`] if the sweep limit is hit; outputs are unspecified then
+    /// (decompose the lanes one by one with [`crate::JacobiSvd`] to find the culprit).
+    pub fn run(&mut self, count: usize) -> Result<usize, SvdError> {
+        let lanes = self.lanes();
+        if count > lanes {
+            return Err(SvdError::Shape("count > lanes()"));
+        }
+        if count < lanes {
+            for i in 0..self.m {
+                for j in 0..self.n {
+                    let x = if i == j { 1.0 } else { 0.0 };
+                    let base = (i * self.n + j) * lanes;
+                    self.input[base + count..base + lanes].fill(x);
+                }
+            }
+        }
+        let io = Io {
+            plan: &self.plan,
+            pairs: &self.pairs,
+            tall: self.tall,
+            m: self.m,
+            n: self.n,
+            input: &self.input,
+            s: &mut self.s,
+            u: &mut self.u,
+        };
+        let r = match (&mut self.arena, self.isa) {
+            #[cfg(target_arch = "x86_64")]
+            (Arena::X8(a), BatchIsa::Avx512) => {
+                // SAFETY: `BatchJacobi::with_isa` only hands out available instruction sets.
+                unsafe { run_avx512(io, a) }
+            }
+            #[cfg(target_arch = "x86_64")]
+            (Arena::X4(a), BatchIsa::Avx2) => {
+                // SAFETY: as above.
+                unsafe { run_avx2(io, a) }
+            }
+            (Arena::X4(a), _) => run_lanes::<F64x4>(io, a),
+            (Arena::X8(a), _) => run_lanes::<F64x8>(io, a),
+        };
+        let (m, n) = (self.m, self.n);
+        self.sweeps = r.map_err(|e| map_err(e, m, n))?;
+        Ok(self.sweeps)
+    }
+
+    /// Sweeps of the last successful run.
+    pub fn last_sweeps(&self) -> usize {
+        self.sweeps
+    }
+
+    /// Singular values of the last run, descending per lane: `σ_i` of lane `l` at `i·lanes + l`.
+    pub fn singular_values(&self) -> &[f64] {
+        &self.s
+    }
+
+    /// Left singular vectors (`m × m`, orthonormal columns, matching the singular values; the
+    /// trailing `m − min(m, n)` columns of a tall matrix span the left null space): entry
+    /// `(i, j)` of lane `l` at `(i·m + j)·lanes + l`. Empty unless the workspace computes U.
+    pub fn u(&self) -> &[f64] {
+        &self.u
+    }
+
+    /// Copies lane `lane`'s singular values into `out[..min(m, n)]`.
+    pub fn lane_singular_values(&self, lane: usize, out: &mut [f64]) {
+        let lanes = self.lanes();
+        for (i, o) in out[..self.m.min(self.n)].iter_mut().enumerate() {
+            *o = self.s[i * lanes + lane];
+        }
+    }
+
+    /// Copies lane `lane`'s U (`m × m`) into `out`.
+    pub fn lane_u(&self, lane: usize, mut out: MatMut<'_, f64>) -> Result<(), SvdError> {
+        if !self.want_u {
+            return Err(SvdError::Shape("workspace was created without U"));
+        }
+        if out.shape() != (self.m, self.m) {
+            return Err(SvdError::Shape("u must be m×m"));
+        }
+        let lanes = self.lanes();
+        for i in 0..self.m {
+            for j in 0..self.m {
+                out[(i, j)] = self.u[(i * self.m + j) * lanes + lane];
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What one run reads and writes besides the arena.
+struct Io<'a> {
+    plan: &'a Plan,
+    pairs: &'a [[u32; 2]],
+    tall: bool,
+    m: usize,
+    n: usize,
+    input: &'a [f64],
+    s: &'a mut [f64],
+    u: &'a mut [f64],
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn run_avx512(io: Io<'_>, arena: &mut [F64x8]) -> Result<usize, jacobi_kernel::KernelError> {
+    use crate::lanes::x86::Avx512x8;
+    // SAFETY: same size (64 bytes), alignment (64) and validity (plain f64 bits).
+    let arena = unsafe {
+        std::slice::from_raw_parts_mut(arena.as_mut_ptr().cast::<Avx512x8>(), arena.len())
+    };
+    run_lanes::<Avx512x8>(io, arena)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn run_avx2(io: Io<'_>, arena: &mut [F64x4]) -> Result<usize, jacobi_kernel::KernelError> {
+    use crate::lanes::x86::Avx2x4;
+    // SAFETY: same size (32 bytes), alignment (32) and validity (plain f64 bits).
+    let arena =
+        unsafe { std::slice::from_raw_parts_mut(arena.as_mut_ptr().cast::<Avx2x4>(), arena.len()) };
+    run_lanes::<Avx2x4>(io, arena)
+}
+
+/// Loads the SoA input as `B` (`Aᵀ` for `m ≤ n`, which is the input layout itself; `A` for
+/// tall inputs), runs the kernel and stores σ and U back in SoA form. Inlined into the
+/// `#[target_feature]` entry points so that the whole kernel is compiled for their ISA.
+#[inline(always)]
+fn run_lanes<V: Lane>(io: Io<'_>, arena: &mut [V]) -> Result<usize, jacobi_kernel::KernelError> {
+    let lanes = V::LANES;
+    let plan = io.plan;
+    let (m, n) = (io.m, io.n);
+    let mut buf = Buffers::new(plan, arena);
+    if io.tall {
+        let p = plan.p;
+        for i in 0..m {
+            for j in 0..n {
+                buf.b[j * p + i] = V::load(&io.input[(i * n + j) * lanes..]);
+            }
+        }
+    } else {
+        for (idx, b) in buf.b.iter_mut().enumerate() {
+            *b = V::load(&io.input[idx * lanes..]);
+        }
+    }
+    let sweeps = jacobi_kernel::with_dims!(plan.p, plan.q, |d| jacobi_kernel::run::<V, _>(
+        d, plan, io.pairs, &mut buf
+    ))?;
+    for (i, s) in buf.s.iter().enumerate() {
+        s.store(&mut io.s[i * lanes..]);
+    }
+    if !io.u.is_empty() {
+        // U = right factor (m ≤ n, q = m) or the full left factor (m > n, p = m); both m × m
+        // row-major, like the output.
+        let src: &[V] = if io.tall { buf.lb } else { buf.rb };
+        for (idx, x) in src.iter().enumerate() {
+            x.store(&mut io.u[idx * lanes..]);
+        }
+    }
+    Ok(sweeps)
+}

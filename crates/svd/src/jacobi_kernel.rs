@@ -1,0 +1,797 @@
+//! Preconditioned one-sided (Hestenes) Jacobi SVD, written once for every [`Lane`] type.
+//!
+//! The kernel works on a tall `p × q` matrix `B` (`p ≥ q`; callers pass `A` or `Aᵀ`):
+//!
+//! 1. scale by a power of two (exact) so that `max |b| ∈ [1, 4)`: the squared norms in the
+//!    convergence test can then neither overflow nor underflow for any practical grading;
+//! 2. sort rows by decreasing ∞-norm, then Householder QR with column pivoting,
+//!    `Π B P = Q R`. Row sorting plus column pivoting make Householder QR row-wise backward
+//!    stable (Cox & Higham), which is what keeps row-scaled inputs relatively accurate;
+//! 3. one-sided Jacobi on the `q × q` factor `W = Rᵀ` (Drmač & Veselić: the transposed,
+//!    pivoted triangular factor is close to column-scaled-orthogonal, so few sweeps are needed
+//!    and the relative accuracy of column scaling carries over): rotate columns `(i, j)` while
+//!    `|wᵢᵀwⱼ| > tol‖wᵢ‖‖wⱼ‖` (Demmel & Veselić), pairs in round-robin order so each round is
+//!    `⌊q/2⌋` independent rotations;
+//! 4. `σ = ‖wᵢ‖`, sorted descending.
+//!
+//! With `W V_W = U_W Σ`: `B = (Πᵀ Q V_W) Σ (P U_W)ᵀ`. The right factor `P U_W` (called `rb`)
+//! needs only normalised columns; the left factor `Πᵀ Q V_W` (`lb`) needs the rotations
+//! accumulated and the reflectors applied, so it is only computed on request.
+//!
+//! Every step is branch-free per lane: lanes run the same number of sweeps (the maximum), and a
+//! converged lane receives identity rotations (`c = 1`, `s = 0`), which leave it bitwise
+//! unchanged. Uniform branches on "any lane needs this" skip work, which for one lane
+//! (`f64`) is simply the scalar algorithm.
+
+use crate::lanes::Lane;
+
+/// Sweep limit. Random and graded inputs converge in a handful of sweeps after preconditioning;
+/// hitting this means non-convergence (reported as an error).
+pub(crate) const MAX_SWEEPS: usize = 40;
+
+/// Widest lane type (AVX-512: 8 × f64).
+const MAX_LANES: usize = 8;
+
+/// Pairs of a round processed together (a round has `⌊q/2⌋` pairs; larger rounds are split).
+const GROUP: usize = 8;
+
+/// Dimensions and requested outputs of one kernel run (shared by all lanes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Plan {
+    /// Rows of `B` (`p ≥ q`).
+    pub p: usize,
+    /// Columns of `B`.
+    pub q: usize,
+    /// Compute the `q × q` right factor `P U_W`.
+    pub want_rb: bool,
+    /// Columns of the left factor `Πᵀ Q [V_W ⊕ I]` to compute: 0, `q` (thin) or `p` (full).
+    pub lb_cols: usize,
+}
+
+impl Plan {
+    fn lens(&self) -> [usize; 15] {
+        let (p, q, c) = (self.p, self.q, self.lb_cols);
+        [
+            p * q,                                // b
+            q,                                    // hv0
+            q,                                    // hinv (1/β of each reflector)
+            p,                                    // rownorm
+            p,                                    // rperm
+            q,                                    // cperm
+            q,                                    // colnorm
+            q * q,                                // w
+            if c > 0 { q * q } else { 0 },        // vw
+            p * c,                                // x
+            q,                                    // s
+            1,                                    // scale
+            if self.want_rb { q * q } else { 0 }, // rb
+            p * c,                                // lb
+            if self.want_rb { 2 * q } else { 0 }, // tmp (basis completion)
+        ]
+    }
+
+    /// Number of lane values the kernel's arena needs.
+    pub fn arena_len(&self) -> usize {
+        self.lens().iter().sum()
+    }
+
+    /// Number of round-robin pairs (`q(q−1)/2`).
+    pub fn pair_count(&self) -> usize {
+        self.q * self.q.saturating_sub(1) / 2
+    }
+}
+
+/// The kernel's working set, carved out of one arena.
+pub(crate) struct Buffers<'a, V> {
+    /// In: `B`, column-major `b[c·p + r]` (unscaled). Out: reflector tails and `R`.
+    pub b: &'a mut [V],
+    hv0: &'a mut [V],
+    hinv: &'a mut [V],
+    rownorm: &'a mut [V],
+    rperm: &'a mut [V],
+    cperm: &'a mut [V],
+    colnorm: &'a mut [V],
+    w: &'a mut [V],
+    vw: &'a mut [V],
+    x: &'a mut [V],
+    /// Out: singular values, descending.
+    pub s: &'a mut [V],
+    scale: &'a mut [V],
+    /// Out: right factor `P U_W`, row-major `q × q`.
+    pub rb: &'a mut [V],
+    /// Out: left factor, row-major `p × lb_cols`.
+    pub lb: &'a mut [V],
+    tmp: &'a mut [V],
+}
+
+impl<'a, V: Lane> Buffers<'a, V> {
+    /// Splits `arena` (at least [`Plan::arena_len`] long) into the kernel's buffers.
+    #[inline(always)]
+    pub fn new(plan: &Plan, arena: &'a mut [V]) -> Self {
+        let mut rest = arena;
+        let mut take = |n: usize| {
+            let (head, tail) = std::mem::take(&mut rest).split_at_mut(n);
+            rest = tail;
+            head
+        };
+        let l = plan.lens();
+        Buffers {
+            b: take(l[0]),
+            hv0: take(l[1]),
+            hinv: take(l[2]),
+            rownorm: take(l[3]),
+            rperm: take(l[4]),
+            cperm: take(l[5]),
+            colnorm: take(l[6]),
+            w: take(l[7]),
+            vw: take(l[8]),
+            x: take(l[9]),
+            s: take(l[10]),
+            scale: take(l[11]),
+            rb: take(l[12]),
+            lb: take(l[13]),
+            tmp: take(l[14]),
+        }
+    }
+}
+
+/// Writes the round-robin ("circle method") schedule for `q` columns into `out`
+/// (`q(q−1)/2` pairs, round by round). Pairs within a round are disjoint, so their rotations
+/// are independent: instruction-level parallelism for one lane, and the classic parallel
+/// Jacobi ordering, which converges like the cyclic one.
+pub(crate) fn round_robin(q: usize, out: &mut [[u32; 2]]) {
+    let mut idx = 0;
+    for round in 0..rounds(q) {
+        for k in 0..q.div_ceil(2) {
+            if let Some(pair) = rr_pair(q, round, k) {
+                out[idx] = pair;
+                idx += 1;
+            }
+        }
+    }
+}
+
+/// Rounds of the circle method for `q` columns.
+const fn rounds(q: usize) -> usize {
+    (q + (q & 1)).saturating_sub(1)
+}
+
+/// Pair `k` of round `round` for `q` columns (an odd `q` gets a dummy column `q`, whose pair
+/// is `None`): column `qe − 1` stays put, the others rotate.
+const fn rr_pair(q: usize, round: usize, k: usize) -> Option<[u32; 2]> {
+    let qe = q + (q & 1);
+    let (i, j) = if k == 0 {
+        (round, qe - 1)
+    } else {
+        ((round + k) % (qe - 1), (round + qe - 1 - k) % (qe - 1))
+    };
+    if i >= q || j >= q {
+        None
+    } else if i < j {
+        Some([i as u32, j as u32])
+    } else {
+        Some([j as u32, i as u32])
+    }
+}
+
+/// Largest `q` with a precomputed schedule.
+const TABLE_Q: usize = 12;
+
+/// Schedules for `q ≤ 12`, built at compile time (the scalar backend would otherwise spend a
+/// few percent of a 6 × 6 call generating one).
+static SCHEDULES: [[[u32; 2]; TABLE_Q * (TABLE_Q - 1) / 2]; TABLE_Q + 1] = {
+    let mut t = [[[0u32; 2]; TABLE_Q * (TABLE_Q - 1) / 2]; TABLE_Q + 1];
+    let mut q = 0;
+    while q <= TABLE_Q {
+        let (mut idx, mut round) = (0, 0);
+        while round < rounds(q) {
+            let mut k = 0;
+            while k < q.div_ceil(2) {
+                if let Some(pair) = rr_pair(q, round, k) {
+                    t[q][idx] = pair;
+                    idx += 1;
+                }
+                k += 1;
+            }
+            round += 1;
+        }
+        q += 1;
+    }
+    t
+};
+
+/// The precomputed schedule for `q ≤ 12`.
+pub(crate) fn static_schedule(q: usize) -> Option<&'static [[u32; 2]]> {
+    (q <= TABLE_Q).then(|| &SCHEDULES[q][..q * q.saturating_sub(1) / 2])
+}
+
+/// Dimensions of `B` (`p × q`), either run-time values or compile-time constants. With
+/// constants every loop bound is known, so LLVM unrolls the short row loops of the common
+/// engine shapes completely.
+pub(crate) trait Dims: Copy {
+    fn p(self) -> usize;
+    fn q(self) -> usize;
+}
+
+/// Run-time dimensions.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Dyn(pub usize, pub usize);
+
+impl Dims for Dyn {
+    #[inline(always)]
+    fn p(self) -> usize {
+        self.0
+    }
+    #[inline(always)]
+    fn q(self) -> usize {
+        self.1
+    }
+}
+
+/// Compile-time dimensions.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Fixed<const P: usize, const Q: usize>;
+
+impl<const P: usize, const Q: usize> Dims for Fixed<P, Q> {
+    #[inline(always)]
+    fn p(self) -> usize {
+        P
+    }
+    #[inline(always)]
+    fn q(self) -> usize {
+        Q
+    }
+}
+
+/// Calls `$f::<Fixed<P, Q>>` for the engine's common `B` shapes (6×6 and 6×7 Jacobians give
+/// `B` = 6×6 and 7×6; 3×3 and 3×6 positional ones 3×3 and 6×3), `$f::<Dyn>` otherwise.
+macro_rules! with_dims {
+    ($p:expr, $q:expr, |$d:ident| $body:expr) => {{
+        use $crate::jacobi_kernel::{Dyn, Fixed};
+        match ($p, $q) {
+            (6, 6) => {
+                let $d = Fixed::<6, 6>;
+                $body
+            }
+            (7, 6) => {
+                let $d = Fixed::<7, 6>;
+                $body
+            }
+            (3, 3) => {
+                let $d = Fixed::<3, 3>;
+                $body
+            }
+            (6, 3) => {
+                let $d = Fixed::<6, 3>;
+                $body
+            }
+            (p, q) => {
+                let $d = Dyn(p, q);
+                $body
+            }
+        }
+    }};
+}
+pub(crate) use with_dims;
+
+/// Kernel failure, mapped to [`crate::SvdError`] by the callers (which know `m × n`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum KernelError {
+    NonFinite,
+    NoConvergence,
+}
+
+/// `2^-e` with `max |b| ∈ [2^e, 2^(e+1))`, clamped so the factor is a normal number.
+fn pow2_scale(maxabs: f64) -> f64 {
+    let biased = ((maxabs.to_bits() >> 52) & 0x7ff) as i64;
+    let e = (biased - 1023).clamp(-1022, 1022);
+    f64::from_bits(((1023 - e) as u64) << 52)
+}
+
+/// Runs the kernel on `buf.b`; returns the number of sweeps (maximum over lanes).
+#[inline(always)]
+pub(crate) fn run<V: Lane, D: Dims>(
+    dims: D,
+    plan: &Plan,
+    pairs: &[[u32; 2]],
+    buf: &mut Buffers<'_, V>,
+) -> Result<usize, KernelError> {
+    let (p, q) = (dims.p(), dims.q());
+    debug_assert_eq!((p, q), (plan.p, plan.q));
+    debug_assert!(p >= q && q >= 1);
+    let zero = V::splat(0.0);
+    let one = V::splat(1.0);
+    let lanes = V::LANES;
+
+    // 0. Finiteness (x·0 is NaN exactly for ±inf and NaN) and power-of-two scaling.
+    {
+        let mut maxabs = zero;
+        let mut poison = zero;
+        for &x in buf.b.iter() {
+            maxabs = maxabs.max(x.abs());
+            poison = poison + x * zero;
+        }
+        let (mut mx, mut pz, mut sc) = ([0.0; MAX_LANES], [0.0; MAX_LANES], [0.0; MAX_LANES]);
+        maxabs.store(&mut mx);
+        poison.store(&mut pz);
+        for l in 0..V::LANES {
+            if pz[l] != 0.0 {
+                return Err(KernelError::NonFinite);
+            }
+            sc[l] = pow2_scale(mx[l]);
+        }
+        let scale = V::load(&sc);
+        for x in buf.b.iter_mut() {
+            *x = *x * scale;
+        }
+        buf.scale[0] = scale;
+    }
+
+    // 1. Row sorting by decreasing ∞-norm. Only the leading row of each Householder step
+    //    matters (the rest are treated symmetrically), so a partial selection sort of the first
+    //    q positions is the full effect.
+    for r in 0..p {
+        let mut nr = zero;
+        for c in 0..q {
+            nr = nr.max(buf.b[c * p + r].abs());
+        }
+        buf.rownorm[r] = nr;
+        buf.rperm[r] = V::splat(r as f64);
+    }
+    for k in 0..q.min(p - 1) {
+        let mut best = buf.rownorm[k];
+        let mut idx = V::splat(k as f64);
+        for r in k + 1..p {
+            let m = buf.rownorm[r].gt(best);
+            best = V::select(m, buf.rownorm[r], best);
+            idx = V::select(m, V::splat(r as f64), idx);
+        }
+        // Masked swaps (vector blends, no per-lane scalar stores that would stall the next
+        // vector load); for one lane this is one plain swap.
+        if V::any(idx.gt(V::splat(k as f64))) {
+            for r in k + 1..p {
+                let m = idx.eq(V::splat(r as f64));
+                if V::any(m) {
+                    for c in 0..q {
+                        swap_masked(buf.b, c * p + k, c * p + r, m);
+                    }
+                    swap_masked(buf.rownorm, k, r, m);
+                    swap_masked(buf.rperm, k, r, m);
+                }
+            }
+        }
+    }
+
+    // 2. Householder QR with column pivoting. Trailing column norms are recomputed at every
+    //    step (cheap at these sizes, and immune to the cancellation of norm downdating).
+    for c in 0..q {
+        buf.cperm[c] = V::splat(c as f64);
+    }
+    for k in 0..q {
+        for c in k..q {
+            let col = &buf.b[c * p + k..c * p + p];
+            let mut acc = zero;
+            for &x in col {
+                acc = acc + x * x;
+            }
+            buf.colnorm[c] = acc;
+        }
+        let mut best = buf.colnorm[k];
+        let mut idx = V::splat(k as f64);
+        for c in k + 1..q {
+            let m = buf.colnorm[c].gt(best);
+            best = V::select(m, buf.colnorm[c], best);
+            idx = V::select(m, V::splat(c as f64), idx);
+        }
+        if V::any(idx.gt(V::splat(k as f64))) {
+            for c in k + 1..q {
+                let m = idx.eq(V::splat(c as f64));
+                if V::any(m) {
+                    for r in 0..p {
+                        swap_masked(buf.b, k * p + r, c * p + r, m);
+                    }
+                    swap_masked(buf.colnorm, k, c, m);
+                    swap_masked(buf.cperm, k, c, m);
+                }
+            }
+        }
+        if k == p - 1 {
+            // A 1-element column: H = I (v = 0) keeps R[k][k] as it is.
+            buf.hv0[k] = zero;
+            buf.hinv[k] = one;
+            continue;
+        }
+        // H = I − v vᵀ/β with v = x − α e₀, α = −sign(x₀)‖x‖ (no cancellation in v₀), and
+        // β = vᵀv/2 = ‖x‖(‖x‖ + |x₀|). A zero column gets v = 0, β = 1: H = I.
+        let x0 = buf.b[k * p + k];
+        let nrm = buf.colnorm[k].sqrt();
+        let alpha = zero - nrm.copysign(x0);
+        let is_zero = nrm.eq(zero);
+        let v0 = V::select(is_zero, zero, x0 - alpha);
+        let beta = V::select(is_zero, one, nrm * (nrm + x0.abs()));
+        let inv_beta = one / beta;
+        let (head, tail) = buf.b.split_at_mut((k + 1) * p);
+        let vt = &head[k * p + k + 1..k * p + p];
+        for j in 0..q - k - 1 {
+            let y = &mut tail[j * p + k..j * p + p];
+            let mut dot = v0 * y[0];
+            for (&v, &yy) in vt.iter().zip(&y[1..]) {
+                dot = dot + v * yy;
+            }
+            let f = dot * inv_beta;
+            y[0] = y[0] - f * v0;
+            for (&v, yy) in vt.iter().zip(&mut y[1..]) {
+                *yy = *yy - f * v;
+            }
+        }
+        buf.b[k * p + k] = alpha;
+        buf.hv0[k] = v0;
+        buf.hinv[k] = inv_beta;
+    }
+
+    // 3. W = Rᵀ (lower triangular), column-major.
+    for c in 0..q {
+        for r in 0..q {
+            buf.w[c * q + r] = if r >= c { buf.b[r * p + c] } else { zero };
+        }
+    }
+    let accumulate = plan.lb_cols > 0;
+    if accumulate {
+        for c in 0..q {
+            for r in 0..q {
+                buf.vw[c * q + r] = if r == c { one } else { zero };
+            }
+        }
+    }
+
+    // 4. One-sided Jacobi sweeps.
+    let tol = q as f64 * f64::EPSILON;
+    let tol2 = V::splat(tol * tol);
+    let mut sweeps = 0;
+    let mut converged = false;
+    // Pairs of one round are disjoint: their dots, rotation parameters and updates are
+    // computed phase by phase across the round (a const-sized group, so the per-pair values
+    // stay in registers), and the long dependency chains (dot, sqrt, division) of different
+    // pairs overlap instead of running back to back.
+    let per_round = (q / 2).max(1);
+    let ctx = SweepCtx {
+        q,
+        tol2,
+        accumulate,
+    };
+    while sweeps < MAX_SWEEPS {
+        sweeps += 1;
+        let mut rotated = V::mask_none();
+        for round in pairs.chunks(per_round) {
+            for group in round.chunks(GROUP) {
+                let r = match group.len() {
+                    1 => ctx.step::<1>(buf.w, buf.vw, group),
+                    2 => ctx.step::<2>(buf.w, buf.vw, group),
+                    3 => ctx.step::<3>(buf.w, buf.vw, group),
+                    4 => ctx.step::<4>(buf.w, buf.vw, group),
+                    5 => ctx.step::<5>(buf.w, buf.vw, group),
+                    6 => ctx.step::<6>(buf.w, buf.vw, group),
+                    7 => ctx.step::<7>(buf.w, buf.vw, group),
+                    _ => ctx.step::<8>(buf.w, buf.vw, group),
+                };
+                rotated = V::mask_or(rotated, r);
+            }
+        }
+        if !V::any(rotated) {
+            converged = true;
+            break;
+        }
+    }
+    if !converged {
+        return Err(KernelError::NoConvergence);
+    }
+
+    // 5. σ = column norms, sorted descending by a bubble network (stable for ties, so equal
+    //    values keep their order in every lane alike).
+    for c in 0..q {
+        let mut acc = zero;
+        for &x in &buf.w[c * q..c * q + q] {
+            acc = acc + x * x;
+        }
+        buf.s[c] = acc.sqrt();
+    }
+    for pass in 0..q.saturating_sub(1) {
+        for j in 0..q - 1 - pass {
+            let m = buf.s[j + 1].gt(buf.s[j]);
+            if !V::any(m) {
+                continue;
+            }
+            let (a, b) = (buf.s[j], buf.s[j + 1]);
+            buf.s[j] = V::select(m, b, a);
+            buf.s[j + 1] = V::select(m, a, b);
+            swap_cols_masked(buf.w, q, j, m);
+            if accumulate {
+                swap_cols_masked(buf.vw, q, j, m);
+            }
+        }
+    }
+
+    // 6. Right factor P U_W: normalised columns, completed where σ = 0, rows permuted back.
+    if plan.want_rb {
+        let mut any_zero = false;
+        for c in 0..q {
+            let sc = buf.s[c];
+            let pos = sc.gt(zero);
+            any_zero |= V::any(sc.eq(zero));
+            let inv = V::select(pos, one / sc, zero);
+            for x in &mut buf.w[c * q..c * q + q] {
+                *x = *x * inv;
+            }
+        }
+        if any_zero {
+            complete_basis(buf.w, buf.s, buf.tmp, q);
+        }
+        if lanes == 1 {
+            for k in 0..q {
+                let r = V::flat_mut(buf.cperm)[k] as usize;
+                for j in 0..q {
+                    buf.rb[r * q + j] = buf.w[j * q + k];
+                }
+            }
+        } else {
+            // Masked gather: row r of P U_W is row k of U_W where cperm[k] = r.
+            for r in 0..q {
+                let rv = V::splat(r as f64);
+                for k in 0..q {
+                    let m = buf.cperm[k].eq(rv);
+                    for j in 0..q {
+                        let dst = &mut buf.rb[r * q + j];
+                        *dst = if k == 0 {
+                            V::select(m, buf.w[j * q], zero)
+                        } else {
+                            V::select(m, buf.w[j * q + k], *dst)
+                        };
+                    }
+                }
+            }
+        }
+    }
+
+    // 7. Left factor Πᵀ Q [V_W ⊕ I]: reflectors applied in reverse order, rows permuted back.
+    let c_cols = plan.lb_cols;
+    if c_cols > 0 {
+        for j in 0..c_cols {
+            for r in 0..p {
+                buf.x[j * p + r] = if j < q && r < q {
+                    buf.vw[j * q + r]
+                } else if r == j {
+                    one
+                } else {
+                    zero
+                };
+            }
+        }
+        for k in (0..q.min(p - 1)).rev() {
+            let v0 = buf.hv0[k];
+            let inv_beta = buf.hinv[k];
+            let vt = &buf.b[k * p + k + 1..k * p + p];
+            for j in 0..c_cols {
+                let y = &mut buf.x[j * p + k..j * p + p];
+                let mut dot = v0 * y[0];
+                for (&v, &yy) in vt.iter().zip(&y[1..]) {
+                    dot = dot + v * yy;
+                }
+                let f = dot * inv_beta;
+                y[0] = y[0] - f * v0;
+                for (&v, yy) in vt.iter().zip(&mut y[1..]) {
+                    *yy = *yy - f * v;
+                }
+            }
+        }
+        if lanes == 1 {
+            for r in 0..p {
+                let dst = V::flat_mut(buf.rperm)[r] as usize;
+                for j in 0..c_cols {
+                    buf.lb[dst * c_cols + j] = buf.x[j * p + r];
+                }
+            }
+        } else {
+            // Masked gather: row d of the result is row r of X where rperm[r] = d.
+            for d in 0..p {
+                let dv = V::splat(d as f64);
+                for r in 0..p {
+                    let m = buf.rperm[r].eq(dv);
+                    for j in 0..c_cols {
+                        let dst = &mut buf.lb[d * c_cols + j];
+                        *dst = if r == 0 {
+                            V::select(m, buf.x[j * p], zero)
+                        } else {
+                            V::select(m, buf.x[j * p + r], *dst)
+                        };
+                    }
+                }
+            }
+        }
+    }
+
+    // 8. Undo the scaling (exact: a power of two).
+    let scale = buf.scale[0];
+    for x in buf.s.iter_mut() {
+        *x = *x / scale;
+    }
+    Ok(sweeps)
+}
+
+/// Loop-invariant parameters of the Jacobi sweeps.
+#[derive(Clone, Copy)]
+struct SweepCtx<V> {
+    q: usize,
+    tol2: V,
+    accumulate: bool,
+}
+
+/// Below this `|2γ/τ|` the rotation comes from a short series (one division, no square roots).
+const SMALL_ANGLE: f64 = 1.0 / 4096.0;
+
+impl<V: Lane> SweepCtx<V> {
+    /// One group of `G` disjoint pairs: dots, stopping test, rotation parameters, updates.
+    /// Returns the lanes that rotated.
+    #[inline(always)]
+    fn step<const G: usize>(&self, w: &mut [V], vw: &mut [V], group: &[[u32; 2]]) -> V::Mask {
+        let q = self.q;
+        let zero = V::splat(0.0);
+        let one = V::splat(1.0);
+        let tol2 = self.tol2;
+        let group: &[[u32; 2]; G] = group.try_into().expect("group of G pairs");
+        // Plain loops over const-sized arrays, not `array::from_fn`: its closures are not
+        // `inline(always)` and, left as calls, would lose the caller's target features.
+        let mut abg = [(zero, zero, zero); G];
+        for (t, slot) in abg.iter_mut().enumerate() {
+            let [i, j] = group[t];
+            let (i, j) = (i as usize, j as usize);
+            let wi = &w[i * q..i * q + q];
+            let wj = &w[j * q..j * q + q];
+            let (mut a, mut b, mut g) = (zero, zero, zero);
+            for (&x, &y) in wi.iter().zip(wj) {
+                a = a + x * x;
+                b = b + y * y;
+                g = g + x * y;
+            }
+            *slot = (a, b, g);
+        }
+        let mut masks = [V::mask_none(); G];
+        for (m, &(a, b, g)) in masks.iter_mut().zip(&abg) {
+            *m = (g * g).gt(tol2 * a * b);
+        }
+        let mut rotated = V::mask_none();
+        for &m in &masks {
+            rotated = V::mask_or(rotated, m);
+        }
+        if !V::any(rotated) {
+            return rotated;
+        }
+        // Rotation zeroing the (i, j) entry of the Gram matrix: t = tan θ is the smaller root
+        // of t² + 2ζt − 1 = 0, ζ = τ/(2γ), τ = β − α; with u = 2γ/τ, t = u/(1 + √(1 + u²)).
+        // Inactive lanes get c = 1, s = 0: an exact identity.
+        let mut cs = [(one, zero); G];
+        for t in 0..G {
+            let (a, b, g) = abg[t];
+            let m = masks[t];
+            let tau = b - a;
+            let g2 = g + g;
+            // Small angles (the last sweeps): series to O(u⁶) and O(t⁶), exact to well below
+            // ε, with one division and no square root.
+            let small = V::mask_and(m, (V::splat(SMALL_ANGLE) * tau.abs()).gt(g2.abs()));
+            let (mut c, mut s) = (one, zero);
+            if V::any(small) {
+                let u = g2 / tau;
+                let u2 = u * u;
+                let tt =
+                    u * V::splat(0.5) * (one - u2 * V::splat(0.25) + u2 * u2 * V::splat(0.125));
+                let t2 = tt * tt;
+                let cc = one - t2 * V::splat(0.5) + t2 * t2 * V::splat(0.375);
+                c = V::select(small, cc, c);
+                s = V::select(small, cc * tt, s);
+            }
+            // General angles: with d = √(τ² + 4γ²), e = d + |τ|, h = √(2de): c = e/h and
+            // s = sign(τ)·2γ/h. No division by γ or τ, and active lanes have 4γ² > 0, so h > 0.
+            let big = V::mask_andnot(m, small);
+            if V::any(big) {
+                let d = (tau * tau + g2 * g2).sqrt();
+                let e = d + tau.abs();
+                let inv_h = one / ((d + d) * e).sqrt();
+                c = V::select(big, e * inv_h, c);
+                s = V::select(big, one.copysign(tau) * g2 * inv_h, s);
+            }
+            cs[t] = (c, s);
+        }
+        for t in 0..G {
+            if !V::any(masks[t]) {
+                continue;
+            }
+            let (c, s) = cs[t];
+            let [i, j] = group[t];
+            let (i, j) = (i as usize, j as usize);
+            rotate(w, q, i, j, c, s);
+            if self.accumulate {
+                rotate(vw, q, i, j, c, s);
+            }
+        }
+        rotated
+    }
+}
+
+/// Applies the plane rotation `[xᵢ xⱼ] ← [c·xᵢ − s·xⱼ, s·xᵢ + c·xⱼ]` to columns `i < j` (length
+/// `q`, column-major).
+#[inline(always)]
+fn rotate<V: Lane>(a: &mut [V], q: usize, i: usize, j: usize, c: V, s: V) {
+    let (lo, hi) = a.split_at_mut(j * q);
+    for (x, y) in lo[i * q..i * q + q].iter_mut().zip(hi[..q].iter_mut()) {
+        let (xv, yv) = (*x, *y);
+        *x = c * xv - s * yv;
+        *y = s * xv + c * yv;
+    }
+}
+
+/// Swaps `a[i]` and `a[j]` in the lanes selected by `m`.
+#[inline(always)]
+fn swap_masked<V: Lane>(a: &mut [V], i: usize, j: usize, m: V::Mask) {
+    let (x, y) = (a[i], a[j]);
+    a[i] = V::select(m, y, x);
+    a[j] = V::select(m, x, y);
+}
+
+/// Swaps columns `j` and `j + 1` (length `q`, column-major) in the lanes selected by `m`.
+#[inline(always)]
+fn swap_cols_masked<V: Lane>(a: &mut [V], q: usize, j: usize, m: V::Mask) {
+    let (lo, hi) = a.split_at_mut((j + 1) * q);
+    for (x, y) in lo[j * q..].iter_mut().zip(hi[..q].iter_mut()) {
+        let (xv, yv) = (*x, *y);
+        *x = V::select(m, yv, xv);
+        *y = V::select(m, xv, yv);
+    }
+}
+
+/// Replaces the columns of `u` (column-major `q × q`) whose `σ` is zero by unit vectors
+/// orthogonal to the columns before them. Zero σ sort last, so in every lane the earlier
+/// columns are already orthonormal. Per column, each candidate `e_k` is orthogonalised twice
+/// (classical Gram–Schmidt, repeated) and the longest residual is kept: at least one has norm
+/// ≥ √((q − c)/q), so normalising it is safe.
+#[inline(always)]
+fn complete_basis<V: Lane>(u: &mut [V], s: &[V], tmp: &mut [V], q: usize) {
+    let zero = V::splat(0.0);
+    let one = V::splat(1.0);
+    let (cand, best) = tmp.split_at_mut(q);
+    for c in 0..q {
+        let need = s[c].eq(zero);
+        if !V::any(need) {
+            continue;
+        }
+        let mut best_n2 = V::splat(-1.0);
+        for k in 0..q {
+            for (r, x) in cand.iter_mut().enumerate() {
+                *x = if r == k { one } else { zero };
+            }
+            for _ in 0..2 {
+                for i in 0..c {
+                    let ui = &u[i * q..i * q + q];
+                    let mut d = zero;
+                    for (&a, &b) in ui.iter().zip(cand.iter()) {
+                        d = d + a * b;
+                    }
+                    for (x, &a) in cand.iter_mut().zip(ui) {
+                        *x = *x - d * a;
+                    }
+                }
+            }
+            let mut n2 = zero;
+            for &x in cand.iter() {
+                n2 = n2 + x * x;
+            }
+            let m = n2.gt(best_n2);
+            best_n2 = V::select(m, n2, best_n2);
+            for (b, &x) in best.iter_mut().zip(cand.iter()) {
+                *b = V::select(m, x, *b);
+            }
+        }
+        let inv = one / best_n2.sqrt();
+        for (x, &b) in u[c * q..c * q + q].iter_mut().zip(best.iter()) {
+            *x = V::select(need, b * inv, *x);
+        }
+    }
+}
