@@ -37,8 +37,11 @@ pub struct Job {
     pub tolerances: ToleranceSpec,
 }
 
+/// The default backend, chosen from `wsmap bench svd` (docs/jobs.md): the lockstep Jacobi is
+/// the fastest per matrix and keeps relative accuracy; paths it does not cover use the scalar
+/// Jacobi.
 fn default_svd() -> String {
-    "faer".into()
+    "jacobi-batch".into()
 }
 fn default_chunk() -> usize {
     4096
