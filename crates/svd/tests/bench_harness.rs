@@ -32,7 +32,10 @@ fn report_has_every_cell_in_every_format() {
             assert!(r.note.is_some() && r.ns_1t.is_nan(), "{r:?}");
         } else {
             assert!(r.note.is_none(), "{r:?}");
-            assert!(r.ns_1t > 0.0 && r.ns_nt > 0.0 && r.per_s_1t() > 0.0, "{r:?}");
+            assert!(
+                r.ns_1t > 0.0 && r.ns_nt > 0.0 && r.per_s_1t() > 0.0,
+                "{r:?}"
+            );
             assert!(r.err_random.unwrap() < 1e-12, "{r:?}");
             assert!(r.err_graded.is_some(), "{r:?}");
         }

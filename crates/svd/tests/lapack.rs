@@ -12,8 +12,14 @@ use wsmap_svd::{
 
 #[test]
 fn registered_under_both_names() {
-    assert_eq!(backend_by_name("lapack-dgesdd").unwrap().name(), "lapack-dgesdd");
-    assert_eq!(backend_by_name("lapack-dgesvd").unwrap().name(), "lapack-dgesvd");
+    assert_eq!(
+        backend_by_name("lapack-dgesdd").unwrap().name(),
+        "lapack-dgesdd"
+    );
+    assert_eq!(
+        backend_by_name("lapack-dgesvd").unwrap().name(),
+        "lapack-dgesvd"
+    );
     assert_eq!(LapackSvd::GESDD.driver(), LapackDriver::Gesdd);
     assert_eq!(LapackSvd::GESVD.driver(), LapackDriver::Gesvd);
 }
@@ -84,7 +90,13 @@ fn stack_sized_for_less_is_an_error() {
         let mut s = vec![0.0; 36];
         let mut u = Mat::<f64>::zeros(36, 36);
         let mut v = Mat::<f64>::zeros(42, 42);
-        let r = b.svd(a.as_ref(), &mut s, Some(u.as_mut()), Some(v.as_mut()), ws.stack());
+        let r = b.svd(
+            a.as_ref(),
+            &mut s,
+            Some(u.as_mut()),
+            Some(v.as_mut()),
+            ws.stack(),
+        );
         assert!(matches!(r, Err(SvdError::Shape(_))), "{}: {r:?}", b.name());
     }
 }
