@@ -78,7 +78,10 @@ impl BatchIsa {
         }
     }
 
-    /// The default for this CPU.
+    /// The default for this CPU: the widest available. On the 2-vCPU AVX-512 Xeon this was
+    /// tuned on, 6 × 6 singular values took ≈ 370 ns per matrix with AVX-512, ≈ 490 ns with
+    /// AVX2 and ≈ 880 ns portable (the square roots and divisions of the rotations cost the same
+    /// per lane on both widths; everything else halves).
     pub fn detect() -> Self {
         Self::ALL
             .into_iter()

@@ -29,8 +29,9 @@ pub struct BenchOptions {
     pub threads: usize,
     /// Distinct matrices per thread.
     pub pool: usize,
-    /// Singular vectors to compute along (`Vectors::None`: singular values only). The batch
-    /// computes U when this is not `None`.
+    /// Left singular vectors to compute along (`Vectors::None`: singular values only). U only,
+    /// never V: the ellipsoid axes are what the engine needs, and it keeps the per-matrix
+    /// backends comparable with the batch (which computes σ and optionally U).
     pub vectors: Vectors,
     /// Harness matrices per family (random, graded) and size for the error columns; 0 skips
     /// the accuracy columns.
@@ -125,7 +126,7 @@ pub struct Report {
     pub threads: usize,
     /// Time per cell.
     pub cell_time: Duration,
-    /// Vectors computed along.
+    /// Left singular vectors computed along.
     pub vectors: Vectors,
     /// Instruction set of the batched rows.
     pub batch_isa: &'static str,
@@ -143,7 +144,6 @@ struct Single<'a> {
     ws: SvdWorkspace,
     s: Vec<f64>,
     u: Option<Mat<f64>>,
-    v: Option<Mat<f64>>,
 }
 
 impl Kernel for Single<'_> {
@@ -153,7 +153,7 @@ impl Kernel for Single<'_> {
             a.as_ref(),
             &mut self.s,
             self.u.as_mut().map(|u| u.as_mut()),
-            self.v.as_mut().map(|v| v.as_mut()),
+            None,
             self.ws.stack(),
         )?;
         std::hint::black_box(&self.s);
@@ -203,19 +203,17 @@ fn make_kernel(
         }));
     }
     let b = backend_by_name(name).expect("names are checked up front");
-    let (uc, vc) = match opts.vectors {
-        Vectors::None => (0, 0),
-        Vectors::Thin => (k, k),
-        Vectors::Full => (m, n),
+    let uc = match opts.vectors {
+        Vectors::None => 0,
+        Vectors::Thin => k,
+        Vectors::Full => m,
     };
-    let some = opts.vectors != Vectors::None;
     let mut kern = Single {
         b,
         pool,
-        ws: SvdWorkspace::new(b.scratch_req(m, n, opts.vectors, opts.vectors)),
+        ws: SvdWorkspace::new(b.scratch_req(m, n, opts.vectors, Vectors::None)),
         s: vec![0.0; k],
-        u: some.then(|| Mat::zeros(m, uc)),
-        v: some.then(|| Mat::zeros(n, vc)),
+        u: (opts.vectors != Vectors::None).then(|| Mat::zeros(m, uc)),
     };
     // Warm-up: first-use costs (faer's per-thread GEMM buffers, OpenBLAS start-up).
     for i in 0..4 {
@@ -359,6 +357,12 @@ pub fn run(
                 err_graded: err_of(Family::Graded),
                 note: None,
             };
+            let is_batch = BatchJacobi::by_name(name).is_some();
+            if is_batch && (m > BatchJacobi::MAX_ROWS || n > BatchJacobi::MAX_COLS) {
+                row.note = Some("batch takes m ≤ 6, n ≤ 12".to_string());
+                rows.push(row);
+                continue;
+            }
             let single = make_kernel(name, m, n, opts, opts.seed)
                 .and_then(|mut k| time_kernel(&mut *k, opts.cell_time / 2, opts.slices));
             match single.and_then(|ns| Ok((ns, time_parallel(name, m, n, opts, threads)?))) {
@@ -462,9 +466,13 @@ impl Report {
             })
             .collect();
         let mut s = align(&header, &body);
+        let what = match self.vectors {
+            Vectors::None => "singular values only",
+            Vectors::Thin => "singular values and thin U",
+            Vectors::Full => "singular values and full U",
+        };
         s.push_str(&format!(
-            "{:?} vectors; {} ms per cell; batch ISA {}; errors vs double-double references\n",
-            self.vectors,
+            "{what}; {} ms per cell; batch ISA {}; errors vs double-double references\n",
             self.cell_time.as_millis(),
             self.batch_isa
         ));

@@ -414,6 +414,12 @@ fn run_cases(backend: &str, cases: &[&Case]) -> Result<Vec<Result<Vec<f64>, SvdE
 /// backend, family and size, in first-appearance order. Unknown names are an error; shapes a
 /// backend cannot take (the batch beyond 6 × 12) produce rows with `failures` set.
 pub fn evaluate(suite: &Suite, backends: &[&str]) -> Result<Vec<AccuracyRow>, String> {
+    if let Some(b) = backends
+        .iter()
+        .find(|b| backend_by_name(b).is_none() && BatchJacobi::by_name(b).is_none())
+    {
+        return Err(format!("unknown SVD backend `{b}`"));
+    }
     // Group cases by (family, shape), keeping first-appearance order.
     type Group<'a> = ((Family, usize, usize), Vec<&'a Case>);
     let mut groups: Vec<Group> = Vec::new();

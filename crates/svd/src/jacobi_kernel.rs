@@ -7,9 +7,9 @@
 //! 2. sort rows by decreasing ∞-norm, then Householder QR with column pivoting,
 //!    `Π B P = Q R`. Row sorting plus column pivoting make Householder QR row-wise backward
 //!    stable (Cox & Higham), which is what keeps row-scaled inputs relatively accurate;
-//! 3. one-sided Jacobi on the `q × q` factor `W = Rᵀ` (Drmač & Veselić: the transposed,
-//!    pivoted triangular factor is close to column-scaled-orthogonal, so few sweeps are needed
-//!    and the relative accuracy of column scaling carries over): rotate columns `(i, j)` while
+//! 3. one-sided Jacobi on the `q × q` factor `W = Rᵀ` (Drmač & Veselić: on the transposed
+//!    factor of a column-pivoted QR Jacobi needs fewer sweeps, and the relative accuracy for
+//!    column-scaled inputs carries over): rotate columns `(i, j)` while
 //!    `|wᵢᵀwⱼ| > tol‖wᵢ‖‖wⱼ‖` (Demmel & Veselić), pairs in round-robin order so each round is
 //!    `⌊q/2⌋` independent rotations;
 //! 4. `σ = ‖wᵢ‖`, sorted descending.
@@ -25,8 +25,9 @@
 
 use crate::lanes::Lane;
 
-/// Sweep limit. Random and graded inputs converge in a handful of sweeps after preconditioning;
-/// hitting this means non-convergence (reported as an error).
+/// Sweep limit. Random 6 × 6 inputs take 5–6 sweeps including the final check sweep (the
+/// maximum over 4 lanes averages 5.5, over 8 lanes 6); hitting the limit means
+/// non-convergence (an error).
 pub(crate) const MAX_SWEEPS: usize = 40;
 
 /// Widest lane type (AVX-512: 8 × f64).
@@ -528,7 +529,7 @@ pub(crate) fn run<V: Lane, D: Dims>(
         }
         if lanes == 1 {
             for k in 0..q {
-                let r = V::flat_mut(buf.cperm)[k] as usize;
+                let r = buf.cperm[k].lane0() as usize;
                 for j in 0..q {
                     buf.rb[r * q + j] = buf.w[j * q + k];
                 }
@@ -585,7 +586,7 @@ pub(crate) fn run<V: Lane, D: Dims>(
         }
         if lanes == 1 {
             for r in 0..p {
-                let dst = V::flat_mut(buf.rperm)[r] as usize;
+                let dst = buf.rperm[r].lane0() as usize;
                 for j in 0..c_cols {
                     buf.lb[dst * c_cols + j] = buf.x[j * p + r];
                 }
@@ -792,6 +793,63 @@ fn complete_basis<V: Lane>(u: &mut [V], s: &[V], tmp: &mut [V], q: usize) {
         let inv = one / best_n2.sqrt();
         for (x, &b) in u[c * q..c * q + q].iter_mut().zip(best.iter()) {
             *x = V::select(need, b * inv, *x);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_robin_covers_every_pair_once_in_disjoint_rounds() {
+        for q in 0..=17usize {
+            let count = q * q.saturating_sub(1) / 2;
+            let mut pairs = vec![[0u32; 2]; count];
+            round_robin(q, &mut pairs);
+            if let Some(table) = static_schedule(q) {
+                assert_eq!(table, &pairs[..], "q = {q}");
+            }
+            let mut seen = vec![false; q * q];
+            for &[i, j] in &pairs {
+                let (i, j) = (i as usize, j as usize);
+                assert!(i < j && j < q, "q = {q}: ({i}, {j})");
+                assert!(!seen[i * q + j], "q = {q}: ({i}, {j}) twice");
+                seen[i * q + j] = true;
+            }
+            for round in pairs.chunks((q / 2).max(1)) {
+                let mut used = vec![false; q];
+                for &[i, j] in round {
+                    assert!(
+                        !used[i as usize] && !used[j as usize],
+                        "q = {q}: round {round:?}"
+                    );
+                    used[i as usize] = true;
+                    used[j as usize] = true;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pow2_scale_is_exact_and_normal() {
+        for x in [
+            1.0,
+            1.5,
+            3.9,
+            1e-300,
+            1e300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            0.0,
+        ] {
+            let s = pow2_scale(x);
+            assert!(s.is_normal(), "{x}: {s}");
+            assert_eq!(s.to_bits() & ((1 << 52) - 1), 0, "{x}: not a power of two");
+            if (1e-300..=1e300).contains(&x) {
+                assert!((1.0..2.0).contains(&(x * s)), "{x}: {}", x * s);
+            }
         }
     }
 }

@@ -2,13 +2,14 @@
 //! lane, in lockstep).
 //!
 //! The kernel in `jacobi_kernel` is written once, generic over [`Lane`]. The scalar backend
-//! instantiates it with `f64`, the batch API with [`F64x4`] / [`F64x8`]. Both execute the same
-//! IEEE operations in the same order (Rust never contracts `a * b + c` into an FMA), so every
-//! lane of a batch is bitwise identical to the scalar result for that matrix.
+//! instantiates it with `f64`; the batch with [`x86::Avx512x8`] / [`x86::Avx2x4`] (explicit
+//! intrinsics) or, on any CPU, with the plain-array [`F64x4`]. All execute the same IEEE
+//! operations in the same order (Rust never contracts `a * b + c` into an FMA), so every lane
+//! of a batch is bitwise identical to the scalar result for that matrix.
 //!
-//! Packs are plain arrays with element-wise loops: inlined into a `#[target_feature]` function,
-//! LLVM maps each loop onto one vector instruction, and the lane axis stays the innermost,
-//! contiguous one (the layout that vectorises along the right axis).
+//! The lane axis is the innermost, contiguous one. With plain arrays inside a
+//! `#[target_feature]` function LLVM vectorised the kernel's short row loops instead (the
+//! wrong axis, behind runtime alias checks; twice as slow), hence the intrinsic types.
 
 use std::ops::{Add, Div, Mul, Sub};
 
@@ -42,17 +43,8 @@ pub(crate) trait Lane:
     /// Stores `LANES` consecutive values.
     fn store(self, dst: &mut [f64]);
 
-    /// The lane values of a slice, flattened: lane `l` of element `i` at `i·LANES + l`. For the
-    /// per-lane data movement (pivoting, permutations), which is not arithmetic.
-    #[inline(always)]
-    fn flat_mut(s: &mut [Self]) -> &mut [f64] {
-        debug_assert_eq!(std::mem::size_of::<Self>(), 8 * Self::LANES);
-        // SAFETY: every implementor is exactly `LANES` f64 values (f64, [f64; L], __m256d,
-        // __m512d) with alignment ≥ that of f64, and any bit pattern is a valid f64.
-        unsafe {
-            std::slice::from_raw_parts_mut(s.as_mut_ptr().cast::<f64>(), s.len() * Self::LANES)
-        }
-    }
+    /// Lane 0 (the value itself for `f64`).
+    fn lane0(self) -> f64;
 }
 
 impl Lane for f64 {
@@ -118,6 +110,10 @@ impl Lane for f64 {
     #[inline(always)]
     fn any(m: bool) -> bool {
         m
+    }
+    #[inline(always)]
+    fn lane0(self) -> f64 {
+        self
     }
     #[inline(always)]
     fn load(src: &[f64]) -> Self {
@@ -277,6 +273,10 @@ macro_rules! pack {
                 acc != 0
             }
             #[inline(always)]
+            fn lane0(self) -> f64 {
+                self.0[0]
+            }
+            #[inline(always)]
             fn load(src: &[f64]) -> Self {
                 let mut r = [0.0; $lanes];
                 r.copy_from_slice(&src[..$lanes]);
@@ -407,6 +407,10 @@ pub(crate) mod x86 {
             unsafe { _mm256_movemask_pd(m.0) != 0 }
         }
         #[inline(always)]
+        fn lane0(self) -> f64 {
+            unsafe { _mm256_cvtsd_f64(self.0) }
+        }
+        #[inline(always)]
         fn load(src: &[f64]) -> Self {
             let src = &src[..4];
             Avx2x4(unsafe { _mm256_loadu_pd(src.as_ptr()) })
@@ -479,6 +483,10 @@ pub(crate) mod x86 {
         #[inline(always)]
         fn any(m: __mmask8) -> bool {
             m != 0
+        }
+        #[inline(always)]
+        fn lane0(self) -> f64 {
+            unsafe { _mm512_cvtsd_f64(self.0) }
         }
         #[inline(always)]
         fn load(src: &[f64]) -> Self {
