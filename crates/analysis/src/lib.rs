@@ -181,7 +181,33 @@ pub struct Evaluation {
     pub measures: Measures,
 }
 
+/// The scalar outcome of one configuration: flags, singularity type and measures (what maps
+/// need; [`Evaluation`] adds the semi-axes and principal directions).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Summary {
+    pub case: Case,
+    pub rank: usize,
+    pub stable: bool,
+    pub manipulable: bool,
+    pub singular: bool,
+    pub singularity: Option<Singularity>,
+    pub measures: Measures,
+}
+
 impl Evaluation {
+    /// The scalar outcome.
+    pub fn summary(&self) -> Summary {
+        Summary {
+            case: self.case,
+            rank: self.rank,
+            stable: self.stable,
+            manipulable: self.manipulable,
+            singular: self.singular,
+            singularity: self.singularity,
+            measures: self.measures,
+        }
+    }
+
     pub fn sigma(&self) -> &[f64] {
         &self.sigma[..self.m]
     }
@@ -237,6 +263,8 @@ pub struct Analyzer {
     limits: Vec<wsmap_mechanism::PositionLimit>,
     /// Whether the inverse-Jacobian fast path applies to this task.
     inverse_fast: bool,
+    /// Serial matrix M is J_T's selected rows as they are (no weights, every coordinate active).
+    unit_serial: bool,
 }
 
 impl Analyzer {
@@ -292,7 +320,11 @@ impl Analyzer {
             }
             _ => false,
         };
+        let unit_serial = settings.task.unweighted()
+            && vel_w.iter().all(|&w| w == 1.0)
+            && active.iter().copied().eq(0..coords.len());
         Ok(Self {
+            unit_serial,
             structure,
             n: coords.len(),
             c: model.constraint_rows(),
@@ -659,23 +691,41 @@ impl Analyzer {
             ev.force[i] = 1.0 / e.sigma[i];
         }
         ev.force_axes = e.axes;
-        let finite = &e.sigma[e.unbounded..m];
+        let c = self.classify(e.case, e.unbounded, &e.sigma[..m], penalty);
+        ev.rank = c.rank;
+        ev.stable = c.stable;
+        ev.manipulable = c.manipulable;
+        ev.singular = c.singular;
+        ev.singularity = c.singularity;
+        ev.measures = c.measures;
+    }
+
+    /// Rank, flags, singularity type and measures from the velocity semi-axes.
+    fn classify(&self, case: Case, unbounded: usize, sigma: &[f64], penalty: f64) -> Summary {
+        let m = sigma.len();
+        let finite = &sigma[unbounded..m];
         let smax = finite.first().copied().unwrap_or(0.0);
         let nonzero = finite
             .iter()
             .filter(|&&x| x > self.settings.tolerances.singular * smax)
             .count();
-        ev.rank = e.unbounded + nonzero;
-        ev.stable = e.case != Case::Three;
-        ev.manipulable = ev.rank == m && (smax > 0.0 || finite.is_empty());
-        ev.singular = !(ev.stable && ev.manipulable);
-        ev.singularity = match (ev.stable, ev.manipulable) {
-            (true, true) => None,
-            (true, false) => Some(Singularity::I),
-            (false, true) => Some(Singularity::II),
-            (false, false) => Some(Singularity::III),
-        };
-        ev.measures = Measures::from_sigma(&e.sigma[..m], penalty);
+        let rank = unbounded + nonzero;
+        let stable = case != Case::Three;
+        let manipulable = rank == m && (smax > 0.0 || finite.is_empty());
+        Summary {
+            case,
+            rank,
+            stable,
+            manipulable,
+            singular: !(stable && manipulable),
+            singularity: match (stable, manipulable) {
+                (true, true) => None,
+                (true, false) => Some(Singularity::I),
+                (false, true) => Some(Singularity::II),
+                (false, false) => Some(Singularity::III),
+            },
+            measures: Measures::from_sigma(sigma, penalty),
+        }
     }
 
     /// Joint-limit penalty of the configuration in `data`.
@@ -699,6 +749,17 @@ impl Analyzer {
     pub fn write_serial_matrix(&self, data: &Data, mut put: impl FnMut(usize, usize, f64)) {
         let task = &self.settings.task;
         let cols = self.serial_matrix_cols();
+        if self.unit_serial {
+            // No weights and all coordinates active: M is J_T's selected rows (w·x/1 = x, so
+            // this is the general formula's result, without its 36 divisions).
+            let jt = data.jt.as_ref();
+            for (i, &r) in task.rows.iter().enumerate() {
+                for j in 0..cols {
+                    put(i, j, if j < self.n { jt[(r, j)] } else { 0.0 });
+                }
+            }
+            return;
+        }
         for (i, (&r, &wt)) in task.rows.iter().zip(&task.weights).enumerate() {
             for j in 0..cols {
                 let v = match self.active.get(j) {
@@ -721,6 +782,12 @@ impl Analyzer {
         let mut ev = Evaluation::empty(m);
         self.finish(&e, penalty, &mut ev);
         ev
+    }
+
+    /// The scalar part of [`Self::serial_from_sigma`] without building the axes: what the map
+    /// engine stores per configuration (a few dozen bytes instead of a kilobyte to fill).
+    pub fn serial_summary(&self, sigma: &[f64], penalty: f64) -> Summary {
+        self.classify(Case::One, 0, &sigma[..self.task_dim()], penalty)
     }
 }
 

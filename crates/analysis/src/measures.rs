@@ -51,9 +51,21 @@ impl Measures {
             0.0
         } else {
             let mean = s.iter().sum::<f64>() / m as f64;
-            // exp(mean ln σ) avoids under/overflow of the product.
-            let geo = (s.iter().map(|x| x.ln()).sum::<f64>() / m as f64).exp();
-            (geo / mean).min(1.0)
+            // Π (σ_i/mean) ∈ (0, 1] cannot overflow; its m-th root by sqrt/cbrt is ~10× cheaper
+            // than m logarithms. Only a product that underflows takes the logarithms.
+            let inv = 1.0 / mean;
+            let p: f64 = s.iter().map(|&x| x * inv).product();
+            let root = match m {
+                _ if p < f64::MIN_POSITIVE => None,
+                1 => Some(p),
+                2 => Some(p.sqrt()),
+                3 => Some(p.cbrt()),
+                4 => Some(p.sqrt().sqrt()),
+                6 => Some(p.sqrt().cbrt()),
+                _ => None,
+            };
+            root.unwrap_or_else(|| (s.iter().map(|x| (x * inv).ln()).sum::<f64>() / m as f64).exp())
+                .min(1.0)
         };
         let penalized = if penalty == 0.0 {
             0.0
@@ -89,4 +101,51 @@ pub fn joint_limit_penalty(q: &[f64], limits: &[PositionLimit], k: f64) -> f64 {
         prod *= f;
     }
     1.0 - (-k * prod).exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Geometric over arithmetic mean through logarithms (the definition, computed apart).
+    fn isotropy_by_logs(s: &[f64]) -> f64 {
+        let m = s.len() as f64;
+        let mean = s.iter().sum::<f64>() / m;
+        (s.iter().map(|x| x.ln()).sum::<f64>() / m).exp() / mean
+    }
+
+    #[test]
+    fn isotropy_matches_the_definition_for_every_dimension() {
+        let mut x = 0.5f64;
+        for m in 1..=7 {
+            for _ in 0..50 {
+                let mut s: Vec<f64> = (0..m)
+                    .map(|_| {
+                        x = (x * 3.7 + 0.31).fract();
+                        10f64.powf(4.0 * x - 2.0)
+                    })
+                    .collect();
+                s.sort_by(|a, b| b.total_cmp(a));
+                let got = Measures::from_sigma(&s, 1.0).isotropy;
+                let want = isotropy_by_logs(&s).min(1.0);
+                assert!(
+                    (got - want).abs() <= 1e-13 * want,
+                    "m = {m}, {s:?}: {got} vs {want}"
+                );
+            }
+        }
+        assert_eq!(Measures::from_sigma(&[2.0; 6], 1.0).isotropy, 1.0);
+    }
+
+    #[test]
+    fn isotropy_survives_a_product_that_underflows() {
+        // Π σ_i/mean ≈ 1e-300·(1e-40)^5: below f64's range, so the logarithm route is taken.
+        let s = [1.0, 1e-40, 1e-40, 1e-40, 1e-40, 1e-300];
+        let got = Measures::from_sigma(&s, 1.0).isotropy;
+        let want = isotropy_by_logs(&s);
+        assert!(
+            want > 0.0 && (got - want).abs() <= 1e-13 * want,
+            "{got} vs {want}"
+        );
+    }
 }

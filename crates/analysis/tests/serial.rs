@@ -199,6 +199,10 @@ fn batched_serial_interface_reproduces_evaluate() {
             let a = an.serial_from_sigma(&sigma[..m], an.penalty(&data));
             let b = an.evaluate(&data, &mut ws, &FaerSvd).unwrap();
             assert_eq!(a, b, "{task}");
+            assert_eq!(
+                an.serial_summary(&sigma[..m], an.penalty(&data)),
+                b.summary()
+            );
         }
     }
 }

@@ -1,7 +1,7 @@
 //! Evaluation of one chunk of configurations into a reusable structure-of-arrays buffer.
 //! This is the hot loop: it must not allocate (see tests/no_alloc.rs).
 
-use wsmap_analysis::{Analyzer, Evaluation, Workspace};
+use wsmap_analysis::{Analyzer, Summary, Workspace};
 use wsmap_mechanism::{Data, Mechanism};
 use wsmap_sampler::Sampler;
 use wsmap_svd::{BatchJacobi, BatchWorkspace, SvdBackend};
@@ -180,7 +180,13 @@ impl<'a> Worker<'a> {
                 Err(e) => Err(e.to_string()),
             };
             match result {
-                Ok(ev) => store(buf, i, &ev, self.data.task_pose.translation.to_array()),
+                Ok(ev) => store(
+                    buf,
+                    i,
+                    ev.sigma(),
+                    &ev.summary(),
+                    self.data.task_pose.translation.to_array(),
+                ),
                 Err(msg) => invalid(buf, i, start, msg),
             }
         }
@@ -220,10 +226,8 @@ impl<'a> Worker<'a> {
             if b.ws.run(filled).is_ok() {
                 for lane in 0..filled {
                     b.ws.lane_singular_values(lane, &mut sigma[..m]);
-                    let ev = self
-                        .analyzer
-                        .serial_from_sigma(&sigma[..m], b.penalty[lane]);
-                    store(buf, b.slot[lane], &ev, b.position[lane]);
+                    let sum = self.analyzer.serial_summary(&sigma[..m], b.penalty[lane]);
+                    store(buf, b.slot[lane], &sigma[..m], &sum, b.position[lane]);
                 }
                 continue;
             }
@@ -242,7 +246,13 @@ impl<'a> Worker<'a> {
                             .map_err(|e| e.to_string())
                     });
                 match r {
-                    Ok(ev) => store(buf, slot, &ev, self.data.task_pose.translation.to_array()),
+                    Ok(ev) => store(
+                        buf,
+                        slot,
+                        ev.sigma(),
+                        &ev.summary(),
+                        self.data.task_pose.translation.to_array(),
+                    ),
                     Err(msg) => invalid(buf, slot, start, msg),
                 }
             }
@@ -267,9 +277,9 @@ fn invalid(buf: &mut ChunkBuf, i: usize, start: u64, msg: String) {
     }
 }
 
-fn store(buf: &mut ChunkBuf, i: usize, ev: &Evaluation, position: [f64; 3]) {
+fn store(buf: &mut ChunkBuf, i: usize, sigma: &[f64], ev: &Summary, position: [f64; 3]) {
     let m = buf.m;
-    buf.sigma[i * m..(i + 1) * m].copy_from_slice(ev.sigma());
+    buf.sigma[i * m..(i + 1) * m].copy_from_slice(sigma);
     let me = &ev.measures;
     let vals = [
         me.yoshikawa,

@@ -1,7 +1,7 @@
 //! Map aggregation, done by one consumer in configuration-index order so that floating sums
 //! (and so every number written) are the same for any thread count.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use crate::chunk::{flag, ChunkBuf};
 
@@ -35,14 +35,16 @@ impl VoxelStats {
 #[derive(Clone, Debug)]
 pub struct VoxelMap {
     pub resolution: f64,
-    pub cells: HashMap<[i64; 3], VoxelStats>,
+    /// Fx hashing: the consumer does one lookup per configuration on a single thread, and
+    /// SipHash's DoS resistance buys nothing for keys we compute ourselves.
+    pub cells: FxHashMap<[i64; 3], VoxelStats>,
 }
 
 impl VoxelMap {
     pub fn new(resolution: f64) -> Self {
         Self {
             resolution,
-            cells: HashMap::new(),
+            cells: FxHashMap::default(),
         }
     }
 
