@@ -144,6 +144,12 @@ fn print_report(r: &wsmap_engine::RunReport) {
             get("voxel_resolution")
         );
     }
+    if let Some(b) = s
+        .get("peak_memory_bytes")
+        .and_then(|b| b.parse::<f64>().ok())
+    {
+        let _ = writeln!(out, "  peak memory         {:.1} MiB", b / (1 << 20) as f64);
+    }
     if let Some(e) = s.get("first_error") {
         let _ = writeln!(
             out,

@@ -643,6 +643,9 @@ fn summarize(
     }
     put("seconds", format!("{seconds:.3}"));
     put("threads", threads.to_string());
+    if let Some(b) = peak_memory_bytes() {
+        put("peak_memory_bytes", b.to_string());
+    }
     put(
         "configurations_per_second",
         format!("{:.0}", t.evaluated as f64 / seconds.max(1e-9)),
@@ -651,4 +654,13 @@ fn summarize(
         put("first_error", format!("configuration {i}: {msg}"));
     }
     s
+}
+
+/// The process's peak resident memory so far (Linux `VmHWM`; `None` elsewhere): the run's
+/// memory must stay flat in the number of configurations, and this is how users check it.
+pub fn peak_memory_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
 }
