@@ -50,6 +50,20 @@ fn paths(c: &mut Criterion) {
         g.bench_function(format!("{name}/fast"), |b| {
             b.iter(|| an.evaluate(&data, &mut ws, &FaerSvd).unwrap())
         });
+        // End to end per configuration: the model's kinematics (for the 42-coordinate form this
+        // includes the per-leg elimination) plus each path.
+        g.bench_function(format!("{name}/kinematics+dense"), |b| {
+            b.iter(|| {
+                m.compute(&q, &mut data).unwrap();
+                an.evaluate_general(&data, &mut ws, &FaerSvd).unwrap()
+            })
+        });
+        g.bench_function(format!("{name}/kinematics+fast"), |b| {
+            b.iter(|| {
+                m.compute(&q, &mut data).unwrap();
+                an.evaluate(&data, &mut ws, &FaerSvd).unwrap()
+            })
+        });
     }
     g.finish();
 }
