@@ -1,0 +1,91 @@
+//! Serial-arm kinematics per configuration: `Mechanism::compute` (forward kinematics plus the
+//! 6 × n geometric Jacobian, as the map job calls it) for UR5 and Panda over a pool of random
+//! configurations, next to the generic `Chain::forward` + `Chain::jacobian` path and the bare
+//! libm `sin_cos` calls every configuration needs (the floor).
+
+use std::hint::black_box;
+use std::path::PathBuf;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use glam::DAffine3;
+use wsmap_mechanism::{load_mechanism, Mechanism, Model};
+
+const POOL: usize = 1024;
+
+fn robot(file: &str) -> Model {
+    load_mechanism(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../data/robots")
+            .join(file),
+    )
+    .unwrap()
+    .model
+}
+
+/// `POOL` configurations inside the joint limits (xorshift, fixed seed), flattened.
+fn pool(m: &dyn Mechanism) -> Vec<f64> {
+    let mut s = 0x9e37_79b9_7f4a_7c15u64;
+    let mut u = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let cols = m.config_columns();
+    (0..POOL)
+        .flat_map(|_| {
+            cols.iter()
+                .map(|c| c.lower.unwrap() + (c.upper.unwrap() - c.lower.unwrap()) * u())
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+fn kinematics(c: &mut Criterion) {
+    let mut g = c.benchmark_group("kinematics");
+    g.sample_size(30)
+        .measurement_time(std::time::Duration::from_secs(2))
+        .throughput(Throughput::Elements(POOL as u64));
+    for (name, file) in [("ur5", "ur5.toml"), ("panda", "panda.toml")] {
+        let Model::Serial(arm) = robot(file) else {
+            panic!("{file} is not a serial arm")
+        };
+        let n = arm.config_columns().len();
+        let qs = pool(&arm);
+        let mut data = arm.new_data();
+        g.bench_function(format!("{name}/compute"), |b| {
+            b.iter(|| {
+                for q in qs.chunks_exact(n) {
+                    arm.compute(black_box(q), &mut data).unwrap();
+                    black_box(&data.jt);
+                }
+            })
+        });
+        let chain = arm.chain();
+        let mut frames = vec![DAffine3::IDENTITY; n];
+        let mut jt = faer::Mat::<f64>::zeros(6, n);
+        g.bench_function(format!("{name}/chain_generic"), |b| {
+            b.iter(|| {
+                for q in qs.chunks_exact(n) {
+                    let tool = chain.forward(black_box(q), &mut frames);
+                    chain.jacobian(&frames, tool.translation, jt.as_mut());
+                    black_box(&jt);
+                }
+            })
+        });
+        g.bench_function(format!("{name}/sincos_only"), |b| {
+            b.iter(|| {
+                let mut acc = 0.0;
+                for &x in &qs {
+                    let (s, c) = black_box(x).sin_cos();
+                    acc += s + c;
+                }
+                acc
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, kinematics);
+criterion_main!(benches);
