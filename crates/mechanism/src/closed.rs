@@ -12,7 +12,8 @@ use serde::Deserialize;
 
 use crate::error::{Ctx, MechanismError};
 use crate::serial::{
-    chain_columns, chain_coordinates, dh_chain, Chain, Convention, DhJointSpec, PoseSpec,
+    chain_columns, chain_coordinates, dh_chain, Chain, Convention, DhJointSpec, LoweredChain,
+    PoseSpec,
 };
 use crate::{
     check_config, ConfigColumn, ConfigError, CoordKind, Coordinate, Data, Mechanism, PositionLimit,
@@ -92,6 +93,8 @@ fn centroid() -> TaskPoint {
 #[derive(Clone, Debug)]
 struct Attached {
     chain: Chain,
+    /// `chain` lowered for `compute`.
+    lowered: LoweredChain,
     attachment: Attachment,
     normal: Option<DVec3>,
     /// First coordinate column of this chain and first constraint row.
@@ -171,6 +174,7 @@ impl ClosedSpec {
             columns.extend(chain_columns(&chain));
             let dof = chain.dof();
             chains.push(Attached {
+                lowered: LoweredChain::new(&chain),
                 chain,
                 attachment: c.attachment,
                 normal,
@@ -317,7 +321,7 @@ impl Mechanism for ClosedMechanism {
         // Tip poses first: the task point may be their centroid.
         for (a, tip) in self.chains.iter().zip(tips.iter_mut()) {
             let cols = a.col..a.col + a.chain.dof();
-            *tip = a.chain.forward(&q[cols.clone()], &mut frames[cols]);
+            *tip = a.lowered.forward(&q[cols.clone()], &mut frames[cols]);
         }
         let o = self
             .task_point
@@ -333,7 +337,7 @@ impl Mechanism for ClosedMechanism {
         for (a, tip) in self.chains.iter().zip(tips.iter()) {
             let dof = a.chain.dof();
             let p = tip.translation;
-            a.chain.jacobian(
+            a.lowered.jacobian(
                 &frames[a.col..a.col + dof],
                 p,
                 data.scratch.as_mut().subcols_mut(0, dof),

@@ -95,6 +95,167 @@ impl Chain {
     }
 }
 
+/// A [`Chain`] lowered once for evaluation: each joint's axis is rotated onto +z and the fixed
+/// transforms between consecutive joints are folded into one, so a joint costs one sin_cos,
+/// a z rotation (or translation) and one fixed affine product. Same kinematics as
+/// [`Chain::forward`] up to round-off (the fixed products are associated differently).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoweredChain {
+    /// `base · pre_0 · A_0`: world pose of joint 0's z-aligned frame.
+    first: DAffine3,
+    joints: Vec<LoweredJoint>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct LoweredJoint {
+    prismatic: bool,
+    offset: f64,
+    /// `A_iᵀ · post_i · pre_{i+1} · A_{i+1}` (the last joint: `A_iᵀ · post_i · tool`), where
+    /// `A_i` is a rotation taking +z to `axis_i` (the identity for z axes: DH joints).
+    next: DAffine3,
+}
+
+/// A rotation whose z column is the unit vector `axis` (exactly the identity for +z).
+fn z_to_axis(axis: DVec3) -> DMat3 {
+    let z = axis.normalize();
+    let (x, y) = z.any_orthonormal_pair();
+    // Pixar's basis is right-handed: x × y = z.
+    DMat3::from_cols(x, y, z)
+}
+
+impl LoweredChain {
+    pub fn new(chain: &Chain) -> Self {
+        let a: Vec<DAffine3> = chain
+            .joints
+            .iter()
+            .map(|j| DAffine3::from_mat3(z_to_axis(j.axis)))
+            .collect();
+        let n = chain.joints.len();
+        let first = match chain.joints.first() {
+            Some(j) => chain.base * j.pre * a[0],
+            None => chain.base * chain.tool,
+        };
+        let joints = (0..n)
+            .map(|i| {
+                let j = &chain.joints[i];
+                let after = match chain.joints.get(i + 1) {
+                    Some(k) => k.pre * a[i + 1],
+                    None => chain.tool,
+                };
+                LoweredJoint {
+                    prismatic: j.kind == JointKind::Prismatic,
+                    offset: j.offset,
+                    next: a[i].inverse() * j.post * after,
+                }
+            })
+            .collect();
+        Self { first, joints }
+    }
+
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Forward kinematics: writes each joint's z-aligned frame (world pose; motion axis = z
+    /// column, a point on it = translation) into `frames[..dof]`, returns the tool pose.
+    #[inline]
+    pub fn forward(&self, q: &[f64], frames: &mut [DAffine3]) -> DAffine3 {
+        let mut f = self.first;
+        for ((j, &qi), frame) in self.joints.iter().zip(q).zip(frames.iter_mut()) {
+            *frame = f;
+            f = j.step(&f, qi);
+        }
+        f
+    }
+
+    /// Tool pose only.
+    pub fn tool_pose(&self, q: &[f64]) -> DAffine3 {
+        self.joints
+            .iter()
+            .zip(q)
+            .fold(self.first, |f, (j, &qi)| j.step(&f, qi))
+    }
+
+    /// Geometric Jacobian of `point` (world frame) on the last link, rows `[v; ω]`, into `out`
+    /// (6 × dof), from the frames of [`LoweredChain::forward`].
+    pub fn jacobian(&self, frames: &[DAffine3], point: DVec3, mut out: MatMut<'_, f64>) {
+        for (c, (j, f)) in self.joints.iter().zip(frames).enumerate() {
+            let col = jacobian_column(j.prismatic, f.matrix3.z_axis, f.translation, point);
+            for (r, x) in col.into_iter().enumerate() {
+                out[(r, c)] = x;
+            }
+        }
+    }
+
+    /// Forward kinematics and the Jacobian of the tool point in one pass, without frames:
+    /// the joint axes and origins are staged in `out` (6 × dof) and then turned into columns.
+    /// Returns the tool pose. Same values as `forward` + `jacobian` at the tool point.
+    /// Allocation-free when `out` is column-major (a `Mat`'s view); otherwise it allocates.
+    pub fn forward_jacobian(&self, q: &[f64], mut out: MatMut<'_, f64>) -> DAffine3 {
+        assert!(out.nrows() == 6 && out.ncols() == self.dof() && q.len() == self.dof());
+        let Some(mut out) = out.as_mut().try_as_col_major_mut() else {
+            let mut frames = vec![DAffine3::IDENTITY; self.dof()];
+            let tool = self.forward(q, &mut frames);
+            self.jacobian(&frames, tool.translation, out);
+            return tool;
+        };
+        let mut f = self.first;
+        for (c, (j, &qi)) in self.joints.iter().zip(q).enumerate() {
+            let (z, o) = (f.matrix3.z_axis, f.translation);
+            out.as_mut()
+                .col_mut(c)
+                .as_slice_mut()
+                .copy_from_slice(&[o.x, o.y, o.z, z.x, z.y, z.z]);
+            f = j.step(&f, qi);
+        }
+        let p = f.translation;
+        for (c, j) in self.joints.iter().enumerate() {
+            let col = out.as_mut().col_mut(c).as_slice_mut();
+            let o = DVec3::new(col[0], col[1], col[2]);
+            let z = DVec3::new(col[3], col[4], col[5]);
+            col.copy_from_slice(&jacobian_column(j.prismatic, z, o, p));
+        }
+        f
+    }
+}
+
+/// Column `[v; ω]` of a joint with world axis `z` through `o`, at the point `p`.
+#[inline(always)]
+fn jacobian_column(prismatic: bool, z: DVec3, o: DVec3, p: DVec3) -> [f64; 6] {
+    if prismatic {
+        [z.x, z.y, z.z, 0.0, 0.0, 0.0]
+    } else {
+        let v = z.cross(p - o);
+        [v.x, v.y, v.z, z.x, z.y, z.z]
+    }
+}
+
+impl LoweredJoint {
+    /// `f · Rz(x)` (or `f · Tz(x)`) `· next`, x = q + offset: the next joint's frame.
+    #[inline(always)]
+    fn step(&self, f: &DAffine3, q: f64) -> DAffine3 {
+        let x = q + self.offset;
+        let m = &f.matrix3;
+        let g = if self.prismatic {
+            DAffine3 {
+                matrix3: *m,
+                translation: f.translation + m.z_axis * x,
+            }
+        } else {
+            let (s, c) = x.sin_cos();
+            DAffine3 {
+                matrix3: DMat3::from_cols(
+                    m.x_axis * c + m.y_axis * s,
+                    m.y_axis * c - m.x_axis * s,
+                    m.z_axis,
+                ),
+                translation: f.translation,
+            }
+        };
+        g * self.next
+    }
+}
+
 /// Placement `{ xyz = [..], rpy = [..] }` (metres, radians; R = Rz(yaw)Ry(pitch)Rx(roll)).
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -324,6 +485,8 @@ impl SerialSpec {
 pub struct SerialMechanism {
     name: String,
     chain: Chain,
+    /// `chain` lowered for `compute` (boxed: keeps `Model`'s variants of similar size).
+    lowered: Box<LoweredChain>,
     frame: JacobianFrame,
     coords: Vec<Coordinate>,
     columns: Vec<ConfigColumn>,
@@ -361,6 +524,7 @@ impl SerialMechanism {
             .collect();
         Ok(Self {
             name: name.to_string(),
+            lowered: Box::new(LoweredChain::new(&chain)),
             chain,
             frame,
             coords,
@@ -372,6 +536,11 @@ impl SerialMechanism {
 
     pub fn chain(&self) -> &Chain {
         &self.chain
+    }
+
+    /// The chain as `compute` evaluates it.
+    pub fn lowered(&self) -> &LoweredChain {
+        &self.lowered
     }
 }
 
@@ -440,21 +609,13 @@ impl Mechanism for SerialMechanism {
         &self.limits
     }
     fn new_data(&self) -> Data {
-        Data::new(
-            self.chain.dof(),
-            0,
-            0,
-            0,
-            self.limited.len(),
-            self.chain.dof(),
-        )
+        // No frames: `compute` stages the joint axes in `jt`.
+        Data::new(self.chain.dof(), 0, 0, 0, self.limited.len(), 0)
     }
     fn compute(&self, q: &[f64], data: &mut Data) -> Result<(), ConfigError> {
         check_config(q, &self.columns)?;
-        let tool = self.chain.forward(q, &mut data.frames);
+        let tool = self.lowered.forward_jacobian(q, data.jt.as_mut());
         data.task_pose = tool;
-        self.chain
-            .jacobian(&data.frames, tool.translation, data.jt.as_mut());
         if self.frame == JacobianFrame::Tool {
             rotate_rows(tool.matrix3, data.jt.as_mut());
         }
@@ -462,5 +623,123 @@ impl Mechanism for SerialMechanism {
             *dst = q[i];
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            2.0 * ((self.0 >> 11) as f64 / (1u64 << 53) as f64) - 1.0
+        }
+        fn pose(&mut self) -> DAffine3 {
+            pose(
+                [self.next(), self.next(), self.next()],
+                [3.0 * self.next(), 3.0 * self.next(), 3.0 * self.next()],
+            )
+        }
+    }
+
+    fn random_chain(rng: &mut Rng, n: usize) -> Chain {
+        let axes = [
+            DVec3::Z,
+            DVec3::NEG_Z,
+            DVec3::X,
+            DVec3::NEG_X,
+            DVec3::Y,
+            DVec3::NEG_Y,
+        ];
+        let joints = (0..n)
+            .map(|i| ChainJoint {
+                name: format!("j{i}"),
+                kind: if rng.next() > 0.4 {
+                    JointKind::Revolute
+                } else {
+                    JointKind::Prismatic
+                },
+                pre: rng.pose(),
+                axis: if i < axes.len() {
+                    axes[i]
+                } else {
+                    DVec3::new(rng.next(), rng.next(), rng.next()).normalize()
+                },
+                post: rng.pose(),
+                offset: rng.next(),
+                lower: None,
+                upper: None,
+                velocity: None,
+                effort: None,
+                active: true,
+            })
+            .collect();
+        Chain {
+            base: rng.pose(),
+            joints,
+            tool: rng.pose(),
+        }
+    }
+
+    #[test]
+    fn z_to_axis_is_a_rotation() {
+        let mut rng = Rng(7);
+        for k in 0..200 {
+            let axis = match k {
+                0 => DVec3::Z,
+                1 => DVec3::NEG_Z,
+                _ => DVec3::new(rng.next(), rng.next(), rng.next()).normalize(),
+            };
+            let a = z_to_axis(axis);
+            assert!((a * a.transpose()).abs_diff_eq(DMat3::IDENTITY, 1e-15));
+            assert!((a.determinant() - 1.0).abs() < 1e-15);
+            assert!((a.z_axis - axis).length() < 1e-15);
+        }
+        assert_eq!(z_to_axis(DVec3::Z), DMat3::IDENTITY);
+    }
+
+    #[test]
+    fn lowered_chain_matches_the_joint_model() {
+        let mut rng = Rng(0x5eed_1234_abcd_0042);
+        for n in 1..10 {
+            let chain = random_chain(&mut rng, n);
+            let low = LoweredChain::new(&chain);
+            let mut frames = vec![DAffine3::IDENTITY; n];
+            let mut lframes = vec![DAffine3::IDENTITY; n];
+            let (mut j, mut lj, mut fused) = (
+                faer::Mat::<f64>::zeros(6, n),
+                faer::Mat::<f64>::zeros(6, n),
+                faer::Mat::<f64>::zeros(6, n),
+            );
+            let mut strided = faer::Mat::<f64>::zeros(n, 6);
+            for _ in 0..20 {
+                let q: Vec<f64> = (0..n).map(|_| 3.0 * rng.next()).collect();
+                let tool = chain.forward(&q, &mut frames);
+                let ltool = low.forward(&q, &mut lframes);
+                assert!(tool.matrix3.abs_diff_eq(ltool.matrix3, 1e-13));
+                assert!((tool.translation - ltool.translation).length() < 1e-13);
+                for ((f, lf), cj) in frames.iter().zip(&lframes).zip(&chain.joints) {
+                    assert!((f.matrix3 * cj.axis - lf.matrix3.z_axis).length() < 1e-13);
+                    assert!((f.translation - lf.translation).length() < 1e-13);
+                }
+                chain.jacobian(&frames, tool.translation, j.as_mut());
+                low.jacobian(&lframes, ltool.translation, lj.as_mut());
+                for c in 0..n {
+                    for r in 0..6 {
+                        assert!((j[(r, c)] - lj[(r, c)]).abs() < 1e-12, "J[{r},{c}]");
+                    }
+                }
+                // The fused pass and the strided fallback give the same bits.
+                assert_eq!(low.forward_jacobian(&q, fused.as_mut()), ltool);
+                assert_eq!(low.tool_pose(&q), ltool);
+                assert_eq!(fused, lj);
+                low.forward_jacobian(&q, strided.as_mut().transpose_mut());
+                assert_eq!(strided.transpose().to_owned(), lj);
+            }
+        }
     }
 }
