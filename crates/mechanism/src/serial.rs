@@ -1,5 +1,6 @@
 //! Serial kinematic chains: standard DH, modified DH and URDF, all lowered to one joint model
 //! `T_i(q) = pre_i · motion(axis_i, q_i + offset_i) · post_i`.
+//! Models evaluate chains through [`LoweredChain`], the same kinematics with every joint on z.
 
 use faer::MatMut;
 use glam::{DAffine3, DMat3, DVec3};
@@ -113,6 +114,9 @@ struct LoweredJoint {
     /// `A_iᵀ · post_i · pre_{i+1} · A_{i+1}` (the last joint: `A_iᵀ · post_i · tool`), where
     /// `A_i` is a rotation taking +z to `axis_i` (the identity for z axes: DH joints).
     next: DAffine3,
+    /// `next` is a rotation about x and a translation in the xz plane, exactly (zeros and
+    /// ones), as between (modified) DH joints: `step` skips the products by 0 and 1.
+    dh: bool,
 }
 
 /// A rotation whose z column is the unit vector `axis` (exactly the identity for +z).
@@ -142,10 +146,16 @@ impl LoweredChain {
                     Some(k) => k.pre * a[i + 1],
                     None => chain.tool,
                 };
+                let next = a[i].inverse() * j.post * after;
+                let m = &next.matrix3;
                 LoweredJoint {
                     prismatic: j.kind == JointKind::Prismatic,
                     offset: j.offset,
-                    next: a[i].inverse() * j.post * after,
+                    next,
+                    dh: m.x_axis == DVec3::X
+                        && m.y_axis.x == 0.0
+                        && m.z_axis.x == 0.0
+                        && next.translation.y == 0.0,
                 }
             })
             .collect();
@@ -163,7 +173,7 @@ impl LoweredChain {
         let mut f = self.first;
         for ((j, &qi), frame) in self.joints.iter().zip(q).zip(frames.iter_mut()) {
             *frame = f;
-            f = j.step(&f, qi);
+            f = j.step(&f, j.motion(qi));
         }
         f
     }
@@ -173,7 +183,7 @@ impl LoweredChain {
         self.joints
             .iter()
             .zip(q)
-            .fold(self.first, |f, (j, &qi)| j.step(&f, qi))
+            .fold(self.first, |f, (j, &qi)| j.step(&f, j.motion(qi)))
     }
 
     /// Geometric Jacobian of `point` (world frame) on the last link, rows `[v; ω]`, into `out`
@@ -199,14 +209,23 @@ impl LoweredChain {
             self.jacobian(&frames, tool.translation, out);
             return tool;
         };
+        // libm's sin_cos clobbers every vector register, so a call between frame products
+        // spills the frame: make a chunk's calls back to back, then its products.
+        const CHUNK: usize = 8;
         let mut f = self.first;
-        for (c, (j, &qi)) in self.joints.iter().zip(q).enumerate() {
-            let (z, o) = (f.matrix3.z_axis, f.translation);
-            out.as_mut()
-                .col_mut(c)
-                .as_slice_mut()
-                .copy_from_slice(&[o.x, o.y, o.z, z.x, z.y, z.z]);
-            f = j.step(&f, qi);
+        for (k, (js, qs)) in self.joints.chunks(CHUNK).zip(q.chunks(CHUNK)).enumerate() {
+            let mut m = [(0.0, 0.0); CHUNK];
+            for ((m, j), &qi) in m.iter_mut().zip(js).zip(qs) {
+                *m = j.motion(qi);
+            }
+            for (i, (j, &m)) in js.iter().zip(&m).enumerate() {
+                let (z, o) = (f.matrix3.z_axis, f.translation);
+                out.as_mut()
+                    .col_mut(k * CHUNK + i)
+                    .as_slice_mut()
+                    .copy_from_slice(&[o.x, o.y, o.z, z.x, z.y, z.z]);
+                f = j.step(&f, m);
+            }
         }
         let p = f.translation;
         for (c, j) in self.joints.iter().enumerate() {
@@ -231,28 +250,45 @@ fn jacobian_column(prismatic: bool, z: DVec3, o: DVec3, p: DVec3) -> [f64; 6] {
 }
 
 impl LoweredJoint {
-    /// `f · Rz(x)` (or `f · Tz(x)`) `· next`, x = q + offset: the next joint's frame.
+    /// `(sin x, cos x)` of a revolute joint, `(x, 0)` of a prismatic one; x = q + offset.
     #[inline(always)]
-    fn step(&self, f: &DAffine3, q: f64) -> DAffine3 {
+    fn motion(&self, q: f64) -> (f64, f64) {
         let x = q + self.offset;
+        if self.prismatic {
+            (x, 0.0)
+        } else {
+            x.sin_cos()
+        }
+    }
+
+    /// `f · Rz(x) · next` (or `f · Tz(x) · next`), from `motion`: the next joint's frame.
+    #[inline(always)]
+    fn step(&self, f: &DAffine3, (s, c): (f64, f64)) -> DAffine3 {
         let m = &f.matrix3;
-        let g = if self.prismatic {
+        let (gx, gy, gt) = if self.prismatic {
+            (m.x_axis, m.y_axis, f.translation + m.z_axis * s)
+        } else {
+            (
+                m.x_axis * c + m.y_axis * s,
+                m.y_axis * c - m.x_axis * s,
+                f.translation,
+            )
+        };
+        let gz = m.z_axis;
+        let n = &self.next;
+        if self.dh {
+            // The general product below with n's zeros and ones dropped: the same values.
+            let (ny, nz, nt) = (n.matrix3.y_axis, n.matrix3.z_axis, n.translation);
             DAffine3 {
-                matrix3: *m,
-                translation: f.translation + m.z_axis * x,
+                matrix3: DMat3::from_cols(gx, gy * ny.y + gz * ny.z, gy * nz.y + gz * nz.z),
+                translation: gx * nt.x + gz * nt.z + gt,
             }
         } else {
-            let (s, c) = x.sin_cos();
             DAffine3 {
-                matrix3: DMat3::from_cols(
-                    m.x_axis * c + m.y_axis * s,
-                    m.y_axis * c - m.x_axis * s,
-                    m.z_axis,
-                ),
-                translation: f.translation,
-            }
-        };
-        g * self.next
+                matrix3: DMat3::from_cols(gx, gy, gz),
+                translation: gt,
+            } * *n
+        }
     }
 }
 
@@ -739,6 +775,28 @@ mod tests {
                 assert_eq!(fused, lj);
                 low.forward_jacobian(&q, strided.as_mut().transpose_mut());
                 assert_eq!(strided.transpose().to_owned(), lj);
+            }
+        }
+    }
+
+    #[test]
+    fn dh_links_match_the_general_product() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/robots");
+        let mut rng = Rng(99);
+        for file in ["ur5.toml", "panda.toml", "puma560.toml"] {
+            let crate::Model::Serial(arm) = crate::load_mechanism(dir.join(file)).unwrap().model
+            else {
+                panic!("{file}")
+            };
+            let fast = arm.lowered();
+            assert!(fast.joints.iter().any(|j| j.dh), "{file}");
+            let mut general = fast.clone();
+            for j in &mut general.joints {
+                j.dh = false;
+            }
+            for _ in 0..50 {
+                let q: Vec<f64> = (0..fast.dof()).map(|_| 3.0 * rng.next()).collect();
+                assert_eq!(fast.tool_pose(&q), general.tool_pose(&q), "{file}");
             }
         }
     }
