@@ -18,6 +18,7 @@ pub mod error;
 pub mod file;
 pub mod parallel;
 pub mod serial;
+pub mod sincos;
 pub mod spatial;
 pub mod urdf;
 

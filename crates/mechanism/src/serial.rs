@@ -7,6 +7,7 @@ use glam::{DAffine3, DMat3, DVec3};
 use serde::Deserialize;
 
 use crate::error::{Ctx, MechanismError};
+use crate::sincos;
 use crate::spatial::pose;
 use crate::{
     check_config, ConfigColumn, ConfigError, CoordKind, Coordinate, Data, Mechanism, PositionLimit,
@@ -97,8 +98,9 @@ impl Chain {
 }
 
 /// A [`Chain`] lowered once for evaluation: each joint's axis is rotated onto +z and the fixed
-/// transforms between consecutive joints are folded into one, so a joint costs one sin_cos,
-/// a z rotation (or translation) and one fixed affine product. Same kinematics as
+/// transforms between consecutive joints are folded into one, so a joint costs one sin and cos
+/// (vectorised across joints), a z rotation (or translation) and one fixed affine product.
+/// Same kinematics as
 /// [`Chain::forward`] up to round-off (the fixed products are associated differently).
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoweredChain {
@@ -171,19 +173,31 @@ impl LoweredChain {
     #[inline]
     pub fn forward(&self, q: &[f64], frames: &mut [DAffine3]) -> DAffine3 {
         let mut f = self.first;
-        for ((j, &qi), frame) in self.joints.iter().zip(q).zip(frames.iter_mut()) {
-            *frame = f;
-            f = j.step(&f, j.motion(qi));
+        for ((js, qs), fs) in self
+            .joints
+            .chunks(CHUNK)
+            .zip(q.chunks(CHUNK))
+            .zip(frames.chunks_mut(CHUNK))
+        {
+            let m = motions(js, qs);
+            for ((j, &m), frame) in js.iter().zip(&m).zip(fs) {
+                *frame = f;
+                f = j.step(&f, m);
+            }
         }
         f
     }
 
     /// Tool pose only.
     pub fn tool_pose(&self, q: &[f64]) -> DAffine3 {
-        self.joints
-            .iter()
-            .zip(q)
-            .fold(self.first, |f, (j, &qi)| j.step(&f, j.motion(qi)))
+        let mut f = self.first;
+        for (js, qs) in self.joints.chunks(CHUNK).zip(q.chunks(CHUNK)) {
+            let m = motions(js, qs);
+            for (j, &m) in js.iter().zip(&m) {
+                f = j.step(&f, m);
+            }
+        }
+        f
     }
 
     /// Geometric Jacobian of `point` (world frame) on the last link, rows `[v; ω]`, into `out`
@@ -209,15 +223,9 @@ impl LoweredChain {
             self.jacobian(&frames, tool.translation, out);
             return tool;
         };
-        // libm's sin_cos clobbers every vector register, so a call between frame products
-        // spills the frame: make a chunk's calls back to back, then its products.
-        const CHUNK: usize = 8;
         let mut f = self.first;
         for (k, (js, qs)) in self.joints.chunks(CHUNK).zip(q.chunks(CHUNK)).enumerate() {
-            let mut m = [(0.0, 0.0); CHUNK];
-            for ((m, j), &qi) in m.iter_mut().zip(js).zip(qs) {
-                *m = j.motion(qi);
-            }
+            let m = motions(js, qs);
             for (i, (j, &m)) in js.iter().zip(&m).enumerate() {
                 let (z, o) = (f.matrix3.z_axis, f.translation);
                 out.as_mut()
@@ -249,18 +257,30 @@ fn jacobian_column(prismatic: bool, z: DVec3, o: DVec3, p: DVec3) -> [f64; 6] {
     }
 }
 
-impl LoweredJoint {
-    /// `(sin x, cos x)` of a revolute joint, `(x, 0)` of a prismatic one; x = q + offset.
-    #[inline(always)]
-    fn motion(&self, q: f64) -> (f64, f64) {
-        let x = q + self.offset;
-        if self.prismatic {
-            (x, 0.0)
-        } else {
-            x.sin_cos()
-        }
-    }
+/// Joints whose sines and cosines are computed together (vectorised across the joints).
+const CHUNK: usize = 8;
 
+/// `(sin x, cos x)` of each revolute joint, `(x, 0)` of each prismatic one (x = q + offset),
+/// for up to [`CHUNK`] joints.
+#[inline(always)]
+fn motions(js: &[LoweredJoint], qs: &[f64]) -> [(f64, f64); CHUNK] {
+    let mut x = [0.0; CHUNK];
+    for ((x, j), &qi) in x.iter_mut().zip(js).zip(qs) {
+        *x = qi + j.offset;
+    }
+    let (s, c) = sincos::sin_cos(&x);
+    let mut m = [(0.0, 0.0); CHUNK];
+    for (i, (m, j)) in m.iter_mut().zip(js).enumerate() {
+        *m = if j.prismatic {
+            (x[i], 0.0)
+        } else {
+            (s[i], c[i])
+        };
+    }
+    m
+}
+
+impl LoweredJoint {
     /// `f · Rz(x) · next` (or `f · Tz(x) · next`), from `motion`: the next joint's frame.
     #[inline(always)]
     fn step(&self, f: &DAffine3, (s, c): (f64, f64)) -> DAffine3 {
