@@ -79,9 +79,12 @@ impl BatchIsa {
     }
 
     /// The default for this CPU: the widest available. On the 2-vCPU AVX-512 Xeon this was
-    /// tuned on, 6 × 6 singular values took ≈ 370 ns per matrix with AVX-512, ≈ 490 ns with
-    /// AVX2 and ≈ 880 ns portable (the square roots and divisions of the rotations cost the same
-    /// per lane on both widths; everything else halves).
+    /// tuned on (one thread, best of many slices, Gaussian inputs), AVX-512 took ≈ 290 ns per
+    /// matrix for 6 × 6 singular values (≈ 305 ns with U) and ≈ 300 ns for 6 × 7 (≈ 315 ns with
+    /// U), down from ≈ 330–360 ns before the big-angle rotations moved to single precision;
+    /// earlier measurements gave ≈ 490 ns with AVX2 and ≈ 880 ns portable for 6 × 6 (the square
+    /// roots and divisions of the rotations cost about the same per lane on both widths;
+    /// everything else halves).
     pub fn detect() -> Self {
         Self::ALL
             .into_iter()

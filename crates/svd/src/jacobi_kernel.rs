@@ -25,9 +25,10 @@
 
 use crate::lanes::Lane;
 
-/// Sweep limit. Random 6 × 6 inputs take 5–6 sweeps including the final check sweep (the
-/// maximum over 4 lanes averages 5.5, over 8 lanes 6); hitting the limit means
-/// non-convergence (an error).
+/// Sweep limit. Random 6 × 6 inputs take 5–6 sweeps including the final check sweep (5.1 on
+/// average per matrix; the maximum over 8 lanes averages 5.64 for Gaussian 6 × 6 and 5.76 for
+/// 6 × 7 inputs, measured with the single-precision big-angle rotations); hitting the limit
+/// means non-convergence (an error).
 pub(crate) const MAX_SWEEPS: usize = 40;
 
 /// Widest lane type (AVX-512: 8 × f64).
@@ -691,13 +692,25 @@ impl<V: Lane> SweepCtx<V> {
             }
             // General angles: with d = √(τ² + 4γ²), e = d + |τ|, h = √(2de): c = e/h and
             // s = sign(τ)·2γ/h. No division by γ or τ, and active lanes have 4γ² > 0, so h > 0.
+            // The angle need not be exact (a slightly-off rotation leaves a tiny γ' that the
+            // following sweeps remove; their small angles are exact), only the rotation exactly
+            // orthogonal: (c₀, s₀) come from single precision (the two square roots and the
+            // division at a fraction of the double-precision cost, which had made the divider
+            // the bottleneck; the same in every lane type), then c₀² + s₀² = 1 + δ, |δ| ≲ 1e-6,
+            // is fixed in double precision by 1/√(1 + δ) = 1 − δ/2 + 3δ²/8 (+ O(δ³) ≪ ε).
+            //
+            // Range: τ and 2γ are scaled by a power of two that puts max(α, β) in [1, 2), so
+            // |τ|, |2γ| < 4. A big-angle lane has |2γ| ≥ |τ|/4096, and it rotates at all only if
+            // |γ| > q·ε·√(αβ); either way (2γ)² stays far above the single-precision underflow
+            // threshold, and d, e, h are normal.
             let big = V::mask_andnot(m, small);
             if V::any(big) {
-                let d = (tau * tau + g2 * g2).sqrt();
-                let e = d + tau.abs();
-                let inv_h = one / ((d + d) * e).sqrt();
-                c = V::select(big, e * inv_h, c);
-                s = V::select(big, one.copysign(tau) * g2 * inv_h, s);
+                let sc = a.max(b).pow2_recip();
+                let (c0, s0) = V::rot_f32(tau * sc, g2 * sc);
+                let dl = c0 * c0 + s0 * s0 - one;
+                let r = one - dl * V::splat(0.5) + dl * dl * V::splat(0.375);
+                c = V::select(big, c0 * r, c);
+                s = V::select(big, s0 * r, s);
             }
             cs[t] = (c, s);
         }

@@ -45,6 +45,37 @@ pub(crate) trait Lane:
 
     /// Lane 0 (the value itself for `f64`).
     fn lane0(self) -> f64;
+
+    /// `2^-e` for `2^e ≤ self < 2^(e+1)` (exponent-field arithmetic; for a finite, normal,
+    /// positive `self`, `self · pow2_recip()` lies in `[1, 2)`; `0` gives `2^1023`).
+    fn pow2_recip(self) -> Self;
+
+    /// Approximate Jacobi rotation for `τ`, `2γ` of moderate size (`|2γ|² ≥ 2^-100` where it
+    /// matters), computed in `f32` (correctly rounded IEEE operations, so the same on every
+    /// lane type): `(e/h, sign(τ)·2γ/h)` with `d = √(τ² + 4γ²)`, `e = d + |τ|`, `h = √(2de)`,
+    /// converted back to `f64` (relative error a few `f32` ulps).
+    fn rot_f32(tau: Self, g2: Self) -> (Self, Self);
+}
+
+/// Exponent bits of an `f64`.
+const EXP_MASK: u64 = 0x7ff << 52;
+
+/// Bits of `2^-e` from the bits of a value in `[2^e, 2^(e+1))`.
+#[inline(always)]
+fn pow2_recip_bits(bits: u64) -> u64 {
+    (2046u64 << 52).wrapping_sub(bits & EXP_MASK)
+}
+
+/// [`Lane::rot_f32`] for one value: the reference operation sequence.
+#[inline(always)]
+fn rot_f32_scalar(tau: f64, g2: f64) -> (f64, f64) {
+    let t = tau as f32;
+    let g = g2 as f32;
+    let d = (t * t + g * g).sqrt();
+    let e = d + t.abs();
+    let r = 1.0f32 / ((d + d) * e).sqrt();
+    let sg = 1.0f32.copysign(t);
+    ((e * r) as f64, (sg * g * r) as f64)
 }
 
 impl Lane for f64 {
@@ -122,6 +153,14 @@ impl Lane for f64 {
     #[inline(always)]
     fn store(self, dst: &mut [f64]) {
         dst[0] = self;
+    }
+    #[inline(always)]
+    fn pow2_recip(self) -> Self {
+        f64::from_bits(pow2_recip_bits(self.to_bits()))
+    }
+    #[inline(always)]
+    fn rot_f32(tau: Self, g2: Self) -> (Self, Self) {
+        rot_f32_scalar(tau, g2)
     }
 }
 
@@ -286,6 +325,22 @@ macro_rules! pack {
             fn store(self, dst: &mut [f64]) {
                 dst[..$lanes].copy_from_slice(&self.0);
             }
+            #[inline(always)]
+            fn pow2_recip(self) -> Self {
+                let mut r = self.0;
+                for x in &mut r {
+                    *x = f64::from_bits(pow2_recip_bits(x.to_bits()));
+                }
+                $name(r)
+            }
+            #[inline(always)]
+            fn rot_f32(tau: Self, g2: Self) -> (Self, Self) {
+                let (mut c, mut s) = ([0.0; $lanes], [0.0; $lanes]);
+                for l in 0..$lanes {
+                    (c[l], s[l]) = rot_f32_scalar(tau.0[l], g2.0[l]);
+                }
+                ($name(c), $name(s))
+            }
         }
     };
 }
@@ -420,6 +475,36 @@ pub(crate) mod x86 {
             let dst = &mut dst[..4];
             unsafe { _mm256_storeu_pd(dst.as_mut_ptr(), self.0) }
         }
+        #[inline(always)]
+        fn pow2_recip(self) -> Self {
+            unsafe {
+                let e = _mm256_and_si256(
+                    _mm256_castpd_si256(self.0),
+                    _mm256_set1_epi64x(super::EXP_MASK as i64),
+                );
+                let r = _mm256_sub_epi64(_mm256_set1_epi64x((2046u64 << 52) as i64), e);
+                Avx2x4(_mm256_castsi256_pd(r))
+            }
+        }
+        #[inline(always)]
+        fn rot_f32(tau: Self, g2: Self) -> (Self, Self) {
+            // The operations of `rot_f32_scalar`, in order, on 4 f32 lanes.
+            unsafe {
+                let t = _mm256_cvtpd_ps(tau.0);
+                let g = _mm256_cvtpd_ps(g2.0);
+                let sign = _mm_set1_ps(-0.0);
+                let d = _mm_sqrt_ps(_mm_add_ps(_mm_mul_ps(t, t), _mm_mul_ps(g, g)));
+                let e = _mm_add_ps(d, _mm_andnot_ps(sign, t));
+                let r = _mm_div_ps(
+                    _mm_set1_ps(1.0),
+                    _mm_sqrt_ps(_mm_mul_ps(_mm_add_ps(d, d), e)),
+                );
+                let sg = _mm_or_ps(_mm_and_ps(sign, t), _mm_set1_ps(1.0));
+                let c = _mm_mul_ps(e, r);
+                let s = _mm_mul_ps(_mm_mul_ps(sg, g), r);
+                (Avx2x4(_mm256_cvtps_pd(c)), Avx2x4(_mm256_cvtps_pd(s)))
+            }
+        }
     }
 
     impl Lane for Avx512x8 {
@@ -497,6 +582,37 @@ pub(crate) mod x86 {
         fn store(self, dst: &mut [f64]) {
             let dst = &mut dst[..8];
             unsafe { _mm512_storeu_pd(dst.as_mut_ptr(), self.0) }
+        }
+        #[inline(always)]
+        fn pow2_recip(self) -> Self {
+            unsafe {
+                let e = _mm512_and_si512(
+                    _mm512_castpd_si512(self.0),
+                    _mm512_set1_epi64(super::EXP_MASK as i64),
+                );
+                let r = _mm512_sub_epi64(_mm512_set1_epi64((2046u64 << 52) as i64), e);
+                Avx512x8(_mm512_castsi512_pd(r))
+            }
+        }
+        #[inline(always)]
+        fn rot_f32(tau: Self, g2: Self) -> (Self, Self) {
+            // The operations of `rot_f32_scalar`, in order, on 8 f32 lanes (AVX-512F implies
+            // AVX, so the 256-bit single-precision instructions are available).
+            unsafe {
+                let t = _mm512_cvtpd_ps(tau.0);
+                let g = _mm512_cvtpd_ps(g2.0);
+                let sign = _mm256_set1_ps(-0.0);
+                let d = _mm256_sqrt_ps(_mm256_add_ps(_mm256_mul_ps(t, t), _mm256_mul_ps(g, g)));
+                let e = _mm256_add_ps(d, _mm256_andnot_ps(sign, t));
+                let r = _mm256_div_ps(
+                    _mm256_set1_ps(1.0),
+                    _mm256_sqrt_ps(_mm256_mul_ps(_mm256_add_ps(d, d), e)),
+                );
+                let sg = _mm256_or_ps(_mm256_and_ps(sign, t), _mm256_set1_ps(1.0));
+                let c = _mm256_mul_ps(e, r);
+                let s = _mm256_mul_ps(_mm256_mul_ps(sg, g), r);
+                (Avx512x8(_mm512_cvtps_pd(c)), Avx512x8(_mm512_cvtps_pd(s)))
+            }
         }
     }
 }
