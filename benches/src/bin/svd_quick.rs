@@ -1,0 +1,130 @@
+//! Quick best-of-slices timing of the batched Jacobi (and the scalar backend) on the engine's
+//! task-Jacobian shapes, with sweep statistics: `cargo run --release -p wsmap-benches --bin
+//! svd_quick [-- ROUNDS [REPS]]`. Each round times every cell once for REPS batches (interleaved, so drift on a shared
+//! machine hits all cells alike); the fastest slice per cell is reported.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use wsmap_svd::harness::Rng;
+use wsmap_svd::{backend_by_name, BatchJacobi, SvdWorkspace, Vectors};
+
+const BATCHES: usize = 64;
+
+struct Cell {
+    label: String,
+    best: f64,
+    sweeps: f64,
+    run: Box<dyn FnMut(usize) -> (usize, usize)>,
+}
+
+fn batch_cell(m: usize, n: usize, want_u: bool) -> Cell {
+    let bj = BatchJacobi::new();
+    let mut ws = bj.workspace(m, n, want_u).unwrap();
+    let lanes = ws.lanes();
+    let mut rng = Rng::new(0x5EED ^ ((m as u64) << 8 | n as u64));
+    let inputs: Vec<Vec<f64>> = (0..BATCHES)
+        .map(|_| {
+            let mut v = vec![0.0; m * n * lanes];
+            for l in 0..lanes {
+                let a = rng.gaussian(m, n);
+                for i in 0..m {
+                    for j in 0..n {
+                        v[(i * n + j) * lanes + l] = a[(i, j)];
+                    }
+                }
+            }
+            v
+        })
+        .collect();
+    let label = format!(
+        "{}-{} {m}x{n} {}",
+        BatchJacobi::NAME,
+        bj.isa().name(),
+        if want_u { "s+U" } else { "s" }
+    );
+    Cell {
+        label,
+        best: f64::INFINITY,
+        sweeps: 0.0,
+        run: Box::new(move |reps| {
+            let mut sweeps = 0;
+            for r in 0..reps {
+                ws.input_mut().copy_from_slice(&inputs[r % BATCHES]);
+                sweeps += ws.run(lanes).unwrap();
+                black_box(ws.singular_values());
+                black_box(ws.u());
+            }
+            (reps * lanes, sweeps)
+        }),
+    }
+}
+
+fn scalar_cell(m: usize, n: usize, want_u: bool) -> Cell {
+    let b = backend_by_name("jacobi").unwrap();
+    let uk = if want_u { Vectors::Thin } else { Vectors::None };
+    let mut ws = SvdWorkspace::for_backend(b, &[(m, n, uk, Vectors::None)]);
+    let mut rng = Rng::new(0x5EED ^ ((m as u64) << 8 | n as u64));
+    let mats: Vec<_> = (0..BATCHES).map(|_| rng.gaussian(m, n)).collect();
+    let k = m.min(n);
+    let mut s = vec![0.0; k];
+    let mut u = faer::Mat::<f64>::zeros(m, k);
+    Cell {
+        label: format!("jacobi {m}x{n} {}", if want_u { "s+U" } else { "s" }),
+        best: f64::INFINITY,
+        sweeps: f64::NAN,
+        run: Box::new(move |reps| {
+            for r in 0..reps {
+                let a = black_box(mats[r % BATCHES].as_ref());
+                if want_u {
+                    b.svd(a, &mut s, Some(u.as_mut()), None, ws.stack())
+                        .unwrap();
+                } else {
+                    b.singular_values(a, &mut s, ws.stack()).unwrap();
+                }
+            }
+            (reps, 0)
+        }),
+    }
+}
+
+fn main() {
+    let rounds: usize = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(100);
+    let reps: usize = std::env::args()
+        .nth(2)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(250);
+    let scalar = std::env::args().any(|a| a == "--scalar");
+    let mut cells = Vec::new();
+    for (m, n) in [(6, 6), (6, 7)] {
+        for want_u in [false, true] {
+            cells.push(batch_cell(m, n, want_u));
+            if scalar {
+                cells.push(scalar_cell(m, n, want_u));
+            }
+        }
+    }
+    for c in &mut cells {
+        (c.run)(200);
+    }
+    for _ in 0..rounds {
+        for c in &mut cells {
+            let t = Instant::now();
+            let (mats, sweeps) = (c.run)(reps);
+            let ns = t.elapsed().as_nanos() as f64 / mats as f64;
+            c.best = c.best.min(ns);
+            if !c.sweeps.is_nan() {
+                c.sweeps = sweeps as f64 / reps as f64;
+            }
+        }
+    }
+    for c in &cells {
+        println!(
+            "{:<34} {:>8.1} ns/matrix  sweeps/batch {:.2}",
+            c.label, c.best, c.sweeps
+        );
+    }
+}
