@@ -2,25 +2,14 @@
 //! null-space path vs the per-leg elimination; UR5 serial fast path vs general path; one
 //! whole UR5 map chunk (sampling + kinematics + analysis) per configuration.
 
-use std::path::PathBuf;
-
 use criterion::{criterion_group, criterion_main, Criterion};
 use wsmap_analysis::{Analyzer, Settings, TaskSelection};
+use wsmap_benches::robot;
 use wsmap_engine::{ChunkBuf, Worker};
 use wsmap_mechanism::parallel::Form;
-use wsmap_mechanism::{load_mechanism, Mechanism, Model};
+use wsmap_mechanism::{Mechanism, Model};
 use wsmap_sampler::{Axis, Sampler, Sobol};
 use wsmap_svd::FaerSvd;
-
-fn robot(file: &str) -> Model {
-    load_mechanism(
-        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("../data/robots")
-            .join(file),
-    )
-    .unwrap()
-    .model
-}
 
 fn paths(c: &mut Criterion) {
     let Model::Parallel(hex) = robot("hexapod.toml") else {

@@ -4,23 +4,13 @@
 //! libm `sin_cos` calls every configuration needs (the floor).
 
 use std::hint::black_box;
-use std::path::PathBuf;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use glam::DAffine3;
-use wsmap_mechanism::{load_mechanism, Mechanism, Model};
+use wsmap_benches::robot;
+use wsmap_mechanism::{Mechanism, Model};
 
 const POOL: usize = 1024;
-
-fn robot(file: &str) -> Model {
-    load_mechanism(
-        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("../data/robots")
-            .join(file),
-    )
-    .unwrap()
-    .model
-}
 
 /// `POOL` configurations inside the joint limits (xorshift, fixed seed), flattened.
 fn pool(m: &dyn Mechanism) -> Vec<f64> {

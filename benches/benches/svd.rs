@@ -3,10 +3,10 @@
 //! hot loop, so the numbers are the kernel alone.
 
 use std::hint::black_box;
-use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use faer::Mat;
+use wsmap_benches::short_config;
 use wsmap_svd::{FaerSvd, SvdBackend, SvdWorkspace, Vectors};
 
 const SIZES: &[(usize, usize)] = &[(3, 3), (6, 6), (6, 7), (36, 42)];
@@ -63,17 +63,9 @@ fn bench_svd(c: &mut Criterion) {
     group.finish();
 }
 
-fn config() -> Criterion {
-    // Short runs: these are regression indicators, not publication numbers.
-    Criterion::default()
-        .sample_size(20)
-        .warm_up_time(Duration::from_millis(300))
-        .measurement_time(Duration::from_secs(1))
-}
-
 criterion_group! {
     name = benches;
-    config = config();
+    config = short_config();
     targets = bench_svd
 }
 criterion_main!(benches);

@@ -6,10 +6,10 @@
 //! the LAPACK rows). Throughput is per matrix, so the batch compares directly.
 
 use std::hint::black_box;
-use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use faer::Mat;
+use wsmap_benches::short_config;
 use wsmap_svd::harness::Rng;
 use wsmap_svd::{backend_by_name, backend_names, BatchJacobi, SvdWorkspace, Vectors};
 
@@ -92,17 +92,9 @@ fn bench_backends(c: &mut Criterion) {
     }
 }
 
-fn config() -> Criterion {
-    // Short runs: regression indicators, not publication numbers (use svd_compare --long).
-    Criterion::default()
-        .sample_size(20)
-        .warm_up_time(Duration::from_millis(300))
-        .measurement_time(Duration::from_secs(1))
-}
-
 criterion_group! {
     name = benches;
-    config = config();
+    config = short_config();
     targets = bench_backends
 }
 criterion_main!(benches);
