@@ -1,13 +1,13 @@
 //! Quick best-of-slices timing of the batched Jacobi (and the scalar backend) on the engine's
 //! task-Jacobian shapes, with sweep statistics: `cargo run --release -p wsmap-benches --bin
-//! svd_quick [-- ROUNDS [REPS]]`. Each round times every cell once for REPS batches (interleaved, so drift on a shared
+//! svd_quick [-- ROUNDS [REPS] [--all-isas] [--scalar]]`. Each round times every cell once for REPS batches (interleaved, so drift on a shared
 //! machine hits all cells alike); the fastest slice per cell is reported.
 
 use std::hint::black_box;
 use std::time::Instant;
 
 use wsmap_svd::harness::Rng;
-use wsmap_svd::{backend_by_name, BatchJacobi, SvdWorkspace, Vectors};
+use wsmap_svd::{backend_by_name, BatchIsa, BatchJacobi, SvdWorkspace, Vectors};
 
 const BATCHES: usize = 64;
 
@@ -18,8 +18,7 @@ struct Cell {
     run: Box<dyn FnMut(usize) -> (usize, usize)>,
 }
 
-fn batch_cell(m: usize, n: usize, want_u: bool) -> Cell {
-    let bj = BatchJacobi::new();
+fn batch_cell(bj: BatchJacobi, m: usize, n: usize, want_u: bool) -> Cell {
     let mut ws = bj.workspace(m, n, want_u).unwrap();
     let lanes = ws.lanes();
     let mut rng = Rng::new(0x5EED ^ ((m as u64) << 8 | n as u64));
@@ -101,7 +100,14 @@ fn main() {
     let mut cells = Vec::new();
     for (m, n) in [(6, 6), (6, 7)] {
         for want_u in [false, true] {
-            cells.push(batch_cell(m, n, want_u));
+            for isa in BatchIsa::ALL {
+                let all = std::env::args().any(|a| a == "--all-isas");
+                if let Some(bj) =
+                    BatchJacobi::with_isa(isa).filter(|_| all || isa == BatchIsa::detect())
+                {
+                    cells.push(batch_cell(bj, m, n, want_u));
+                }
+            }
             if scalar {
                 cells.push(scalar_cell(m, n, want_u));
             }

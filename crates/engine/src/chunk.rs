@@ -104,10 +104,10 @@ pub struct Worker<'a> {
 
 struct Batch {
     ws: BatchWorkspace,
-    penalty: [f64; 8],
-    position: [[f64; 3]; 8],
+    penalty: [f64; BatchJacobi::MAX_LANES],
+    position: [[f64; 3]; BatchJacobi::MAX_LANES],
     /// Chunk slot of each filled lane.
-    slot: [usize; 8],
+    slot: [usize; BatchJacobi::MAX_LANES],
 }
 
 impl<'a> Worker<'a> {
@@ -129,9 +129,9 @@ impl<'a> Worker<'a> {
                 .ok()?;
             Some(Batch {
                 ws,
-                penalty: [0.0; 8],
-                position: [[0.0; 3]; 8],
-                slot: [0; 8],
+                penalty: [0.0; BatchJacobi::MAX_LANES],
+                position: [[0.0; 3]; BatchJacobi::MAX_LANES],
+                slot: [0; BatchJacobi::MAX_LANES],
             })
         });
         Self {

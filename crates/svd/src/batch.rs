@@ -70,8 +70,12 @@ impl BatchIsa {
         match self {
             #[cfg(target_arch = "x86_64")]
             BatchIsa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            // The AVX2 lane type uses FMA instructions (every AVX2 CPU so far has them).
             #[cfg(target_arch = "x86_64")]
-            BatchIsa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            BatchIsa::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
             #[cfg(not(target_arch = "x86_64"))]
             BatchIsa::Avx512 | BatchIsa::Avx2 => false,
             BatchIsa::Portable => true,
@@ -82,6 +86,10 @@ impl BatchIsa {
     /// tuned on (one thread, best of many slices, Gaussian inputs), AVX-512 took ≈ 290 ns per
     /// matrix for 6 × 6 singular values (≈ 305 ns with U) and ≈ 300 ns for 6 × 7 (≈ 315 ns with
     /// U), down from ≈ 330–360 ns before the big-angle rotations moved to single precision;
+    /// fused multiply-adds then took another ≈ 11% off (356 → 317 ns side by side, `svd_quick`).
+    /// Two interleaved batches of 8 (16 lanes in register pairs) were tried and gained nothing
+    /// per matrix (266 vs 273 ns, with 5.89 instead of 5.64 sweeps): the kernel is bound by
+    /// instruction throughput, not by the latency of its rotation chains;
     /// earlier measurements gave ≈ 490 ns with AVX2 and ≈ 880 ns portable for 6 × 6 (the square
     /// roots and divisions of the rotations cost about the same per lane on both widths;
     /// everything else halves).
@@ -113,6 +121,8 @@ impl BatchJacobi {
     pub const MAX_ROWS: usize = 6;
     /// Largest `n` a batch accepts.
     pub const MAX_COLS: usize = 12;
+    /// Most lanes of any instruction set ([`BatchIsa::lanes`]).
+    pub const MAX_LANES: usize = 8;
     /// Name of the batched rows in benchmark and accuracy reports.
     pub const NAME: &'static str = "jacobi-batch";
 
@@ -392,7 +402,7 @@ fn run_avx512(io: Io<'_>, arena: &mut [F64x8]) -> Result<usize, jacobi_kernel::K
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn run_avx2(io: Io<'_>, arena: &mut [F64x4]) -> Result<usize, jacobi_kernel::KernelError> {
     use crate::lanes::x86::Avx2x4;
     // SAFETY: same size (32 bytes), alignment (32) and validity (plain f64 bits).

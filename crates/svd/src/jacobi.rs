@@ -61,11 +61,11 @@ fn req(plan: &Plan) -> StackReq {
     StackReq::new::<f64>(plan.arena_len()).and(StackReq::new::<[u32; 2]>(pairs))
 }
 
-/// The kernel compiled for AVX2: same operations, better instruction selection (VEX
-/// encodings, wider loads); no FMA contraction, so results are bitwise those of the baseline
-/// build and of the batch.
+/// The kernel compiled for AVX2 + FMA: the same operations (the kernel's fused multiply-adds
+/// become single instructions instead of a software routine; nothing else is contracted), so
+/// results are bitwise those of the baseline build and of the batch.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn run_avx2(
     plan: &Plan,
     pairs: &[[u32; 2]],
@@ -82,8 +82,8 @@ fn run_dispatch(
     buf: &mut Buffers<'_, f64>,
 ) -> Result<usize, KernelError> {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
         return unsafe { run_avx2(plan, pairs, buf) };
     }
     jacobi_kernel::with_dims!(plan.p, plan.q, |d| jacobi_kernel::run::<f64, _>(

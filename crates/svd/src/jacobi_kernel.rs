@@ -374,7 +374,7 @@ pub(crate) fn run<V: Lane, D: Dims>(
             let col = &buf.b[c * p + k..c * p + p];
             let mut acc = zero;
             for &x in col {
-                acc = acc + x * x;
+                acc = x.mul_add(x, acc);
             }
             buf.colnorm[c] = acc;
         }
@@ -418,12 +418,12 @@ pub(crate) fn run<V: Lane, D: Dims>(
             let y = &mut tail[j * p + k..j * p + p];
             let mut dot = v0 * y[0];
             for (&v, &yy) in vt.iter().zip(&y[1..]) {
-                dot = dot + v * yy;
+                dot = v.mul_add(yy, dot);
             }
-            let f = dot * inv_beta;
-            y[0] = y[0] - f * v0;
+            let nf = zero - dot * inv_beta;
+            y[0] = nf.mul_add(v0, y[0]);
             for (&v, yy) in vt.iter().zip(&mut y[1..]) {
-                *yy = *yy - f * v;
+                *yy = nf.mul_add(v, *yy);
             }
         }
         buf.b[k * p + k] = alpha;
@@ -493,7 +493,7 @@ pub(crate) fn run<V: Lane, D: Dims>(
     for c in 0..q {
         let mut acc = zero;
         for &x in &buf.w[c * q..c * q + q] {
-            acc = acc + x * x;
+            acc = x.mul_add(x, acc);
         }
         buf.s[c] = acc.sqrt();
     }
@@ -650,9 +650,9 @@ impl<V: Lane> SweepCtx<V> {
             let wj = &w[j * q..j * q + q];
             let (mut a, mut b, mut g) = (zero, zero, zero);
             for (&x, &y) in wi.iter().zip(wj) {
-                a = a + x * x;
-                b = b + y * y;
-                g = g + x * y;
+                a = x.mul_add(x, a);
+                b = y.mul_add(y, b);
+                g = x.mul_add(y, g);
             }
             *slot = (a, b, g);
         }
@@ -737,8 +737,8 @@ fn rotate<V: Lane>(a: &mut [V], q: usize, i: usize, j: usize, c: V, s: V) {
     let (lo, hi) = a.split_at_mut(j * q);
     for (x, y) in lo[i * q..i * q + q].iter_mut().zip(hi[..q].iter_mut()) {
         let (xv, yv) = (*x, *y);
-        *x = c * xv - s * yv;
-        *y = s * xv + c * yv;
+        *x = c.mul_sub(xv, s * yv);
+        *y = s.mul_add(xv, c * yv);
     }
 }
 

@@ -4,8 +4,11 @@
 //! The kernel in `jacobi_kernel` is written once, generic over [`Lane`]. The scalar backend
 //! instantiates it with `f64`; the batch with [`x86::Avx512x8`] / [`x86::Avx2x4`] (explicit
 //! intrinsics) or, on any CPU, with the plain-array [`F64x4`]. All execute the same IEEE
-//! operations in the same order (Rust never contracts `a * b + c` into an FMA), so every lane
-//! of a batch is bitwise identical to the scalar result for that matrix.
+//! operations in the same order (Rust never contracts `a * b + c` into an FMA on its own; the
+//! kernel asks for fused ones explicitly with [`Lane::mul_add`], which every lane type computes
+//! with one rounding), so every lane of a batch is bitwise identical to the scalar result for
+//! that matrix. The SIMD entry points require FMA; without it (pre-2013 x86) `f64::mul_add`
+//! falls back to a correctly rounded software routine: same bits, slower.
 //!
 //! The lane axis is the innermost, contiguous one. With plain arrays inside a
 //! `#[target_feature]` function LLVM vectorised the kernel's short row loops instead (the
@@ -23,6 +26,10 @@ pub(crate) trait Lane:
     const LANES: usize;
 
     fn splat(x: f64) -> Self;
+    /// `self · b + c` with one rounding (fused multiply-add, in every lane type alike).
+    fn mul_add(self, b: Self, c: Self) -> Self;
+    /// `self · b − c` with one rounding.
+    fn mul_sub(self, b: Self, c: Self) -> Self;
     fn sqrt(self) -> Self;
     fn abs(self) -> Self;
     /// Lane-wise maximum (operands are finite where it matters).
@@ -85,6 +92,14 @@ impl Lane for f64 {
     #[inline(always)]
     fn splat(x: f64) -> Self {
         x
+    }
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        f64::mul_add(self, b, c)
+    }
+    #[inline(always)]
+    fn mul_sub(self, b: Self, c: Self) -> Self {
+        f64::mul_add(self, b, -c)
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
@@ -231,6 +246,22 @@ macro_rules! pack {
             #[inline(always)]
             fn splat(x: f64) -> Self {
                 $name([x; $lanes])
+            }
+            #[inline(always)]
+            fn mul_add(self, b: Self, c: Self) -> Self {
+                let mut r = [0.0; $lanes];
+                for l in 0..$lanes {
+                    r[l] = f64::mul_add(self.0[l], b.0[l], c.0[l]);
+                }
+                $name(r)
+            }
+            #[inline(always)]
+            fn mul_sub(self, b: Self, c: Self) -> Self {
+                let mut r = [0.0; $lanes];
+                for l in 0..$lanes {
+                    r[l] = f64::mul_add(self.0[l], b.0[l], -c.0[l]);
+                }
+                $name(r)
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
@@ -406,6 +437,14 @@ pub(crate) mod x86 {
             Avx2x4(unsafe { _mm256_set1_pd(x) })
         }
         #[inline(always)]
+        fn mul_add(self, b: Self, c: Self) -> Self {
+            Avx2x4(unsafe { _mm256_fmadd_pd(self.0, b.0, c.0) })
+        }
+        #[inline(always)]
+        fn mul_sub(self, b: Self, c: Self) -> Self {
+            Avx2x4(unsafe { _mm256_fmsub_pd(self.0, b.0, c.0) })
+        }
+        #[inline(always)]
         fn sqrt(self) -> Self {
             Avx2x4(unsafe { _mm256_sqrt_pd(self.0) })
         }
@@ -514,6 +553,14 @@ pub(crate) mod x86 {
         #[inline(always)]
         fn splat(x: f64) -> Self {
             Avx512x8(unsafe { _mm512_set1_pd(x) })
+        }
+        #[inline(always)]
+        fn mul_add(self, b: Self, c: Self) -> Self {
+            Avx512x8(unsafe { _mm512_fmadd_pd(self.0, b.0, c.0) })
+        }
+        #[inline(always)]
+        fn mul_sub(self, b: Self, c: Self) -> Self {
+            Avx512x8(unsafe { _mm512_fmsub_pd(self.0, b.0, c.0) })
         }
         #[inline(always)]
         fn sqrt(self) -> Self {
