@@ -13,6 +13,7 @@ pub mod job;
 pub mod maps;
 pub mod pipeline;
 pub mod run;
+mod voxels;
 
 pub use chunk::{ChunkBuf, Worker, MEASURES};
 pub use error::EngineError;

@@ -1,50 +1,24 @@
 //! Map aggregation, done by one consumer in configuration-index order so that floating sums
 //! (and so every number written) are the same for any thread count.
 
-use rustc_hash::FxHashMap;
-
 use crate::chunk::{flag, ChunkBuf};
-
-/// Statistics of one voxel of the task-position map.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct VoxelStats {
-    pub count: u64,
-    pub singular: u64,
-    pub unstable: u64,
-    /// Over configurations with finite w.
-    pub finite: u64,
-    pub sum_yoshikawa: f64,
-    pub best_yoshikawa: f64,
-    pub best_inv_condition: f64,
-}
-
-impl VoxelStats {
-    pub fn mean_yoshikawa(&self) -> f64 {
-        if self.finite == 0 {
-            0.0
-        } else {
-            self.sum_yoshikawa / self.finite as f64
-        }
-    }
-    pub fn fraction_singular(&self) -> f64 {
-        self.singular as f64 / self.count as f64
-    }
-}
+pub use crate::voxels::{Sample, VoxelStats, VoxelTable};
 
 /// Cartesian voxel map of the task-frame position.
 #[derive(Clone, Debug)]
 pub struct VoxelMap {
     pub resolution: f64,
-    /// Fx hashing: the consumer does one lookup per configuration on a single thread, and
-    /// SipHash's DoS resistance buys nothing for keys we compute ourselves.
-    pub cells: FxHashMap<[i64; 3], VoxelStats>,
+    pub cells: VoxelTable,
+    /// The current chunk's samples, reused.
+    batch: Vec<Sample>,
 }
 
 impl VoxelMap {
     pub fn new(resolution: f64) -> Self {
         Self {
             resolution,
-            cells: FxHashMap::default(),
+            cells: VoxelTable::new(),
+            batch: Vec::new(),
         }
     }
 
@@ -59,7 +33,7 @@ impl VoxelMap {
 
     /// Cells sorted by key (a deterministic output order).
     pub fn sorted(&self) -> Vec<([i64; 3], VoxelStats)> {
-        let mut v: Vec<_> = self.cells.iter().map(|(k, s)| (*k, *s)).collect();
+        let mut v: Vec<_> = self.cells.iter().collect();
         v.sort_unstable_by_key(|(k, _)| *k);
         v
     }
@@ -67,20 +41,6 @@ impl VoxelMap {
     /// Occupied volume, m³.
     pub fn volume(&self) -> f64 {
         self.cells.len() as f64 * self.resolution.powi(3)
-    }
-
-    fn add(&mut self, p: [f64; 3], w: f64, inv_k: f64, singular: bool, unstable: bool) {
-        let key = self.key(p);
-        let c = self.cells.entry(key).or_default();
-        c.count += 1;
-        c.singular += singular as u64;
-        c.unstable += unstable as u64;
-        if w.is_finite() {
-            c.finite += 1;
-            c.sum_yoshikawa += w;
-            c.best_yoshikawa = c.best_yoshikawa.max(w);
-        }
-        c.best_inv_condition = c.best_inv_condition.max(inv_k);
     }
 }
 
@@ -204,7 +164,14 @@ impl Aggregate {
             t.sum_inv_condition += inv_k;
             let p = c.position[i];
             if let Some(v) = &mut self.voxels {
-                v.add(p, w, inv_k, singular, unstable);
+                let key = v.key(p);
+                v.batch.push(Sample {
+                    key,
+                    w,
+                    inv_k,
+                    singular,
+                    unstable,
+                });
             }
             let index = c.start + i as u64;
             if singular && self.singular.len() < self.max_singular {
@@ -219,6 +186,11 @@ impl Aggregate {
             {
                 self.ellipsoids.push(EllipsoidSample { index, position: p });
             }
+        }
+        if let Some(v) = &mut self.voxels {
+            // In index order, like the loop above: the same sums as one sample at a time.
+            v.cells.add_batch(&v.batch);
+            v.batch.clear();
         }
     }
 }
