@@ -12,6 +12,7 @@
 //! Models configured by a task pose (parallel mechanisms) may also fill `jinv`, the classic
 //! inverse Jacobian from task twist to active rates, which the analysis uses as a fast path.
 
+pub mod batch;
 pub mod closed;
 pub mod direct;
 pub mod error;
@@ -22,6 +23,7 @@ pub mod sincos;
 pub mod spatial;
 pub mod urdf;
 
+pub use batch::{BatchData, BatchKinematics, BATCH_LANES};
 pub use error::MechanismError;
 pub use file::{load_mechanism, load_mechanism_str, Loaded, Model};
 
@@ -163,6 +165,11 @@ pub trait Mechanism: Send + Sync {
     fn new_data(&self) -> Data;
     /// Fill `data` for configuration `q` (`config_columns().len()` values). Must not allocate.
     fn compute(&self, q: &[f64], data: &mut Data) -> Result<(), ConfigError>;
+    /// The lockstep batch path, for models that have one (serial arms): per lane the same
+    /// bits as `compute`, several configurations per vector instruction.
+    fn batch_kinematics(&self) -> Option<&dyn BatchKinematics> {
+        None
+    }
 }
 
 /// A configuration the model cannot evaluate (e.g. a pose whose legs have zero length).

@@ -6,6 +6,7 @@ use faer::MatMut;
 use glam::{DAffine3, DMat3, DVec3};
 use serde::Deserialize;
 
+use crate::batch::{self, BatchData, BatchKinematics, Isa};
 use crate::error::{Ctx, MechanismError};
 use crate::sincos;
 use crate::spatial::pose;
@@ -110,15 +111,15 @@ pub struct LoweredChain {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct LoweredJoint {
-    prismatic: bool,
-    offset: f64,
+pub(crate) struct LoweredJoint {
+    pub(crate) prismatic: bool,
+    pub(crate) offset: f64,
     /// `A_iᵀ · post_i · pre_{i+1} · A_{i+1}` (the last joint: `A_iᵀ · post_i · tool`), where
     /// `A_i` is a rotation taking +z to `axis_i` (the identity for z axes: DH joints).
-    next: DAffine3,
+    pub(crate) next: DAffine3,
     /// `next` is a rotation about x and a translation in the xz plane, exactly (zeros and
     /// ones), as between (modified) DH joints: `step` skips the products by 0 and 1.
-    dh: bool,
+    pub(crate) dh: bool,
 }
 
 /// A rotation whose z column is the unit vector `axis` (exactly the identity for +z).
@@ -166,6 +167,14 @@ impl LoweredChain {
 
     pub fn dof(&self) -> usize {
         self.joints.len()
+    }
+
+    pub(crate) fn first(&self) -> &DAffine3 {
+        &self.first
+    }
+
+    pub(crate) fn joints(&self) -> &[LoweredJoint] {
+        &self.joints
     }
 
     /// Forward kinematics: writes each joint's z-aligned frame (world pose; motion axis = z
@@ -598,6 +607,32 @@ impl SerialMechanism {
     pub fn lowered(&self) -> &LoweredChain {
         &self.lowered
     }
+
+    /// [`BatchKinematics::compute_batch`] with a chosen kernel (which the CPU must run): every
+    /// [`Isa`] gives the same bits.
+    #[doc(hidden)]
+    pub fn compute_batch_with(&self, isa: Isa, qs: &[&[f64]], out: &mut BatchData) {
+        batch::serial_batch(
+            isa,
+            &self.lowered,
+            self.frame == JacobianFrame::Tool,
+            &self.limited,
+            qs,
+            out,
+        );
+    }
+}
+
+impl BatchKinematics for SerialMechanism {
+    fn check(&self, q: &[f64]) -> Result<(), ConfigError> {
+        check_config(q, &self.columns)
+    }
+    fn new_batch_data(&self) -> BatchData {
+        BatchData::new(self.chain.dof(), self.limited.len())
+    }
+    fn compute_batch(&self, qs: &[&[f64]], out: &mut BatchData) {
+        self.compute_batch_with(Isa::detect(), qs, out);
+    }
 }
 
 pub(crate) fn chain_coordinates(chain: &Chain) -> Vec<Coordinate> {
@@ -667,6 +702,9 @@ impl Mechanism for SerialMechanism {
     fn new_data(&self) -> Data {
         // No frames: `compute` stages the joint axes in `jt`.
         Data::new(self.chain.dof(), 0, 0, 0, self.limited.len(), 0)
+    }
+    fn batch_kinematics(&self) -> Option<&dyn BatchKinematics> {
+        Some(self)
     }
     fn compute(&self, q: &[f64], data: &mut Data) -> Result<(), ConfigError> {
         check_config(q, &self.columns)?;

@@ -66,7 +66,7 @@ unsafe fn sin_cos_avx2<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
 }
 
 #[inline(always)]
-fn sin_cos_lanes<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
+pub(crate) fn sin_cos_lanes<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
     let mut s = [0.0; N];
     let mut c = [0.0; N];
     let mut quadrant = [0u64; N];
