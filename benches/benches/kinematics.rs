@@ -1,14 +1,17 @@
 //! Serial-arm kinematics per configuration: `Mechanism::compute` (forward kinematics plus the
 //! 6 × n geometric Jacobian, as the map job calls it) for UR5 and Panda over a pool of random
-//! configurations, next to the generic `Chain::forward` + `Chain::jacobian` path and the bare
-//! libm `sin_cos` calls every configuration needs (the floor).
+//! configurations, next to the lockstep `BatchKinematics::compute_batch` of 8 (the detected
+//! instruction set, and each one forced), the generic `Chain::forward` + `Chain::jacobian`
+//! path and the bare libm `sin_cos` calls every configuration needs (the floor). Throughput is
+//! per configuration throughout.
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use glam::DAffine3;
 use wsmap_benches::robot;
-use wsmap_mechanism::{Mechanism, Model};
+use wsmap_mechanism::batch::Isa;
+use wsmap_mechanism::{Mechanism, Model, BATCH_LANES};
 
 const POOL: usize = 1024;
 
@@ -51,6 +54,34 @@ fn kinematics(c: &mut Criterion) {
                 }
             })
         });
+        let bk = arm.batch_kinematics().unwrap();
+        let mut batch = bk.new_batch_data();
+        // The batches as the engine would form them: slices into the configuration pool.
+        let batches: Vec<Vec<&[f64]>> = qs
+            .chunks_exact(n * BATCH_LANES)
+            .map(|b| b.chunks_exact(n).collect())
+            .collect();
+        g.bench_function(format!("{name}/compute_batch8"), |b| {
+            b.iter(|| {
+                for qs in &batches {
+                    bk.compute_batch(black_box(qs), &mut batch);
+                    black_box(&batch.jt);
+                }
+            })
+        });
+        for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
+            if !isa.is_available() {
+                continue;
+            }
+            g.bench_function(format!("{name}/compute_batch8_{isa:?}"), |b| {
+                b.iter(|| {
+                    for qs in &batches {
+                        arm.compute_batch_with(isa, black_box(qs), &mut batch);
+                        black_box(&batch.jt);
+                    }
+                })
+            });
+        }
         let chain = arm.chain();
         let mut frames = vec![DAffine3::IDENTITY; n];
         let mut jt = faer::Mat::<f64>::zeros(6, n);

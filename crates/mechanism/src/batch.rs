@@ -92,22 +92,82 @@ impl Isa {
     }
 }
 
-/// One value per lane. Element-wise ops on an aligned array, inlined into a `target_feature`
-/// entry point, become single vector instructions across the lanes.
-#[derive(Clone, Copy, Debug)]
-#[repr(C, align(64))]
-struct Lanes([f64; L]);
+/// One `f64` per lane, as one register (AVX-512), two (AVX2) or a plain array (portable).
+/// Plain arrays alone are not enough for the vector builds: LLVM's SLP vectoriser then packs
+/// the x, y, z components of one lane instead of the lanes (shuffles and spills everywhere),
+/// so the vector kinds use explicit intrinsics. The ops are IEEE add/sub/mul in every kind.
+trait Lanes:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Mul<f64, Output = Self>
+{
+    fn splat(x: f64) -> Self;
+    /// The first `BATCH_LANES` values of `s`.
+    fn load(s: &[f64]) -> Self;
+    /// Into the first `BATCH_LANES` values of `s`.
+    fn store(self, s: &mut [f64]);
+    #[inline(always)]
+    fn from_array(a: [f64; L]) -> Self {
+        Self::load(&a)
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f64; L] {
+        let mut a = [0.0; L];
+        self.store(&mut a);
+        a
+    }
+}
 
-impl Lanes {
+/// Implements the operators of a lane kind from `$op(a, b)` expressions.
+macro_rules! lane_ops {
+    ($t:ty, |$a:ident, $b:ident| add: $add:expr, sub: $sub:expr, mul: $mul:expr) => {
+        impl Add for $t {
+            type Output = Self;
+            #[inline(always)]
+            fn add(self, $b: Self) -> Self {
+                let $a = self;
+                $add
+            }
+        }
+        impl Sub for $t {
+            type Output = Self;
+            #[inline(always)]
+            fn sub(self, $b: Self) -> Self {
+                let $a = self;
+                $sub
+            }
+        }
+        impl Mul for $t {
+            type Output = Self;
+            #[inline(always)]
+            fn mul(self, $b: Self) -> Self {
+                let $a = self;
+                $mul
+            }
+        }
+        /// Lanes times a constant shared by all lanes (a fixed transform's entry).
+        impl Mul<f64> for $t {
+            type Output = Self;
+            #[inline(always)]
+            fn mul(self, b: f64) -> Self {
+                self * <$t as Lanes>::splat(b)
+            }
+        }
+    };
+}
+
+/// Portable lanes (also what non-x86 targets run).
+#[derive(Clone, Copy)]
+struct Scalar([f64; L]);
+
+impl Lanes for Scalar {
     #[inline(always)]
     fn splat(x: f64) -> Self {
-        Lanes([x; L])
+        Scalar([x; L])
     }
     #[inline(always)]
     fn load(s: &[f64]) -> Self {
         let mut a = [0.0; L];
         a.copy_from_slice(&s[..L]);
-        Lanes(a)
+        Scalar(a)
     }
     #[inline(always)]
     fn store(self, s: &mut [f64]) {
@@ -115,70 +175,100 @@ impl Lanes {
     }
 }
 
-impl Add for Lanes {
-    type Output = Self;
-    #[inline(always)]
-    fn add(self, b: Self) -> Self {
-        let mut r = [0.0; L];
-        for i in 0..L {
-            r[i] = self.0[i] + b.0[i];
-        }
-        Lanes(r)
-    }
-}
+lane_ops!(Scalar, |a, b|
+    add: Scalar(std::array::from_fn(|i| a.0[i] + b.0[i])),
+    sub: Scalar(std::array::from_fn(|i| a.0[i] - b.0[i])),
+    mul: Scalar(std::array::from_fn(|i| a.0[i] * b.0[i]))
+);
 
-impl Sub for Lanes {
-    type Output = Self;
-    #[inline(always)]
-    fn sub(self, b: Self) -> Self {
-        let mut r = [0.0; L];
-        for i in 0..L {
-            r[i] = self.0[i] - b.0[i];
-        }
-        Lanes(r)
-    }
-}
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    //! SAFETY (whole module): values of these types exist only inside `serial_avx2` /
+    //! `serial_avx512`, entered after the CPU was checked for the feature, and the methods are
+    //! `inline(always)` into them, so every intrinsic runs on a CPU that has it.
+    use super::{Lanes, L};
+    use std::arch::x86_64::*;
+    use std::ops::{Add, Mul, Sub};
 
-impl Mul for Lanes {
-    type Output = Self;
-    #[inline(always)]
-    fn mul(self, b: Self) -> Self {
-        let mut r = [0.0; L];
-        for i in 0..L {
-            r[i] = self.0[i] * b.0[i];
-        }
-        Lanes(r)
-    }
-}
+    /// Eight lanes in one AVX-512 register.
+    #[derive(Clone, Copy)]
+    pub(super) struct Avx512(__m512d);
 
-/// Lanes times a constant shared by all lanes (a fixed transform's entry), in that order.
-impl Mul<f64> for Lanes {
-    type Output = Self;
-    #[inline(always)]
-    fn mul(self, b: f64) -> Self {
-        let mut r = [0.0; L];
-        for i in 0..L {
-            r[i] = self.0[i] * b;
+    impl Lanes for Avx512 {
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            Avx512(unsafe { _mm512_set1_pd(x) })
         }
-        Lanes(r)
+        #[inline(always)]
+        fn load(s: &[f64]) -> Self {
+            let s = &s[..L];
+            Avx512(unsafe { _mm512_loadu_pd(s.as_ptr()) })
+        }
+        #[inline(always)]
+        fn store(self, s: &mut [f64]) {
+            let s = &mut s[..L];
+            unsafe { _mm512_storeu_pd(s.as_mut_ptr(), self.0) }
+        }
     }
+
+    lane_ops!(Avx512, |a, b|
+        add: Avx512(unsafe { _mm512_add_pd(a.0, b.0) }),
+        sub: Avx512(unsafe { _mm512_sub_pd(a.0, b.0) }),
+        mul: Avx512(unsafe { _mm512_mul_pd(a.0, b.0) })
+    );
+
+    /// Eight lanes in two AVX registers.
+    #[derive(Clone, Copy)]
+    pub(super) struct Avx2([__m256d; 2]);
+
+    impl Lanes for Avx2 {
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            let v = unsafe { _mm256_set1_pd(x) };
+            Avx2([v, v])
+        }
+        #[inline(always)]
+        fn load(s: &[f64]) -> Self {
+            let s = &s[..L];
+            unsafe {
+                Avx2([
+                    _mm256_loadu_pd(s.as_ptr()),
+                    _mm256_loadu_pd(s.as_ptr().add(4)),
+                ])
+            }
+        }
+        #[inline(always)]
+        fn store(self, s: &mut [f64]) {
+            let s = &mut s[..L];
+            unsafe {
+                _mm256_storeu_pd(s.as_mut_ptr(), self.0[0]);
+                _mm256_storeu_pd(s.as_mut_ptr().add(4), self.0[1]);
+            }
+        }
+    }
+
+    lane_ops!(Avx2, |a, b|
+        add: unsafe { Avx2([_mm256_add_pd(a.0[0], b.0[0]), _mm256_add_pd(a.0[1], b.0[1])]) },
+        sub: unsafe { Avx2([_mm256_sub_pd(a.0[0], b.0[0]), _mm256_sub_pd(a.0[1], b.0[1])]) },
+        mul: unsafe { Avx2([_mm256_mul_pd(a.0[0], b.0[0]), _mm256_mul_pd(a.0[1], b.0[1])]) }
+    );
 }
 
 /// A `DVec3` per lane.
 #[derive(Clone, Copy)]
-struct V3 {
-    x: Lanes,
-    y: Lanes,
-    z: Lanes,
+struct V3<S> {
+    x: S,
+    y: S,
+    z: S,
 }
 
-impl V3 {
+impl<S: Lanes> V3<S> {
     #[inline(always)]
     fn splat(v: DVec3) -> Self {
         V3 {
-            x: Lanes::splat(v.x),
-            y: Lanes::splat(v.y),
-            z: Lanes::splat(v.z),
+            x: S::splat(v.x),
+            y: S::splat(v.y),
+            z: S::splat(v.z),
         }
     }
     /// glam's `DVec3::cross`, operand order included.
@@ -192,7 +282,7 @@ impl V3 {
     }
     /// `self · b` (glam's `DVec3 * f64`).
     #[inline(always)]
-    fn scale(self, b: Lanes) -> Self {
+    fn scale(self, b: S) -> Self {
         V3 {
             x: self.x * b,
             y: self.y * b,
@@ -207,20 +297,20 @@ impl V3 {
             z: self.z * b,
         }
     }
-    /// `(a.x·v.x + a.y·v.y) + a.z·v.z` for each component: glam's `DMat3 * DVec3` with the
-    /// matrix columns `self`, `b`, `c` and a constant vector `v`.
+    /// `(a·v.x + b·v.y) + c·v.z`: glam's `DMat3 * DVec3` with the matrix columns `self`, `b`,
+    /// `c` and a constant vector `v`.
     #[inline(always)]
     fn combine_c(self, b: Self, c: Self, v: DVec3) -> Self {
         self.scale_c(v.x) + b.scale_c(v.y) + c.scale_c(v.z)
     }
     /// `self · v` (glam's `DVec3::dot`, left to right).
     #[inline(always)]
-    fn dot(self, v: Self) -> Lanes {
+    fn dot(self, v: Self) -> S {
         self.x * v.x + self.y * v.y + self.z * v.z
     }
 }
 
-impl Add for V3 {
+impl<S: Lanes> Add for V3<S> {
     type Output = Self;
     #[inline(always)]
     fn add(self, b: Self) -> Self {
@@ -232,7 +322,7 @@ impl Add for V3 {
     }
 }
 
-impl Sub for V3 {
+impl<S: Lanes> Sub for V3<S> {
     type Output = Self;
     #[inline(always)]
     fn sub(self, b: Self) -> Self {
@@ -246,28 +336,17 @@ impl Sub for V3 {
 
 /// A `DAffine3` per lane: rotation columns and translation.
 #[derive(Clone, Copy)]
-struct Frame {
-    x: V3,
-    y: V3,
-    z: V3,
-    t: V3,
-}
-
-/// Where lane `l`'s configuration comes from: lanes past the batch repeat its first
-/// configuration, so they stay finite.
-#[inline(always)]
-fn source(qs: &[&[f64]], l: usize) -> usize {
-    if l < qs.len() {
-        l
-    } else {
-        0
-    }
+struct Frame<S> {
+    x: V3<S>,
+    y: V3<S>,
+    z: V3<S>,
+    t: V3<S>,
 }
 
 /// The serial batch kernel: `LoweredChain::forward_jacobian` (+ `rotate_rows` into the tool
 /// frame) lane by lane, inlined into each ISA's entry point.
 #[inline(always)]
-fn serial_lanes(
+fn serial_lanes<S: Lanes>(
     chain: &LoweredChain,
     tool_frame: bool,
     limited: &[usize],
@@ -275,18 +354,55 @@ fn serial_lanes(
     out: &mut BatchData,
 ) {
     let n = chain.dof();
+    // Lanes past the batch repeat its first configuration, so they stay finite.
+    let rows: [&[f64]; L] = std::array::from_fn(|l| &qs[if l < qs.len() { l } else { 0 }][..n]);
     let jt = &mut out.jt[..6 * n * L];
+    // Transpose the joint values (plus offsets) into lanes first, in row 0 of each column
+    // (the kinematics pass reads it before staging the joint there), and note whether any
+    // lane needs libm's sin/cos: the common case then runs a pass without calls, which would
+    // make every live vector register spill.
+    let mut wide = false;
+    for (i, j) in chain.joints().iter().enumerate() {
+        let x = &mut jt[i * L..][..L];
+        for (x, row) in x.iter_mut().zip(&rows) {
+            *x = row[i] + j.offset;
+            wide |= !j.prismatic && sincos::needs_libm(*x);
+        }
+    }
+    if wide {
+        chain_lanes::<S, true>(chain, tool_frame, jt, &mut out.task_pose);
+    } else {
+        chain_lanes::<S, false>(chain, tool_frame, jt, &mut out.task_pose);
+    }
+    for (k, &i) in limited.iter().enumerate() {
+        for (dst, row) in out.joint_positions[k * L..][..L].iter_mut().zip(&rows) {
+            *dst = row[i];
+        }
+    }
+}
+
+/// The kinematics pass over `jt` holding the lanes' joint values (see `serial_lanes`);
+/// `WIDE`: some lane's angle needs libm.
+#[inline(always)]
+fn chain_lanes<S: Lanes, const WIDE: bool>(
+    chain: &LoweredChain,
+    tool_frame: bool,
+    jt: &mut [f64],
+    task_pose: &mut [DAffine3; L],
+) {
+    let n = chain.dof();
     let first = chain.first();
-    let mut f = Frame {
+    let mut f: Frame<S> = Frame {
         x: V3::splat(first.matrix3.x_axis),
         y: V3::splat(first.matrix3.y_axis),
         z: V3::splat(first.matrix3.z_axis),
         t: V3::splat(first.translation),
     };
     for (i, j) in chain.joints().iter().enumerate() {
+        let slot = |r: usize| (r * n + i) * L;
+        let x = S::load(&jt[slot(0)..]);
         // Stage the joint's world origin and axis in its Jacobian column (rows 0..3, 3..6),
         // as the scalar pass does, and turn them into the column once the tool point is known.
-        let slot = |r: usize| (r * n + i) * L;
         f.t.x.store(&mut jt[slot(0)..]);
         f.t.y.store(&mut jt[slot(1)..]);
         f.t.z.store(&mut jt[slot(2)..]);
@@ -294,16 +410,17 @@ fn serial_lanes(
         f.z.y.store(&mut jt[slot(4)..]);
         f.z.z.store(&mut jt[slot(5)..]);
 
-        let mut x = [0.0; L];
-        for (l, x) in x.iter_mut().enumerate() {
-            *x = qs[source(qs, l)][i] + j.offset;
-        }
         // `LoweredJoint::step`, with `motions`' (sin, cos) or (x, 0) per lane.
         let (gx, gy, gt) = if j.prismatic {
-            (f.x, f.y, f.t + f.z.scale(Lanes(x)))
+            (f.x, f.y, f.t + f.z.scale(x))
         } else {
-            let (s, c) = sincos::sin_cos_lanes(&x);
-            let (s, c) = (Lanes(s), Lanes(c));
+            let x = x.to_array();
+            let (s, c) = if WIDE {
+                sincos::sin_cos_lanes(&x)
+            } else {
+                sincos::sin_cos_reduced_lanes(&x)
+            };
+            let (s, c) = (S::from_array(s), S::from_array(c));
             (
                 f.x.scale(c) + f.y.scale(s),
                 f.y.scale(c) - f.x.scale(s),
@@ -334,17 +451,17 @@ fn serial_lanes(
     for (c, j) in chain.joints().iter().enumerate() {
         let slot = |r: usize| (r * n + c) * L;
         let o = V3 {
-            x: Lanes::load(&jt[slot(0)..]),
-            y: Lanes::load(&jt[slot(1)..]),
-            z: Lanes::load(&jt[slot(2)..]),
+            x: S::load(&jt[slot(0)..]),
+            y: S::load(&jt[slot(1)..]),
+            z: S::load(&jt[slot(2)..]),
         };
         let z = V3 {
-            x: Lanes::load(&jt[slot(3)..]),
-            y: Lanes::load(&jt[slot(4)..]),
-            z: Lanes::load(&jt[slot(5)..]),
+            x: S::load(&jt[slot(3)..]),
+            y: S::load(&jt[slot(4)..]),
+            z: S::load(&jt[slot(5)..]),
         };
         let (mut v, mut w) = if j.prismatic {
-            (z, V3::splat(DVec3::ZERO))
+            (z, V3::<S>::splat(DVec3::ZERO))
         } else {
             (z.cross(p - o), z)
         };
@@ -366,17 +483,14 @@ fn serial_lanes(
         }
     }
 
-    for (l, pose) in out.task_pose.iter_mut().enumerate() {
-        let g = |v: &V3| DVec3::new(v.x.0[l], v.y.0[l], v.z.0[l]);
+    let a = |v: &V3<S>| [v.x.to_array(), v.y.to_array(), v.z.to_array()];
+    let (fx, fy, fz, ft) = (a(&f.x), a(&f.y), a(&f.z), a(&f.t));
+    for (l, pose) in task_pose.iter_mut().enumerate() {
+        let g = |v: &[[f64; L]; 3]| DVec3::new(v[0][l], v[1][l], v[2][l]);
         *pose = DAffine3 {
-            matrix3: DMat3::from_cols(g(&f.x), g(&f.y), g(&f.z)),
-            translation: g(&f.t),
+            matrix3: DMat3::from_cols(g(&fx), g(&fy), g(&fz)),
+            translation: g(&ft),
         };
-    }
-    for (k, &i) in limited.iter().enumerate() {
-        for l in 0..L {
-            out.joint_positions[k * L + l] = qs[source(qs, l)][i];
-        }
     }
 }
 
@@ -389,7 +503,7 @@ fn serial_avx512(
     qs: &[&[f64]],
     out: &mut BatchData,
 ) {
-    serial_lanes(chain, tool_frame, limited, qs, out)
+    serial_lanes::<x86::Avx512>(chain, tool_frame, limited, qs, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -401,7 +515,7 @@ fn serial_avx2(
     qs: &[&[f64]],
     out: &mut BatchData,
 ) {
-    serial_lanes(chain, tool_frame, limited, qs, out)
+    serial_lanes::<x86::Avx2>(chain, tool_frame, limited, qs, out)
 }
 
 fn serial_portable(
@@ -411,7 +525,7 @@ fn serial_portable(
     qs: &[&[f64]],
     out: &mut BatchData,
 ) {
-    serial_lanes(chain, tool_frame, limited, qs, out)
+    serial_lanes::<Scalar>(chain, tool_frame, limited, qs, out)
 }
 
 /// A serial chain's batch with the kernel `isa` (which must be available).

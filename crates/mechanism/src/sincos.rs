@@ -67,6 +67,25 @@ unsafe fn sin_cos_avx2<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
 
 #[inline(always)]
 pub(crate) fn sin_cos_lanes<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
+    let (mut s, mut c) = sin_cos_reduced_lanes(x);
+    for i in 0..N {
+        if needs_libm(x[i]) {
+            (s[i], c[i]) = x[i].sin_cos();
+        }
+    }
+    (s, c)
+}
+
+/// Whether [`sin_cos`] hands `x` to libm.
+#[inline(always)]
+pub(crate) fn needs_libm(x: f64) -> bool {
+    x.is_nan() || x.abs() > REDUCED_MAX
+}
+
+/// [`sin_cos_lanes`] for lanes that all pass `!needs_libm` (other lanes get garbage): no
+/// calls, so callers keep their vector registers across it.
+#[inline(always)]
+pub(crate) fn sin_cos_reduced_lanes<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
     let mut s = [0.0; N];
     let mut c = [0.0; N];
     let mut quadrant = [0u64; N];
@@ -107,11 +126,6 @@ pub(crate) fn sin_cos_lanes<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]
         };
         s[i] = if k & 2 == 0 { a } else { -a };
         c[i] = if (k + 1) & 2 == 0 { b } else { -b };
-    }
-    for i in 0..N {
-        if x[i].is_nan() || x[i].abs() > REDUCED_MAX {
-            (s[i], c[i]) = x[i].sin_cos();
-        }
     }
     (s, c)
 }
