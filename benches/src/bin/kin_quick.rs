@@ -1,0 +1,114 @@
+//! Quick best-of-slices timing of serial-arm kinematics per configuration: `Mechanism::compute`
+//! next to the lockstep `compute_batch` of 8 (detected ISA and each one forced), for UR5 and
+//! Panda: `cargo run --profile profiling -p wsmap-benches --bin kin_quick [-- ROUNDS]`. Each
+//! round times every cell once over the same 1024 configurations (interleaved, so drift on a
+//! shared machine hits all cells alike); the fastest slice per cell is reported.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use wsmap_benches::robot;
+use wsmap_mechanism::batch::Isa;
+use wsmap_mechanism::{Mechanism, Model, BATCH_LANES};
+
+const POOL: usize = 1024;
+
+/// `POOL` configurations inside the joint limits (xorshift, fixed seed), flattened.
+fn pool(m: &dyn Mechanism) -> Vec<f64> {
+    let mut s = 0x9e37_79b9_7f4a_7c15u64;
+    let mut u = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let cols = m.config_columns();
+    (0..POOL * cols.len())
+        .map(|k| {
+            let c = &cols[k % cols.len()];
+            c.lower.unwrap() + (c.upper.unwrap() - c.lower.unwrap()) * u()
+        })
+        .collect()
+}
+
+struct Cell {
+    label: String,
+    best: f64,
+    run: Box<dyn FnMut()>,
+}
+
+fn main() {
+    let rounds: usize = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(200);
+    let mut cells = Vec::new();
+    for (name, file) in [("ur5", "ur5.toml"), ("panda", "panda.toml")] {
+        let Model::Serial(arm) = robot(file) else {
+            panic!("{file} is not a serial arm")
+        };
+        let n = arm.config_columns().len();
+        let qs = pool(&arm);
+        {
+            let (arm, qs) = (arm.clone(), qs.clone());
+            let mut data = arm.new_data();
+            cells.push(Cell {
+                label: format!("{name} compute"),
+                best: f64::INFINITY,
+                run: Box::new(move || {
+                    for q in qs.chunks_exact(n) {
+                        arm.compute(black_box(q), &mut data).unwrap();
+                        black_box(&data.jt);
+                    }
+                }),
+            });
+        }
+        for isa in [
+            None,
+            Some(Isa::Avx512),
+            Some(Isa::Avx2),
+            Some(Isa::Portable),
+        ] {
+            if isa.is_some_and(|i| !i.is_available()) {
+                continue;
+            }
+            let (arm, qs) = (arm.clone(), qs.clone());
+            let mut out = arm.batch_kinematics().unwrap().new_batch_data();
+            cells.push(Cell {
+                label: match isa {
+                    None => format!("{name} compute_batch8"),
+                    Some(i) => format!("{name} compute_batch8 {i:?}"),
+                },
+                best: f64::INFINITY,
+                run: Box::new(move || {
+                    let bk = arm.batch_kinematics().unwrap();
+                    for b in qs.chunks_exact(n * BATCH_LANES) {
+                        let mut refs: [&[f64]; BATCH_LANES] = [&[]; BATCH_LANES];
+                        for (r, q) in refs.iter_mut().zip(b.chunks_exact(n)) {
+                            *r = q;
+                        }
+                        match isa {
+                            None => bk.compute_batch(black_box(&refs), &mut out),
+                            Some(i) => arm.compute_batch_with(i, black_box(&refs), &mut out),
+                        }
+                        black_box(&out.jt);
+                    }
+                }),
+            });
+        }
+    }
+    for c in &mut cells {
+        (c.run)();
+    }
+    for _ in 0..rounds {
+        for c in &mut cells {
+            let t = Instant::now();
+            (c.run)();
+            let ns = t.elapsed().as_nanos() as f64 / POOL as f64;
+            c.best = c.best.min(ns);
+        }
+    }
+    for c in &cells {
+        println!("{:<32} {:>7.1} ns/configuration", c.label, c.best);
+    }
+}
