@@ -357,23 +357,28 @@ fn serial_lanes<S: Lanes>(
     // Lanes past the batch repeat its first configuration, so they stay finite.
     let rows: [&[f64]; L] = std::array::from_fn(|l| &qs[if l < qs.len() { l } else { 0 }][..n]);
     let jt = &mut out.jt[..6 * n * L];
-    // Transpose the joint values (plus offsets) into lanes first, in row 0 of each column
-    // (the kinematics pass reads it before staging the joint there), and note whether any
-    // lane needs libm's sin/cos: the common case then runs a pass without calls, which would
-    // make every live vector register spill.
-    let mut wide = false;
+    // The joints' motions first, each column's (sin, cos) or (x, 0) in its rows 0 and 1 (the
+    // kinematics pass reads them before staging the joint there): the sin/cos, with their many
+    // temporaries and the rare libm calls, then never share registers with the frame
+    // recursion, which stays free of spills.
     for (i, j) in chain.joints().iter().enumerate() {
-        let x = &mut jt[i * L..][..L];
+        let mut x = [0.0; L];
         for (x, row) in x.iter_mut().zip(&rows) {
             *x = row[i] + j.offset;
-            wide |= !j.prismatic && sincos::needs_libm(*x);
+        }
+        if j.prismatic {
+            S::from_array(x).store(&mut jt[i * L..]);
+        } else {
+            let (s, c) = if x.iter().any(|&x| sincos::needs_libm(x)) {
+                sincos::sin_cos_lanes(&x)
+            } else {
+                sincos::sin_cos_reduced_lanes(&x)
+            };
+            S::from_array(s).store(&mut jt[i * L..]);
+            S::from_array(c).store(&mut jt[(n + i) * L..]);
         }
     }
-    if wide {
-        chain_lanes::<S, true>(chain, tool_frame, jt, &mut out.task_pose);
-    } else {
-        chain_lanes::<S, false>(chain, tool_frame, jt, &mut out.task_pose);
-    }
+    chain_lanes::<S>(chain, tool_frame, jt, &mut out.task_pose);
     for (k, &i) in limited.iter().enumerate() {
         for (dst, row) in out.joint_positions[k * L..][..L].iter_mut().zip(&rows) {
             *dst = row[i];
@@ -381,10 +386,9 @@ fn serial_lanes<S: Lanes>(
     }
 }
 
-/// The kinematics pass over `jt` holding the lanes' joint values (see `serial_lanes`);
-/// `WIDE`: some lane's angle needs libm.
+/// The kinematics pass over `jt` holding the lanes' joint motions (see `serial_lanes`).
 #[inline(always)]
-fn chain_lanes<S: Lanes, const WIDE: bool>(
+fn chain_lanes<S: Lanes>(
     chain: &LoweredChain,
     tool_frame: bool,
     jt: &mut [f64],
@@ -400,7 +404,7 @@ fn chain_lanes<S: Lanes, const WIDE: bool>(
     };
     for (i, j) in chain.joints().iter().enumerate() {
         let slot = |r: usize| (r * n + i) * L;
-        let x = S::load(&jt[slot(0)..]);
+        let (ms, mc) = (S::load(&jt[slot(0)..]), S::load(&jt[slot(1)..]));
         // Stage the joint's world origin and axis in its Jacobian column (rows 0..3, 3..6),
         // as the scalar pass does, and turn them into the column once the tool point is known.
         f.t.x.store(&mut jt[slot(0)..]);
@@ -410,20 +414,13 @@ fn chain_lanes<S: Lanes, const WIDE: bool>(
         f.z.y.store(&mut jt[slot(4)..]);
         f.z.z.store(&mut jt[slot(5)..]);
 
-        // `LoweredJoint::step`, with `motions`' (sin, cos) or (x, 0) per lane.
+        // `LoweredJoint::step` with `motions`' (sin, cos) or (x, 0).
         let (gx, gy, gt) = if j.prismatic {
-            (f.x, f.y, f.t + f.z.scale(x))
+            (f.x, f.y, f.t + f.z.scale(ms))
         } else {
-            let x = x.to_array();
-            let (s, c) = if WIDE {
-                sincos::sin_cos_lanes(&x)
-            } else {
-                sincos::sin_cos_reduced_lanes(&x)
-            };
-            let (s, c) = (S::from_array(s), S::from_array(c));
             (
-                f.x.scale(c) + f.y.scale(s),
-                f.y.scale(c) - f.x.scale(s),
+                f.x.scale(mc) + f.y.scale(ms),
+                f.y.scale(mc) - f.x.scale(ms),
                 f.t,
             )
         };
