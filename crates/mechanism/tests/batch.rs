@@ -364,3 +364,47 @@ fn compute_batch_does_not_allocate() {
         assert_eq!(allocations(), before, "{file}");
     }
 }
+
+#[test]
+fn urdf_chain_with_non_z_axes_matches_compute_bit_for_bit() {
+    // Revolute joints about x, y, −z and a skewed axis, and a prismatic joint, through the
+    // URDF loader.
+    let urdf = r#"<?xml version="1.0"?>
+<robot name="skew">
+  <link name="base"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="l4"/>
+  <link name="l5"/><link name="tip"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.3" rpy="0 0 0.2"/><axis xyz="1 0 0"/>
+    <limit lower="-3" upper="3" effort="10" velocity="2"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.1 0.2 0.3" rpy="0.3 -0.1 0.5"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="10" velocity="2"/></joint>
+  <joint name="j3" type="prismatic"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0.4 0 0" rpy="0 0.7 0"/><axis xyz="0 0.6 0.8"/>
+    <limit lower="-0.5" upper="0.5" effort="10" velocity="2"/></joint>
+  <joint name="j4" type="revolute"><parent link="l3"/><child link="l4"/>
+    <origin xyz="0 0.1 0.2" rpy="1.2 0 -0.4"/><axis xyz="0 0 -1"/>
+    <limit lower="-3" upper="3" effort="10" velocity="2"/></joint>
+  <joint name="j5" type="continuous"><parent link="l4"/><child link="l5"/>
+    <origin xyz="0.05 0 0.1" rpy="0 0 0"/><axis xyz="0.48 -0.6 0.64"/></joint>
+  <joint name="flange" type="fixed"><parent link="l5"/><child link="tip"/>
+    <origin xyz="0 0 0.1" rpy="0.1 0.2 0.3"/></joint>
+</robot>
+"#;
+    let dir = std::env::temp_dir().join(format!("wsmap-batch-urdf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("skew.urdf"), urdf).unwrap();
+    let mut rng = Rng(0x5eed_0000_0bdf_0004);
+    for frame in ["base", "tool"] {
+        let toml = format!(
+            "name = \"skew\"\n[urdf]\nfile = \"skew.urdf\"\ntip_link = \"tip\"\n\
+             jacobian_frame = \"{frame}\"\ntool = {{ xyz = [0.0, 0.0, 0.05] }}\n"
+        );
+        let loaded = wsmap_mechanism::load_mechanism_str(&toml, dir.join("skew.toml")).unwrap();
+        let Model::Serial(arm) = loaded.model else {
+            panic!("not serial")
+        };
+        assert_same_bits(&arm, &mut rng, 8, &format!("skew.urdf ({frame})"));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
