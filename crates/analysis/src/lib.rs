@@ -771,6 +771,53 @@ impl Analyzer {
         }
     }
 
+    /// [`Self::write_serial_matrix`] for lockstep batches, in structure-of-arrays form: entry
+    /// `(r, c)` of J_T for lane `l` is read at `jt[(r·n + c)·jt_lanes + l]`, and entry `(i, j)`
+    /// of M for lane `l − first` is written at `out[(i·cols + j)·out_lanes + l − first]`, for
+    /// lanes `first..first + count`. The same arithmetic per entry, so the same bits.
+    #[allow(clippy::too_many_arguments)]
+    pub fn write_serial_matrix_lanes(
+        &self,
+        jt: &[f64],
+        jt_lanes: usize,
+        first: usize,
+        count: usize,
+        out: &mut [f64],
+        out_lanes: usize,
+    ) {
+        let task = &self.settings.task;
+        let (n, cols) = (self.n, self.serial_matrix_cols());
+        debug_assert!(count <= out_lanes && first + count <= jt_lanes);
+        for (i, (&r, &wt)) in task.rows.iter().zip(&task.weights).enumerate() {
+            for j in 0..cols {
+                let dst = &mut out[(i * cols + j) * out_lanes..][..count];
+                let src = match self.active.get(j) {
+                    Some(&a) if j < self.vel_w.len() => {
+                        &jt[(r * n + a) * jt_lanes + first..][..count]
+                    }
+                    _ => {
+                        dst.fill(0.0);
+                        continue;
+                    }
+                };
+                if self.unit_serial {
+                    dst.copy_from_slice(src);
+                } else {
+                    let wj = self.vel_w[j];
+                    for (d, &x) in dst.iter_mut().zip(src) {
+                        *d = wt * x / wj;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Joint-limit penalty for the limited joint positions `positions` (as in
+    /// [`Data::joint_positions`]).
+    pub fn penalty_at(&self, positions: &[f64]) -> f64 {
+        joint_limit_penalty(positions, &self.limits, self.settings.penalty_k)
+    }
+
     /// The evaluation of a serial arm from the singular values of its matrix M (descending,
     /// `task_dim()` of them) and its joint-limit penalty: what `evaluate` gives.
     pub fn serial_from_sigma(&self, sigma: &[f64], penalty: f64) -> Evaluation {

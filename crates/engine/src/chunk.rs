@@ -2,7 +2,7 @@
 //! This is the hot loop: it must not allocate (see tests/no_alloc.rs).
 
 use wsmap_analysis::{Analyzer, Summary, Workspace};
-use wsmap_mechanism::{Data, Mechanism};
+use wsmap_mechanism::{BatchData, BatchKinematics, Data, Mechanism, BATCH_LANES};
 use wsmap_sampler::Sampler;
 use wsmap_svd::{BatchJacobi, BatchWorkspace, SvdBackend};
 
@@ -99,11 +99,13 @@ pub struct Worker<'a> {
     pub data: Data,
     pub ws: Workspace,
     /// Lockstep SIMD singular values for serial arms (a chunk's matrices share one shape).
-    batch: Option<Batch>,
+    batch: Option<Batch<'a>>,
 }
 
-struct Batch {
+struct Batch<'a> {
     ws: BatchWorkspace,
+    /// Lockstep kinematics, where the model has them (serial arms).
+    kin: Option<(&'a dyn BatchKinematics, BatchData)>,
     penalty: [f64; BatchJacobi::MAX_LANES],
     position: [[f64; 3]; BatchJacobi::MAX_LANES],
     /// Chunk slot of each filled lane.
@@ -127,8 +129,10 @@ impl<'a> Worker<'a> {
             let ws = b
                 .workspace(analyzer.task_dim(), analyzer.serial_matrix_cols(), false)
                 .ok()?;
+            let kin = model.batch_kinematics().map(|k| (k, k.new_batch_data()));
             Some(Batch {
                 ws,
+                kin,
                 penalty: [0.0; BatchJacobi::MAX_LANES],
                 position: [[0.0; 3]; BatchJacobi::MAX_LANES],
                 slot: [0; BatchJacobi::MAX_LANES],
@@ -192,9 +196,88 @@ impl<'a> Worker<'a> {
         }
     }
 
+    /// The serial fast path with kinematics and singular values both in lockstep: groups of
+    /// [`BATCH_LANES`] valid configurations go through the model's batch kinematics, their
+    /// matrices M = J_T W_v straight into the SVD kernel's lanes.
+    fn run_lockstep(&mut self, start: u64, count: usize, buf: &mut ChunkBuf) {
+        let b = self.batch.as_mut().expect("batched worker");
+        let Some((kin, bd)) = b.kin.as_mut() else {
+            unreachable!("run_lockstep needs batch kinematics")
+        };
+        let kin: &dyn BatchKinematics = *kin;
+        let svd_lanes = b.ws.lanes();
+        let (m, _) = b.ws.shape();
+        let dq = buf.dim_q;
+        let n_pos = bd.joint_positions.len() / BATCH_LANES;
+        let mut slot = [0usize; BATCH_LANES];
+        let mut sigma = [0.0; 6];
+        let mut pos = [0.0; 64];
+        let mut i = 0;
+        while i < count {
+            // Gather up to BATCH_LANES valid configurations.
+            let mut filled = 0;
+            while filled < BATCH_LANES && i < count {
+                match kin.check(&buf.q[i * dq..(i + 1) * dq]) {
+                    Ok(()) => {
+                        slot[filled] = i;
+                        filled += 1;
+                    }
+                    Err(e) => invalid(buf, i, start, e.to_string()),
+                }
+                i += 1;
+            }
+            if filled == 0 {
+                continue;
+            }
+            let mut qs: [&[f64]; BATCH_LANES] = [&[]; BATCH_LANES];
+            for (q, &s) in qs.iter_mut().zip(&slot[..filled]) {
+                *q = &buf.q[s * dq..(s + 1) * dq];
+            }
+            kin.compute_batch(&qs[..filled], bd);
+            // The SVD kernel may be narrower than the kinematics (AVX2: 4 lanes).
+            let mut first = 0;
+            while first < filled {
+                let n = svd_lanes.min(filled - first);
+                self.analyzer.write_serial_matrix_lanes(
+                    &bd.jt,
+                    BATCH_LANES,
+                    first,
+                    n,
+                    b.ws.input_mut(),
+                    svd_lanes,
+                );
+                if b.ws.run(n).is_ok() {
+                    for lane in 0..n {
+                        let kl = first + lane;
+                        for (k, p) in pos[..n_pos].iter_mut().enumerate() {
+                            *p = bd.joint_positions[k * BATCH_LANES + kl];
+                        }
+                        let penalty = self.analyzer.penalty_at(&pos[..n_pos]);
+                        b.ws.lane_singular_values(lane, &mut sigma[..m]);
+                        let sum = self.analyzer.serial_summary(&sigma[..m], penalty);
+                        let position = bd.task_pose[kl].translation.to_array();
+                        store(buf, slot[kl], &sigma[..m], &sum, position);
+                    }
+                } else {
+                    // A lane that will not converge (or a non-finite Jacobian): one matrix at
+                    // a time, so the others still count.
+                    for &s in &slot[first..first + n] {
+                        let parts = (self.model, self.analyzer, self.svd);
+                        evaluate_one(parts, &mut self.data, &mut self.ws, s, start, buf);
+                    }
+                }
+                first += n;
+            }
+        }
+    }
+
     /// The serial fast path with singular values from the lockstep kernel: lanes are filled
     /// with M = J_T W_v of consecutive configurations, then decomposed together.
     fn run_batched(&mut self, start: u64, count: usize, buf: &mut ChunkBuf) {
+        if self.batch.as_ref().is_some_and(|b| b.kin.is_some()) {
+            self.run_lockstep(start, count, buf);
+            return;
+        }
         let b = self.batch.as_mut().expect("batched worker");
         let lanes = b.ws.lanes();
         let (m, cols) = b.ws.shape();
@@ -234,29 +317,44 @@ impl<'a> Worker<'a> {
             // A lane that will not converge (or a non-finite Jacobian): evaluate these
             // configurations one matrix at a time so the others still count.
             for lane in 0..filled {
-                let slot = b.slot[lane];
-                let q = &buf.q[slot * dq..(slot + 1) * dq];
-                let r = self
-                    .model
-                    .compute(q, &mut self.data)
-                    .map_err(|e| e.to_string())
-                    .and_then(|()| {
-                        self.analyzer
-                            .evaluate(&self.data, &mut self.ws, self.svd)
-                            .map_err(|e| e.to_string())
-                    });
-                match r {
-                    Ok(ev) => store(
-                        buf,
-                        slot,
-                        ev.sigma(),
-                        &ev.summary(),
-                        self.data.task_pose.translation.to_array(),
-                    ),
-                    Err(msg) => invalid(buf, slot, start, msg),
-                }
+                let parts = (self.model, self.analyzer, self.svd);
+                evaluate_one(
+                    parts,
+                    &mut self.data,
+                    &mut self.ws,
+                    b.slot[lane],
+                    start,
+                    buf,
+                );
             }
         }
+    }
+}
+
+/// Evaluate configuration `i` of the chunk alone, through the general path.
+fn evaluate_one(
+    (model, analyzer, svd): (&dyn Mechanism, &Analyzer, &dyn SvdBackend),
+    data: &mut Data,
+    ws: &mut Workspace,
+    i: usize,
+    start: u64,
+    buf: &mut ChunkBuf,
+) {
+    let dq = buf.dim_q;
+    let q = &buf.q[i * dq..(i + 1) * dq];
+    let r = model
+        .compute(q, data)
+        .map_err(|e| e.to_string())
+        .and_then(|()| analyzer.evaluate(data, ws, svd).map_err(|e| e.to_string()));
+    match r {
+        Ok(ev) => store(
+            buf,
+            i,
+            ev.sigma(),
+            &ev.summary(),
+            data.task_pose.translation.to_array(),
+        ),
+        Err(msg) => invalid(buf, i, start, msg),
     }
 }
 

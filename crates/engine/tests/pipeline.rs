@@ -154,35 +154,40 @@ fn a_consumer_error_stops_the_run_and_is_returned() {
 
 #[test]
 fn batched_kernel_matches_per_matrix_evaluation() {
-    let model = ur5();
-    let n = 2000;
-    let s = sobol(&*model, n);
-    let mut settings = Settings::new(TaskSelection::parse("all").unwrap());
-    settings.axes = false;
-    settings.force_ellipsoid = false;
-    let an = Analyzer::new(&*model, settings).unwrap();
-    let jacobi = wsmap_svd::backend_by_name("jacobi").unwrap();
-    let batch = wsmap_svd::BatchJacobi::new();
-    let mut plain = wsmap_engine::Worker::new(&*model, &an, jacobi);
-    let mut fast = wsmap_engine::Worker::with_batch(&*model, &an, jacobi, Some(&batch));
-    assert!(fast.is_batched());
-    let (mut a, mut b) = (ChunkBuf::new(512, 6, 6), ChunkBuf::new(512, 6, 6));
-    for k in 0..(n / 500) {
-        // Odd counts leave lanes partly filled.
-        let count = 499;
-        plain.run_chunk(&s, k, k * 500, count, &mut a);
-        fast.run_chunk(&s, k, k * 500, count, &mut b);
-        for i in 0..count {
-            assert_eq!(a.flags[i], b.flags[i]);
-            for (x, y) in a.sigma(i).iter().zip(b.sigma(i)) {
-                assert!((x - y).abs() <= 1e-13 * a.sigma(i)[0], "{x} vs {y}");
-            }
-            for m in 0..8 {
-                let (x, y) = (a.measure(i, m), b.measure(i, m));
-                assert!(
-                    x == y || (x - y).abs() <= 1e-11 * x.abs().max(y.abs()),
-                    "measure {m}: {x} vs {y}"
-                );
+    // Task rows "all" (6 × 6) and "trans" (3 × 6, a row selection).
+    for (task, m) in [("all", 6), ("trans", 3)] {
+        let model = ur5();
+        let n = 2000;
+        let s = sobol(&*model, n);
+        let mut settings = Settings::new(TaskSelection::parse(task).unwrap());
+        settings.axes = false;
+        settings.force_ellipsoid = false;
+        let an = Analyzer::new(&*model, settings).unwrap();
+        let jacobi = wsmap_svd::backend_by_name("jacobi").unwrap();
+        let batch = wsmap_svd::BatchJacobi::new();
+        let mut plain = wsmap_engine::Worker::new(&*model, &an, jacobi);
+        let mut fast = wsmap_engine::Worker::with_batch(&*model, &an, jacobi, Some(&batch));
+        assert!(fast.is_batched());
+        let (mut a, mut b) = (ChunkBuf::new(512, 6, m), ChunkBuf::new(512, 6, m));
+        for k in 0..(n / 500) {
+            // Odd counts leave lanes partly filled.
+            let count = 499;
+            plain.run_chunk(&s, k, k * 500, count, &mut a);
+            fast.run_chunk(&s, k, k * 500, count, &mut b);
+            for i in 0..count {
+                assert_eq!(a.flags[i], b.flags[i]);
+                // Lockstep kinematics reproduce `compute` bit for bit.
+                assert_eq!(a.position[i], b.position[i], "{task}: configuration {i}");
+                for (x, y) in a.sigma(i).iter().zip(b.sigma(i)) {
+                    assert!((x - y).abs() <= 1e-13 * a.sigma(i)[0], "{task}: {x} vs {y}");
+                }
+                for m in 0..8 {
+                    let (x, y) = (a.measure(i, m), b.measure(i, m));
+                    assert!(
+                        x == y || (x - y).abs() <= 1e-11 * x.abs().max(y.abs()),
+                        "{task}: measure {m}: {x} vs {y}"
+                    );
+                }
             }
         }
     }

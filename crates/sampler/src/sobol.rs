@@ -155,23 +155,116 @@ impl Sobol {
     /// Gray-code recursion: point `i + 1` differs from point `i` by one direction number, so a
     /// chunk costs one XOR per value after its first row. XOR is exact, so the rows equal
     /// [`Sobol::fill_unchecked`] bit for bit.
+    ///
+    /// Column by column in blocks of rows: the recursion is a serial XOR chain per column, and
+    /// the scrambling and scaling that follow are independent per value, so they run as one
+    /// vector loop over the block (see [`to_unit`]).
     pub(crate) fn fill_chunk_unchecked(&self, start: u64, count: usize, out: &mut [f64]) {
+        const BLOCK: usize = 256;
         let dim = self.dim();
+        for row in out.chunks_exact_mut(dim).take(count) {
+            for (a, o) in self.axes.iter().zip(row.iter_mut()) {
+                if a.is_fixed() {
+                    *o = a.lower;
+                }
+            }
+        }
         let gray = (start ^ (start >> 1)) as u32;
         let mut state = [0u32; SOBOL_MAX_DIM];
         for (s, d) in state.iter_mut().zip(&self.dims) {
             *s = direct(&d.v, gray);
         }
-        for (r, row) in out.chunks_exact_mut(dim).take(count).enumerate() {
-            if r > 0 {
-                let k = (start + r as u64).trailing_zeros() as usize;
-                for (s, d) in state.iter_mut().zip(&self.dims) {
-                    *s ^= d.v[k];
+        let (mut k, mut bits, mut unit) = ([0u8; BLOCK], [0u32; BLOCK], [0f64; BLOCK]);
+        let mut done = 0;
+        while done < count {
+            let n = BLOCK.min(count - done);
+            for (r, k) in k[..n].iter_mut().enumerate() {
+                // Row 0 of the chunk is the direct value; 32 selects a zero direction.
+                let g = done + r;
+                *k = if g == 0 {
+                    32
+                } else {
+                    (start + g as u64).trailing_zeros() as u8
+                };
+            }
+            for (s, d) in state.iter_mut().zip(&self.dims) {
+                let mut x = *s;
+                for (b, &k) in bits[..n].iter_mut().zip(&k[..n]) {
+                    x ^= d.v.get(k as usize).copied().unwrap_or(0);
+                    *b = x;
+                }
+                *s = x;
+                let seed = self.seed.is_some().then_some(d.seed);
+                to_unit_dispatch(&bits[..n], seed, &mut unit[..n]);
+                let axis = &self.axes[d.column];
+                let rows = out[done * dim..].chunks_exact_mut(dim);
+                for (row, &u) in rows.zip(&unit[..n]) {
+                    row[d.column] = axis.at(u);
                 }
             }
-            self.write(row, |d, _| state[d]);
+            done += n;
         }
     }
+}
+
+/// `bits → [0, 1)`, Owen-scrambled with `seed` if given: what [`Sobol::write`] does per value.
+/// Plain loops over contiguous values; compiled for AVX-512 (GFNI bit reversal) or AVX2 by
+/// [`to_unit_dispatch`].
+#[inline(always)]
+fn to_unit(bits: &[u32], seed: Option<u32>, unit: &mut [f64]) {
+    match seed {
+        Some(seed) => {
+            for (u, &b) in unit.iter_mut().zip(bits) {
+                *u = owen_scramble(b, seed) as f64 * (1.0 / 4_294_967_296.0);
+            }
+        }
+        None => {
+            for (u, &b) in unit.iter_mut().zip(bits) {
+                *u = b as f64 * (1.0 / 4_294_967_296.0);
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,gfni")]
+fn to_unit_avx512(bits: &[u32], seed: Option<u32>, unit: &mut [f64]) {
+    to_unit(bits, seed, unit)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn to_unit_avx2(bits: &[u32], seed: Option<u32>, unit: &mut [f64]) {
+    to_unit(bits, seed, unit)
+}
+
+/// Integer operations and exact conversions: every variant gives the same bits.
+fn to_unit_dispatch(bits: &[u32], seed: Option<u32>, unit: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::sync::OnceLock;
+        static LEVEL: OnceLock<u8> = OnceLock::new();
+        let level = *LEVEL.get_or_init(|| {
+            if is_x86_feature_detected!("avx512f")
+                && is_x86_feature_detected!("avx512bw")
+                && is_x86_feature_detected!("avx512vl")
+                && is_x86_feature_detected!("gfni")
+            {
+                2
+            } else if is_x86_feature_detected!("avx2") {
+                1
+            } else {
+                0
+            }
+        });
+        match level {
+            // SAFETY: the CPU has the features (detected above).
+            2 => return unsafe { to_unit_avx512(bits, seed, unit) },
+            1 => return unsafe { to_unit_avx2(bits, seed, unit) },
+            _ => {}
+        }
+    }
+    to_unit(bits, seed, unit)
 }
 
 /// XOR of the direction numbers over the set bits of `gray`.
