@@ -27,9 +27,13 @@ fn batch_cell(bj: BatchJacobi, m: usize, n: usize, want_u: bool) -> Cell {
             let mut v = vec![0.0; m * n * lanes];
             for l in 0..lanes {
                 let a = rng.gaussian(m, n);
+                // `--diagonal`: random diagonal matrices, which need no rotation: the cost of
+                // everything but the rotating sweeps (scaling, QR, one checking sweep).
+                let diagonal = std::env::args().any(|a| a == "--diagonal");
                 for i in 0..m {
                     for j in 0..n {
-                        v[(i * n + j) * lanes + l] = a[(i, j)];
+                        let keep = !diagonal || i == j;
+                        v[(i * n + j) * lanes + l] = if keep { a[(i, j)] } else { 0.0 };
                     }
                 }
             }

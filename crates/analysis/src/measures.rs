@@ -59,9 +59,9 @@ impl Measures {
                 _ if p < f64::MIN_POSITIVE => None,
                 1 => Some(p),
                 2 => Some(p.sqrt()),
-                3 => Some(p.cbrt()),
+                3 => Some(cbrt_normal(p)),
                 4 => Some(p.sqrt().sqrt()),
-                6 => Some(p.sqrt().cbrt()),
+                6 => Some(cbrt_normal(p.sqrt())),
                 _ => None,
             };
             root.unwrap_or_else(|| (s.iter().map(|x| (x * inv).ln()).sum::<f64>() / m as f64).exp())
@@ -83,6 +83,22 @@ impl Measures {
             penalized,
         }
     }
+}
+
+/// Cube root of `x ∈ [f64::MIN_POSITIVE, 1e300]` (the measures call it on (0, 1]): a first guess from the exponent bits (÷ 3), two
+/// Halley steps (cubic convergence: a few percent → 1e-5 → 1e-15) and a Newton step that
+/// settles the last bits; within 2 ulp of the correctly rounded root (tested). The software
+/// `cbrt` std links here cost more than the whole rest of the measures.
+#[inline]
+pub(crate) fn cbrt_normal(x: f64) -> f64 {
+    debug_assert!(x.is_normal() && x > 0.0 && x <= 1e300);
+    let mut y = f64::from_bits(x.to_bits() / 3 + 0x2A9F_7893_782D_A1CE);
+    for _ in 0..2 {
+        let y3 = y * y * y;
+        y *= (y3 + 2.0 * x) / (2.0 * y3 + x);
+    }
+    let y2 = y * y;
+    y - (y * y2 - x) / (3.0 * y2)
 }
 
 /// Tsai's joint-limit penalty `P = 1 − exp(−k Π_i (q_i − l_i)(u_i − q_i)/(u_i − l_i)²)`, the
@@ -135,6 +151,36 @@ mod tests {
             }
         }
         assert_eq!(Measures::from_sigma(&[2.0; 6], 1.0).isotropy, 1.0);
+    }
+
+    #[test]
+    fn cube_root_is_within_two_ulp_of_libm() {
+        let ulp = |x: f64| f64::from_bits(x.to_bits() + 1) - x;
+        let mut worst = 0.0f64;
+        let mut x = 0.37f64;
+        let mut check = |v: f64| {
+            let (got, want) = (cbrt_normal(v), v.cbrt());
+            let err = (got - want).abs() / ulp(want);
+            worst = worst.max(err);
+            assert!(
+                err <= 2.0,
+                "cbrt({v:e}) = {got:e}, libm {want:e}: {err} ulp"
+            );
+        };
+        for v in [f64::MIN_POSITIVE, 1.0, 8.0, 0.125, 27.0, 1e-300, 1e300] {
+            check(v);
+        }
+        for _ in 0..200_000 {
+            x = (x * 3.7 + 0.31).fract();
+            check(10f64.powf(607.0 * x - 307.0));
+            check(x);
+        }
+        // Exact cubes come out exact (isotropy of an isotropic ellipsoid is exactly 1).
+        for k in 1..=100 {
+            let c = (k as f64) * (k as f64) * (k as f64);
+            assert_eq!(cbrt_normal(c), k as f64, "{k}³");
+        }
+        assert!(worst <= 2.0);
     }
 
     #[test]

@@ -23,7 +23,7 @@ impl VoxelMap {
     }
 
     pub fn key(&self, p: [f64; 3]) -> [i64; 3] {
-        p.map(|x| (x / self.resolution).floor() as i64)
+        p.map(|x| floor_i64(x / self.resolution))
     }
 
     /// Centre of a voxel.
@@ -41,6 +41,18 @@ impl VoxelMap {
     /// Occupied volume, m³.
     pub fn volume(&self) -> f64 {
         self.cells.len() as f64 * self.resolution.powi(3)
+    }
+}
+
+/// `t.floor() as i64` (saturating; NaN → 0) without the libm call `floor` is on baseline
+/// x86-64: truncation, then one down where that rounded up.
+#[inline(always)]
+fn floor_i64(t: f64) -> i64 {
+    let i = t as i64;
+    if (i as f64) > t {
+        i.saturating_sub(1)
+    } else {
+        i
     }
 }
 
@@ -191,6 +203,44 @@ impl Aggregate {
             // In index order, like the loop above: the same sums as one sample at a time.
             v.cells.add_batch(&v.batch);
             v.batch.clear();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::floor_i64;
+
+    #[test]
+    fn floor_matches_f64_floor() {
+        let mut x = 0.123f64;
+        let mut cases = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.5,
+            -2.5,
+            1e-300,
+            -1e-300,
+            4503599627370497.0,
+            -4503599627370497.5,
+            9.3e18,
+            -9.3e18,
+            1e300,
+            -1e300,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for _ in 0..10_000 {
+            x = (x * 3.7 + 0.31).fract();
+            cases.push((x - 0.5) * 10f64.powf(20.0 * x));
+        }
+        for t in cases {
+            assert_eq!(floor_i64(t), t.floor() as i64, "{t}");
         }
     }
 }
