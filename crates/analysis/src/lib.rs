@@ -785,30 +785,74 @@ impl Analyzer {
         out: &mut [f64],
         out_lanes: usize,
     ) {
-        let task = &self.settings.task;
-        let (n, cols) = (self.n, self.serial_matrix_cols());
+        let cols = self.serial_matrix_cols();
         debug_assert!(count <= out_lanes && first + count <= jt_lanes);
-        for (i, (&r, &wt)) in task.rows.iter().zip(&task.weights).enumerate() {
+        for i in 0..self.task_dim() {
             for j in 0..cols {
                 let dst = &mut out[(i * cols + j) * out_lanes..][..count];
-                let src = match self.active.get(j) {
-                    Some(&a) if j < self.vel_w.len() => {
-                        &jt[(r * n + a) * jt_lanes + first..][..count]
-                    }
-                    _ => {
-                        dst.fill(0.0);
-                        continue;
-                    }
-                };
+                self.write_entry_lane(jt, jt_lanes, first, i, j, dst);
+            }
+        }
+    }
+
+    /// Singular values (descending, `task_dim()` of them) of the serial fast path's matrix M
+    /// for lane `lane` of a structure-of-arrays J_T (as [`Self::write_serial_matrix_lanes`]
+    /// reads it), computed with `backend` on the same matrix `evaluate` gives it: the σ of
+    /// [`Self::evaluate`] for serial arms, from lockstep kinematics.
+    pub fn serial_sigma_lane(
+        &self,
+        jt: &[f64],
+        jt_lanes: usize,
+        lane: usize,
+        ws: &mut Workspace,
+        backend: &dyn SvdBackend,
+        sigma: &mut [f64],
+    ) -> Result<(), AnalysisError> {
+        let (m, cols) = (self.task_dim(), self.serial_matrix_cols());
+        let mut mm = ws.mm.as_mut().submatrix_mut(0, 0, m, cols);
+        let mut one = [0.0];
+        for i in 0..m {
+            for j in 0..cols {
+                // One entry at a time through the batch writer: the same arithmetic.
+                self.write_entry_lane(jt, jt_lanes, lane, i, j, &mut one);
+                mm[(i, j)] = one[0];
+            }
+        }
+        backend.singular_values(
+            ws.mm.as_ref().submatrix(0, 0, m, cols),
+            &mut sigma[..m],
+            ws.stack.stack(),
+        )?;
+        Ok(())
+    }
+
+    /// Entry `(i, j)` of M for lanes `first..first + out.len()` of a structure-of-arrays J_T.
+    #[inline(always)]
+    fn write_entry_lane(
+        &self,
+        jt: &[f64],
+        jt_lanes: usize,
+        first: usize,
+        i: usize,
+        j: usize,
+        out: &mut [f64],
+    ) {
+        let task = &self.settings.task;
+        let (r, wt) = (task.rows[i], task.weights[i]);
+        let count = out.len();
+        match self.active.get(j) {
+            Some(&a) if j < self.vel_w.len() => {
+                let src = &jt[(r * self.n + a) * jt_lanes + first..][..count];
                 if self.unit_serial {
-                    dst.copy_from_slice(src);
+                    out.copy_from_slice(src);
                 } else {
                     let wj = self.vel_w[j];
-                    for (d, &x) in dst.iter_mut().zip(src) {
+                    for (d, &x) in out.iter_mut().zip(src) {
                         *d = wt * x / wj;
                     }
                 }
             }
+            _ => out.fill(0.0),
         }
     }
 

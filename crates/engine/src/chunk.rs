@@ -99,13 +99,13 @@ pub struct Worker<'a> {
     pub data: Data,
     pub ws: Workspace,
     /// Lockstep SIMD singular values for serial arms (a chunk's matrices share one shape).
-    batch: Option<Batch<'a>>,
+    batch: Option<Batch>,
+    /// Lockstep kinematics for the serial fast path, where the model has them.
+    kin: Option<(&'a dyn BatchKinematics, BatchData)>,
 }
 
-struct Batch<'a> {
+struct Batch {
     ws: BatchWorkspace,
-    /// Lockstep kinematics, where the model has them (serial arms).
-    kin: Option<(&'a dyn BatchKinematics, BatchData)>,
     penalty: [f64; BatchJacobi::MAX_LANES],
     position: [[f64; 3]; BatchJacobi::MAX_LANES],
     /// Chunk slot of each filled lane.
@@ -129,15 +129,17 @@ impl<'a> Worker<'a> {
             let ws = b
                 .workspace(analyzer.task_dim(), analyzer.serial_matrix_cols(), false)
                 .ok()?;
-            let kin = model.batch_kinematics().map(|k| (k, k.new_batch_data()));
             Some(Batch {
                 ws,
-                kin,
                 penalty: [0.0; BatchJacobi::MAX_LANES],
                 position: [[0.0; 3]; BatchJacobi::MAX_LANES],
                 slot: [0; BatchJacobi::MAX_LANES],
             })
         });
+        let kin = model
+            .batch_kinematics()
+            .filter(|_| analyzer.serial_batchable())
+            .map(|k| (k, k.new_batch_data()));
         Self {
             model,
             analyzer,
@@ -145,6 +147,20 @@ impl<'a> Worker<'a> {
             data: model.new_data(),
             ws: analyzer.workspace(svd),
             batch,
+            kin,
+        }
+    }
+
+    /// The reference path: every configuration through `Mechanism::compute` and
+    /// `Analyzer::evaluate`, one at a time (no lockstep kinematics, no batched kernel).
+    pub fn per_configuration(
+        model: &'a dyn Mechanism,
+        analyzer: &'a Analyzer,
+        svd: &'a dyn SvdBackend,
+    ) -> Self {
+        Self {
+            kin: None,
+            ..Self::new(model, analyzer, svd)
         }
     }
 
@@ -170,6 +186,10 @@ impl<'a> Worker<'a> {
         buf.errors = 0;
         let dq = buf.dim_q;
         sampler.fill_chunk(start, count, &mut buf.q[..count * dq]);
+        if self.kin.is_some() {
+            self.run_lockstep(start, count, buf);
+            return;
+        }
         if self.batch.is_some() {
             self.run_batched(start, count, buf);
             return;
@@ -196,17 +216,16 @@ impl<'a> Worker<'a> {
         }
     }
 
-    /// The serial fast path with kinematics and singular values both in lockstep: groups of
-    /// [`BATCH_LANES`] valid configurations go through the model's batch kinematics, their
-    /// matrices M = J_T W_v straight into the SVD kernel's lanes.
+    /// The serial fast path with lockstep kinematics: groups of [`BATCH_LANES`] valid
+    /// configurations go through the model's batch kinematics, their matrices M = J_T W_v
+    /// straight into the SVD kernel's lanes (or, without a batched kernel, one by one into the
+    /// backend).
     fn run_lockstep(&mut self, start: u64, count: usize, buf: &mut ChunkBuf) {
-        let b = self.batch.as_mut().expect("batched worker");
-        let Some((kin, bd)) = b.kin.as_mut() else {
+        let Some((kin, bd)) = self.kin.as_mut() else {
             unreachable!("run_lockstep needs batch kinematics")
         };
         let kin: &dyn BatchKinematics = *kin;
-        let svd_lanes = b.ws.lanes();
-        let (m, _) = b.ws.shape();
+        let m = self.analyzer.task_dim();
         let dq = buf.dim_q;
         let n_pos = bd.joint_positions.len() / BATCH_LANES;
         let mut slot = [0usize; BATCH_LANES];
@@ -234,7 +253,33 @@ impl<'a> Worker<'a> {
                 *q = &buf.q[s * dq..(s + 1) * dq];
             }
             kin.compute_batch(&qs[..filled], bd);
+            let Some(b) = self.batch.as_mut() else {
+                for kl in 0..filled {
+                    for (k, p) in pos[..n_pos].iter_mut().enumerate() {
+                        *p = bd.joint_positions[k * BATCH_LANES + kl];
+                    }
+                    let r = self.analyzer.serial_sigma_lane(
+                        &bd.jt,
+                        BATCH_LANES,
+                        kl,
+                        &mut self.ws,
+                        self.svd,
+                        &mut sigma[..m],
+                    );
+                    if r.is_err() {
+                        let parts = (self.model, self.analyzer, self.svd);
+                        evaluate_one(parts, &mut self.data, &mut self.ws, slot[kl], start, buf);
+                        continue;
+                    }
+                    let penalty = self.analyzer.penalty_at(&pos[..n_pos]);
+                    let sum = self.analyzer.serial_summary(&sigma[..m], penalty);
+                    let position = bd.task_pose[kl].translation.to_array();
+                    store(buf, slot[kl], &sigma[..m], &sum, position);
+                }
+                continue;
+            };
             // The SVD kernel may be narrower than the kinematics (AVX2: 4 lanes).
+            let svd_lanes = b.ws.lanes();
             let mut first = 0;
             while first < filled {
                 let n = svd_lanes.min(filled - first);
@@ -274,10 +319,6 @@ impl<'a> Worker<'a> {
     /// The serial fast path with singular values from the lockstep kernel: lanes are filled
     /// with M = J_T W_v of consecutive configurations, then decomposed together.
     fn run_batched(&mut self, start: u64, count: usize, buf: &mut ChunkBuf) {
-        if self.batch.as_ref().is_some_and(|b| b.kin.is_some()) {
-            self.run_lockstep(start, count, buf);
-            return;
-        }
         let b = self.batch.as_mut().expect("batched worker");
         let lanes = b.ws.lanes();
         let (m, cols) = b.ws.shape();

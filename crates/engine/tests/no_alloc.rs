@@ -29,10 +29,13 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static A: Counting = Counting;
 
+/// Every path of the hot loop: per configuration with axes, scalar measures (lockstep
+/// kinematics with faer per matrix, for serial arms), and the batched kernel.
 fn check(file: &str, task: &str, axes: Vec<(f64, f64)>) {
-    check_with(file, task, axes.clone(), None);
+    check_with(file, task, axes.clone(), None, true);
+    check_with(file, task, axes.clone(), None, false);
     let batch = wsmap_svd::BatchJacobi::new();
-    check_with(file, task, axes, Some(&batch));
+    check_with(file, task, axes, Some(&batch), false);
 }
 
 fn check_with(
@@ -40,6 +43,7 @@ fn check_with(
     task: &str,
     axes: Vec<(f64, f64)>,
     batch: Option<&wsmap_svd::BatchJacobi>,
+    with_axes: bool,
 ) {
     let model = load_mechanism(
         PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -50,7 +54,7 @@ fn check_with(
     .model;
     let m: &dyn Mechanism = &*model;
     let mut settings = Settings::new(TaskSelection::parse(task).unwrap());
-    settings.axes = batch.is_none();
+    settings.axes = with_axes;
     settings.force_ellipsoid = false;
     let an = Analyzer::new(m, settings).unwrap();
     let cols = m.config_columns();

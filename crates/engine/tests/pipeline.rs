@@ -164,17 +164,37 @@ fn batched_kernel_matches_per_matrix_evaluation() {
         settings.force_ellipsoid = false;
         let an = Analyzer::new(&*model, settings).unwrap();
         let jacobi = wsmap_svd::backend_by_name("jacobi").unwrap();
+        let faer = wsmap_svd::backend_by_name("faer").unwrap();
         let batch = wsmap_svd::BatchJacobi::new();
-        let mut plain = wsmap_engine::Worker::new(&*model, &an, jacobi);
+        // Reference workers (one configuration at a time through `evaluate`) against the
+        // lockstep ones: kinematics in lockstep with the batched kernel, and with per-matrix
+        // faer.
+        let mut plain = wsmap_engine::Worker::per_configuration(&*model, &an, jacobi);
         let mut fast = wsmap_engine::Worker::with_batch(&*model, &an, jacobi, Some(&batch));
-        assert!(fast.is_batched());
+        let mut plain_faer = wsmap_engine::Worker::per_configuration(&*model, &an, faer);
+        let mut lockstep_faer = wsmap_engine::Worker::new(&*model, &an, faer);
+        assert!(fast.is_batched() && !lockstep_faer.is_batched());
         let (mut a, mut b) = (ChunkBuf::new(512, 6, m), ChunkBuf::new(512, 6, m));
+        let (mut c, mut d) = (ChunkBuf::new(512, 6, m), ChunkBuf::new(512, 6, m));
         for k in 0..(n / 500) {
             // Odd counts leave lanes partly filled.
             let count = 499;
             plain.run_chunk(&s, k, k * 500, count, &mut a);
             fast.run_chunk(&s, k, k * 500, count, &mut b);
+            plain_faer.run_chunk(&s, k, k * 500, count, &mut c);
+            lockstep_faer.run_chunk(&s, k, k * 500, count, &mut d);
             for i in 0..count {
+                // Same matrix into the same backend: the same bits.
+                assert_eq!(c.flags[i], d.flags[i]);
+                assert_eq!(c.position[i], d.position[i]);
+                assert_eq!(c.sigma(i), d.sigma(i), "{task}: faer, configuration {i}");
+                for m in 0..8 {
+                    let (x, y) = (c.measure(i, m), d.measure(i, m));
+                    assert!(
+                        x.to_bits() == y.to_bits(),
+                        "{task}: faer measure {m}: {x} vs {y}"
+                    );
+                }
                 assert_eq!(a.flags[i], b.flags[i]);
                 // Lockstep kinematics reproduce `compute` bit for bit.
                 assert_eq!(a.position[i], b.position[i], "{task}: configuration {i}");
