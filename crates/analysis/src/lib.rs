@@ -19,7 +19,7 @@ mod measures;
 mod task;
 mod workspace;
 
-pub use measures::{joint_limit_penalty, Measures};
+pub use measures::{joint_limit_penalty, Measures, MEASURE_LANES};
 pub use task::{TaskSelection, ROW_NAMES};
 pub use workspace::Workspace;
 
@@ -873,6 +873,38 @@ impl Analyzer {
         let mut ev = Evaluation::empty(m);
         self.finish(&e, penalty, &mut ev);
         ev
+    }
+
+    /// [`Self::serial_summary`] for up to [`MEASURE_LANES`] configurations from
+    /// structure-of-arrays singular values (`σ_i` of lane `l` at `s[i·stride + l]`): lanes
+    /// `0..out.len()`, the same values (measures vectorised across lanes).
+    pub fn serial_summaries_lanes(
+        &self,
+        s: &[f64],
+        stride: usize,
+        penalty: &[f64],
+        out: &mut [Summary],
+    ) {
+        let m = self.task_dim();
+        let n = out.len();
+        let mut measures = [Measures::default(); MEASURE_LANES];
+        Measures::from_sigma_lanes(s, stride, m, penalty, &mut measures[..n]);
+        let tol = self.settings.tolerances.singular;
+        for (l, (o, me)) in out.iter_mut().zip(measures).enumerate() {
+            let smax = if m > 0 { s[l] } else { 0.0 };
+            let nonzero = (0..m).filter(|&i| s[i * stride + l] > tol * smax).count();
+            // `classify` for case 1 without unbounded directions.
+            let manipulable = nonzero == m && (smax > 0.0 || m == 0);
+            *o = Summary {
+                case: Case::One,
+                rank: nonzero,
+                stable: true,
+                manipulable,
+                singular: !manipulable,
+                singularity: (!manipulable).then_some(Singularity::I),
+                measures: me,
+            };
+        }
     }
 
     /// The scalar part of [`Self::serial_from_sigma`] without building the axes: what the map

@@ -85,11 +85,110 @@ impl Measures {
     }
 }
 
+/// Lanes of [`Measures::from_sigma_lanes`].
+pub const MEASURE_LANES: usize = 8;
+
+impl Measures {
+    /// [`Measures::from_sigma`] for up to [`MEASURE_LANES`] configurations at once, from
+    /// structure-of-arrays singular values (`σ_i` of lane `l` at `s[i·stride + l]`, `m` per
+    /// lane, descending): lanes `0..out.len()`. The same operations per lane in the same order,
+    /// written as loops across lanes so they vectorise (divisions, square roots and the cube
+    /// root become a few vector instructions per batch), so the same bits; lanes off the
+    /// common path (a zero or infinite σ, a product that underflows, a dimension without a
+    /// root shortcut) are recomputed by [`Measures::from_sigma`].
+    #[inline]
+    pub fn from_sigma_lanes(
+        s: &[f64],
+        stride: usize,
+        m: usize,
+        penalty: &[f64],
+        out: &mut [Measures],
+    ) {
+        const L: usize = MEASURE_LANES;
+        let n = out.len();
+        assert!(n <= L && penalty.len() >= n && (m == 0 || s.len() >= (m - 1) * stride + n));
+        if m == 0 || !matches!(m, 1 | 2 | 3 | 4 | 6) {
+            let mut col = [0.0; 64];
+            for (l, o) in out.iter_mut().enumerate() {
+                for (i, c) in col[..m].iter_mut().enumerate() {
+                    *c = s[i * stride + l];
+                }
+                *o = Measures::from_sigma(&col[..m], penalty[l]);
+            }
+            return;
+        }
+        let lane = |i: usize| -> [f64; L] {
+            let mut v = [1.0; L];
+            v[..n].copy_from_slice(&s[i * stride..i * stride + n]);
+            v
+        };
+        let (smax, smin) = (lane(0), lane(m - 1));
+        let (mut w, mut sum) = ([1.0; L], [0.0; L]);
+        for i in 0..m {
+            let x = lane(i);
+            for l in 0..L {
+                w[l] *= x[l];
+                sum[l] += x[l];
+            }
+        }
+        let mut inv = [0.0; L];
+        for l in 0..L {
+            inv[l] = 1.0 / (sum[l] / m as f64);
+        }
+        let mut p = [1.0; L];
+        for i in 0..m {
+            let x = lane(i);
+            for l in 0..L {
+                p[l] *= x[l] * inv[l];
+            }
+        }
+        let mut iso = [0.0; L];
+        for l in 0..L {
+            // Out-of-domain lanes are recomputed below; keep the root's input in range.
+            let q = if p[l] >= f64::MIN_POSITIVE { p[l] } else { 1.0 };
+            iso[l] = match m {
+                1 => q,
+                2 => q.sqrt(),
+                3 => cbrt_normal(q),
+                4 => q.sqrt().sqrt(),
+                _ => cbrt_normal(q.sqrt()),
+            }
+            .min(1.0);
+        }
+        for (l, o) in out.iter_mut().enumerate() {
+            let common = smin[l] > 0.0 && smax[l].is_finite() && p[l] >= f64::MIN_POSITIVE;
+            if !common {
+                let mut col = [0.0; 6];
+                for (i, c) in col[..m].iter_mut().enumerate() {
+                    *c = s[i * stride + l];
+                }
+                *o = Measures::from_sigma(&col[..m], penalty[l]);
+                continue;
+            }
+            let inv_condition = smin[l] / smax[l];
+            *o = Measures {
+                yoshikawa: w[l],
+                condition: smax[l] / smin[l],
+                inv_condition,
+                sigma_min: smin[l],
+                sigma_max: smax[l],
+                isotropy: iso[l],
+                penalty: penalty[l],
+                penalized: if penalty[l] == 0.0 {
+                    0.0
+                } else {
+                    penalty[l] * w[l]
+                },
+            };
+        }
+    }
+}
+
 /// Cube root of `x ∈ [f64::MIN_POSITIVE, 1e300]` (the measures call it on (0, 1]): a first guess from the exponent bits (÷ 3), two
 /// Halley steps (cubic convergence: a few percent → 1e-5 → 1e-15) and a Newton step that
 /// settles the last bits; within 2 ulp of the correctly rounded root (tested). The software
 /// `cbrt` std links here cost more than the whole rest of the measures.
-#[inline]
+#[inline(always)]
 pub(crate) fn cbrt_normal(x: f64) -> f64 {
     debug_assert!(x.is_normal() && x > 0.0 && x <= 1e300);
     let mut y = f64::from_bits(x.to_bits() / 3 + 0x2A9F_7893_782D_A1CE);
@@ -181,6 +280,67 @@ mod tests {
             assert_eq!(cbrt_normal(c), k as f64, "{k}³");
         }
         assert!(worst <= 2.0);
+    }
+
+    #[test]
+    fn lanes_match_one_at_a_time_bitwise() {
+        let mut x = 0.77f64;
+        let mut next = || {
+            x = (x * 3.7 + 0.31).fract();
+            x
+        };
+        for m in 1..=7 {
+            for n in 1..=MEASURE_LANES {
+                for round in 0..40 {
+                    let stride = MEASURE_LANES + 1;
+                    let mut s = vec![f64::NAN; m * stride];
+                    let mut pen = [0.0; MEASURE_LANES];
+                    let mut cols = Vec::new();
+                    for l in 0..n {
+                        let mut c: Vec<f64> =
+                            (0..m).map(|_| 10f64.powf(6.0 * next() - 3.0)).collect();
+                        match (round + l) % 9 {
+                            0 => c[m - 1] = 0.0,
+                            1 => c.iter_mut().for_each(|v| *v = 0.0),
+                            2 => c[0] = f64::INFINITY,
+                            3 => c.iter_mut().skip(1).for_each(|v| *v *= 1e-70),
+                            4 => c.iter_mut().for_each(|v| *v = 2.0),
+                            _ => {}
+                        }
+                        c.sort_by(|a, b| b.total_cmp(a));
+                        pen[l] = if l % 3 == 0 { 0.0 } else { next() };
+                        for (i, v) in c.iter().enumerate() {
+                            s[i * stride + l] = *v;
+                        }
+                        cols.push(c);
+                    }
+                    let mut out = vec![Measures::default(); n];
+                    Measures::from_sigma_lanes(&s, stride, m, &pen, &mut out);
+                    for l in 0..n {
+                        let want = Measures::from_sigma(&cols[l], pen[l]);
+                        let bits = |v: &Measures| {
+                            [
+                                v.yoshikawa,
+                                v.condition,
+                                v.inv_condition,
+                                v.sigma_min,
+                                v.sigma_max,
+                                v.isotropy,
+                                v.penalty,
+                                v.penalized,
+                            ]
+                            .map(f64::to_bits)
+                        };
+                        assert_eq!(
+                            bits(&out[l]),
+                            bits(&want),
+                            "m = {m}, lane {l}: {:?}",
+                            cols[l]
+                        );
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -230,6 +230,10 @@ impl<'a> Worker<'a> {
         let n_pos = bd.joint_positions.len() / BATCH_LANES;
         let mut slot = [0usize; BATCH_LANES];
         let mut sigma = [0.0; 6];
+        let mut lane_sigma = [[0.0; 6]; BatchJacobi::MAX_LANES];
+        let mut penalty = [0.0; BatchJacobi::MAX_LANES];
+        // Placeholders, overwritten lane by lane.
+        let mut sums = [self.analyzer.serial_summary(&[1.0; 6][..m], 1.0); BatchJacobi::MAX_LANES];
         let mut pos = [0.0; 64];
         let mut i = 0;
         while i < count {
@@ -292,16 +296,26 @@ impl<'a> Worker<'a> {
                     svd_lanes,
                 );
                 if b.ws.run(n).is_ok() {
-                    for lane in 0..n {
+                    // Transpose every lane's σ first, then read them: reading one lane's
+                    // values (with wider loads) right after storing them one by one stalls
+                    // on store forwarding; this loop was half of the time outside the kernels.
+                    for (lane, sig) in lane_sigma[..n].iter_mut().enumerate() {
+                        b.ws.lane_singular_values(lane, &mut sig[..m]);
                         let kl = first + lane;
                         for (k, p) in pos[..n_pos].iter_mut().enumerate() {
                             *p = bd.joint_positions[k * BATCH_LANES + kl];
                         }
-                        let penalty = self.analyzer.penalty_at(&pos[..n_pos]);
-                        b.ws.lane_singular_values(lane, &mut sigma[..m]);
-                        let sum = self.analyzer.serial_summary(&sigma[..m], penalty);
-                        let position = bd.task_pose[kl].translation.to_array();
-                        store(buf, slot[kl], &sigma[..m], &sum, position);
+                        penalty[lane] = self.analyzer.penalty_at(&pos[..n_pos]);
+                    }
+                    self.analyzer.serial_summaries_lanes(
+                        b.ws.singular_values(),
+                        svd_lanes,
+                        &penalty[..n],
+                        &mut sums[..n],
+                    );
+                    for (lane, (sig, sum)) in lane_sigma[..n].iter().zip(&sums[..n]).enumerate() {
+                        let position = bd.task_pose[first + lane].translation.to_array();
+                        store(buf, slot[first + lane], &sig[..m], sum, position);
                     }
                 } else {
                     // A lane that will not converge (or a non-finite Jacobian): one matrix at

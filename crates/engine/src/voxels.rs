@@ -70,7 +70,7 @@ const AXIS_OFFSET: i64 = 1 << (AXIS_BITS - 1);
 const EMPTY: u64 = u64::MAX;
 /// Configurations between a prefetch and its use: enough to cover a memory access with the
 /// per-configuration work of the loop.
-const PREFETCH_AHEAD: usize = 8;
+const PREFETCH_AHEAD: usize = 32;
 
 /// `key` in one word, if every coordinate lies in `[−2^20, 2^20)`.
 #[inline(always)]
