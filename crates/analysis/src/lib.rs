@@ -844,7 +844,15 @@ impl Analyzer {
             Some(&a) if j < self.vel_w.len() => {
                 let src = &jt[(r * self.n + a) * jt_lanes + first..][..count];
                 if self.unit_serial {
-                    out.copy_from_slice(src);
+                    // Short runtime-length copies become memmove calls; the full batch of 8
+                    // is the common case.
+                    if count == MEASURE_LANES {
+                        out[..MEASURE_LANES].copy_from_slice(&src[..MEASURE_LANES]);
+                    } else {
+                        for (d, &x) in out.iter_mut().zip(src) {
+                            *d = x;
+                        }
+                    }
                 } else {
                     let wj = self.vel_w[j];
                     for (d, &x) in out.iter_mut().zip(src) {

@@ -119,7 +119,13 @@ impl Measures {
         }
         let lane = |i: usize| -> [f64; L] {
             let mut v = [1.0; L];
-            v[..n].copy_from_slice(&s[i * stride..i * stride + n]);
+            let row = &s[i * stride..];
+            if row.len() >= L {
+                // Whole rows (lanes ≥ n are ignored): a fixed-size copy, not a memmove call.
+                v.copy_from_slice(&row[..L]);
+            } else {
+                v[..n].copy_from_slice(&row[..n]);
+            }
             v
         };
         let (smax, smin) = (lane(0), lane(m - 1));

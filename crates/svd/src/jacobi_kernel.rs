@@ -506,7 +506,11 @@ pub(crate) fn run<V: Lane, D: Dims>(
             let (a, b) = (buf.s[j], buf.s[j + 1]);
             buf.s[j] = V::select(m, b, a);
             buf.s[j + 1] = V::select(m, a, b);
-            swap_cols_masked(buf.w, q, j, m);
+            // The columns only matter for the factors (singular values alone are the common
+            // case; its sort is then 2 blends per comparison instead of 2 + 2q).
+            if plan.want_rb {
+                swap_cols_masked(buf.w, q, j, m);
+            }
             if accumulate {
                 swap_cols_masked(buf.vw, q, j, m);
             }
