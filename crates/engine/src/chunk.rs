@@ -258,7 +258,7 @@ impl<'a> Worker<'a> {
             }
             kin.compute_batch(&qs[..filled], bd);
             let Some(b) = self.batch.as_mut() else {
-                for kl in 0..filled {
+                for (kl, &at) in slot[..filled].iter().enumerate() {
                     for (k, p) in pos[..n_pos].iter_mut().enumerate() {
                         *p = bd.joint_positions[k * BATCH_LANES + kl];
                     }
@@ -272,13 +272,13 @@ impl<'a> Worker<'a> {
                     );
                     if r.is_err() {
                         let parts = (self.model, self.analyzer, self.svd);
-                        evaluate_one(parts, &mut self.data, &mut self.ws, slot[kl], start, buf);
+                        evaluate_one(parts, &mut self.data, &mut self.ws, at, start, buf);
                         continue;
                     }
                     let penalty = self.analyzer.penalty_at(&pos[..n_pos]);
                     let sum = self.analyzer.serial_summary(&sigma[..m], penalty);
                     let position = bd.task_pose[kl].translation.to_array();
-                    store(buf, slot[kl], &sigma[..m], &sum, position);
+                    store(buf, at, &sigma[..m], &sum, position);
                 }
                 continue;
             };
