@@ -91,6 +91,9 @@ impl ChunkBuf {
     }
 }
 
+/// Most joints with position limits the lockstep path takes (larger arms go one at a time).
+const LOCKSTEP_MAX_LIMITS: usize = 64;
+
 /// One worker's state: model data and analysis workspace, created once per thread.
 pub struct Worker<'a> {
     pub model: &'a dyn Mechanism,
@@ -139,7 +142,9 @@ impl<'a> Worker<'a> {
         let kin = model
             .batch_kinematics()
             .filter(|_| analyzer.serial_batchable())
-            .map(|k| (k, k.new_batch_data()));
+            .map(|k| (k, k.new_batch_data()))
+            // The lockstep loop gathers a lane's limited joints on the stack.
+            .filter(|(_, bd)| bd.joint_positions.len() <= BATCH_LANES * LOCKSTEP_MAX_LIMITS);
         Self {
             model,
             analyzer,
@@ -234,7 +239,7 @@ impl<'a> Worker<'a> {
         let mut penalty = [0.0; BatchJacobi::MAX_LANES];
         // Placeholders, overwritten lane by lane.
         let mut sums = [self.analyzer.serial_summary(&[1.0; 6][..m], 1.0); BatchJacobi::MAX_LANES];
-        let mut pos = [0.0; 64];
+        let mut pos = [0.0; LOCKSTEP_MAX_LIMITS];
         let mut i = 0;
         while i < count {
             // Gather up to BATCH_LANES valid configurations.
