@@ -9,29 +9,14 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use glam::DAffine3;
-use wsmap_benches::robot;
+use wsmap_benches::{configuration_pool, robot};
 use wsmap_mechanism::batch::Isa;
 use wsmap_mechanism::{Mechanism, Model, BATCH_LANES};
 
 const POOL: usize = 1024;
 
-/// `POOL` configurations inside the joint limits (xorshift, fixed seed), flattened.
 fn pool(m: &dyn Mechanism) -> Vec<f64> {
-    let mut s = 0x9e37_79b9_7f4a_7c15u64;
-    let mut u = move || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let cols = m.config_columns();
-    (0..POOL)
-        .flat_map(|_| {
-            cols.iter()
-                .map(|c| c.lower.unwrap() + (c.upper.unwrap() - c.lower.unwrap()) * u())
-                .collect::<Vec<_>>()
-        })
-        .collect()
+    configuration_pool(m, POOL)
 }
 
 fn kinematics(c: &mut Criterion) {

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use criterion::Criterion;
-use wsmap_mechanism::{load_mechanism, Model};
+use wsmap_mechanism::{load_mechanism, Mechanism, Model};
 
 /// A mechanism from `data/robots/`.
 pub fn robot(file: &str) -> Model {
@@ -16,6 +16,24 @@ pub fn robot(file: &str) -> Model {
     )
     .unwrap()
     .model
+}
+
+/// `n` configurations inside the joint limits (xorshift, fixed seed), flattened row by row.
+pub fn configuration_pool(m: &dyn Mechanism, n: usize) -> Vec<f64> {
+    let mut s = 0x9e37_79b9_7f4a_7c15u64;
+    let mut u = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let cols = m.config_columns();
+    (0..n * cols.len())
+        .map(|k| {
+            let c = &cols[k % cols.len()];
+            c.lower.unwrap() + (c.upper.unwrap() - c.lower.unwrap()) * u()
+        })
+        .collect()
 }
 
 /// Short runs: regression indicators, not publication numbers (`svd_compare --long` and
