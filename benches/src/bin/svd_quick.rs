@@ -1,11 +1,13 @@
 //! Quick best-of-slices timing of the batched Jacobi (and the scalar backend) on the engine's
 //! task-Jacobian shapes, with sweep statistics: `cargo run --release -p wsmap-benches --bin
-//! svd_quick [-- ROUNDS [REPS] [--all-isas] [--scalar]]`. Each round times every cell once for REPS batches (interleaved, so drift on a shared
+//! svd_quick [-- ROUNDS [REPS] [--all-isas] [--scalar] [--diagonal] [--ur5]]`. `--ur5` takes the
+//! 6 × 6 inputs from UR5 task Jacobians at random configurations (the map job's matrices). Each round times every cell once for REPS batches (interleaved, so drift on a shared
 //! machine hits all cells alike); the fastest slice per cell is reported.
 
 use std::hint::black_box;
 use std::time::Instant;
 
+use wsmap_benches::{configuration_pool, robot};
 use wsmap_svd::harness::Rng;
 use wsmap_svd::{backend_by_name, BatchIsa, BatchJacobi, SvdWorkspace, Vectors};
 
@@ -22,11 +24,12 @@ fn batch_cell(bj: BatchJacobi, m: usize, n: usize, want_u: bool) -> Cell {
     let mut ws = bj.workspace(m, n, want_u).unwrap();
     let lanes = ws.lanes();
     let mut rng = Rng::new(0x5EED ^ ((m as u64) << 8 | n as u64));
+    let mut ur5 = ur5_jacobians(m, n, BATCHES * lanes).into_iter();
     let inputs: Vec<Vec<f64>> = (0..BATCHES)
         .map(|_| {
             let mut v = vec![0.0; m * n * lanes];
             for l in 0..lanes {
-                let a = rng.gaussian(m, n);
+                let a = ur5.next().unwrap_or_else(|| rng.gaussian(m, n));
                 // `--diagonal`: random diagonal matrices, which need no rotation: the cost of
                 // everything but the rotating sweeps (scaling, QR, one checking sweep).
                 let diagonal = std::env::args().any(|a| a == "--diagonal");
@@ -61,6 +64,22 @@ fn batch_cell(bj: BatchJacobi, m: usize, n: usize, want_u: bool) -> Cell {
             (reps * lanes, sweeps)
         }),
     }
+}
+
+/// With `--ur5` and a 6 × 6 shape, `count` UR5 task Jacobians; otherwise none.
+fn ur5_jacobians(m: usize, n: usize, count: usize) -> Vec<faer::Mat<f64>> {
+    if (m, n) != (6, 6) || !std::env::args().any(|a| a == "--ur5") {
+        return Vec::new();
+    }
+    let arm = robot("ur5.toml");
+    let mut data = arm.new_data();
+    configuration_pool(&*arm, count)
+        .chunks_exact(6)
+        .map(|q| {
+            arm.compute(q, &mut data).unwrap();
+            data.jt.clone()
+        })
+        .collect()
 }
 
 fn scalar_cell(m: usize, n: usize, want_u: bool) -> Cell {

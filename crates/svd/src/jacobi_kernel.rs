@@ -631,8 +631,33 @@ struct SweepCtx<V> {
     accumulate: bool,
 }
 
-/// Below this `|2γ/τ|` the rotation comes from a short series (one division, no square roots).
-const SMALL_ANGLE: f64 = 1.0 / 4096.0;
+/// Below this `|u| = |2γ/τ|` the rotation comes from a short series (one division, no square root).
+const SMALL_ANGLE: f64 = 1.0 / 16.0;
+
+/// `t/(u/2) = 2(√(1 + v) − 1)/v` in powers of `v = u²`, up to `v⁶` (`|u| < 1/16`: the next
+/// term is below 2⁻⁵⁴).
+const TAN_SERIES: [f64; 7] = [
+    1.0,
+    -0.25,
+    0.125,
+    -5.0 / 64.0,
+    7.0 / 128.0,
+    -21.0 / 512.0,
+    33.0 / 1024.0,
+];
+
+/// `1/√(1 + x)` in powers of `x = t²`, up to `x⁵` (`|t| < 1/32`: the next term is below 2⁻⁵⁴).
+const COS_SERIES: [f64; 6] = [1.0, -0.5, 0.375, -5.0 / 16.0, 35.0 / 128.0, -63.0 / 256.0];
+
+/// `Σ coef[k]·xᵏ` by Horner's rule.
+#[inline(always)]
+fn horner<V: Lane, const N: usize>(x: V, coef: &[f64; N]) -> V {
+    let mut acc = V::splat(coef[N - 1]);
+    for &k in coef[..N - 1].iter().rev() {
+        acc = acc.mul_add(x, V::splat(k));
+    }
+    acc
+}
 
 impl<V: Lane> SweepCtx<V> {
     /// One group of `G` disjoint pairs: dots, stopping test, rotation parameters, updates.
@@ -680,17 +705,15 @@ impl<V: Lane> SweepCtx<V> {
             let m = masks[t];
             let tau = b - a;
             let g2 = g + g;
-            // Small angles (the last sweeps): series to O(u⁶) and O(t⁶), exact to well below
-            // ε, with one division and no square root.
+            // Small angles (|u| < SMALL_ANGLE, most rotations after the first sweeps): t and
+            // c = 1/√(1 + t²) from their series, truncated below ε, with one division and no
+            // square root; c² + s² = c²(1 + t²) = 1 to rounding.
             let small = V::mask_and(m, (V::splat(SMALL_ANGLE) * tau.abs()).gt(g2.abs()));
             let (mut c, mut s) = (one, zero);
             if V::any(small) {
                 let u = g2 / tau;
-                let u2 = u * u;
-                let tt =
-                    u * V::splat(0.5) * (one - u2 * V::splat(0.25) + u2 * u2 * V::splat(0.125));
-                let t2 = tt * tt;
-                let cc = one - t2 * V::splat(0.5) + t2 * t2 * V::splat(0.375);
+                let tt = u * V::splat(0.5) * horner(u * u, &TAN_SERIES);
+                let cc = horner(tt * tt, &COS_SERIES);
                 c = V::select(small, cc, c);
                 s = V::select(small, cc * tt, s);
             }
@@ -704,7 +727,7 @@ impl<V: Lane> SweepCtx<V> {
             // is fixed in double precision by 1/√(1 + δ) = 1 − δ/2 + 3δ²/8 (+ O(δ³) ≪ ε).
             //
             // Range: τ and 2γ are scaled by a power of two that puts max(α, β) in [1, 2), so
-            // |τ|, |2γ| < 4. A big-angle lane has |2γ| ≥ |τ|/4096, and it rotates at all only if
+            // |τ|, |2γ| < 4. A big-angle lane has |2γ| ≥ |τ|/16, and it rotates at all only if
             // |γ| > q·ε·√(αβ); either way (2γ)² stays far above the single-precision underflow
             // threshold, and d, e, h are normal.
             let big = V::mask_andnot(m, small);
@@ -845,6 +868,26 @@ mod tests {
                     used[j as usize] = true;
                 }
             }
+        }
+    }
+
+    #[test]
+    fn small_angle_series_give_the_exact_orthogonal_rotation() {
+        // t = u/(1 + √(1 + u²)) and c = 1/√(1 + t²) in closed form (both well conditioned
+        // here) against the series, over |u| < SMALL_ANGLE up to the threshold itself.
+        for k in 0..=4000 {
+            let u = SMALL_ANGLE * (k as f64 / 4000.0) * if k % 2 == 0 { 1.0 } else { -1.0 };
+            let t = u * 0.5 * horner(u * u, &TAN_SERIES);
+            let c = horner(t * t, &COS_SERIES);
+            let t_ref = u / (1.0 + (1.0 + u * u).sqrt());
+            let c_ref = 1.0 / (1.0 + t_ref * t_ref).sqrt();
+            assert!(
+                (t - t_ref).abs() <= 4.0 * f64::EPSILON * t_ref.abs(),
+                "u = {u}"
+            );
+            assert!((c - c_ref).abs() <= 2.0 * f64::EPSILON, "u = {u}");
+            let s = c * t;
+            assert!((c * c + s * s - 1.0).abs() <= 4.0 * f64::EPSILON, "u = {u}");
         }
     }
 
