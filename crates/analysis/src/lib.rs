@@ -19,7 +19,7 @@ mod measures;
 mod task;
 mod workspace;
 
-pub use measures::{joint_limit_penalty, Measures, MEASURE_LANES};
+pub use measures::{joint_limit_penalty, joint_limit_penalty_lanes, Measures, MEASURE_LANES};
 pub use task::{TaskSelection, ROW_NAMES};
 pub use workspace::Workspace;
 
@@ -868,6 +868,14 @@ impl Analyzer {
     /// [`Data::joint_positions`]).
     pub fn penalty_at(&self, positions: &[f64]) -> f64 {
         joint_limit_penalty(positions, &self.limits, self.settings.penalty_k)
+    }
+
+    /// [`Self::penalty_at`] for up to [`MEASURE_LANES`] configurations whose `joints` limited
+    /// positions are stored structure-of-arrays (joint `i` of lane `l` at
+    /// `positions[i·stride + l]`): lanes `0..out.len()`, the same bits.
+    pub fn penalty_lanes(&self, positions: &[f64], stride: usize, joints: usize, out: &mut [f64]) {
+        let limits = &self.limits[..joints.min(self.limits.len())];
+        joint_limit_penalty_lanes(positions, stride, limits, self.settings.penalty_k, out);
     }
 
     /// The evaluation of a serial arm from the singular values of its matrix M (descending,

@@ -221,7 +221,84 @@ pub fn joint_limit_penalty(q: &[f64], limits: &[PositionLimit], k: f64) -> f64 {
         }
         prod *= f;
     }
-    1.0 - (-k * prod).exp()
+    neg_expm1(-k * prod)
+}
+
+/// [`joint_limit_penalty`] for up to [`MEASURE_LANES`] configurations: joint `i` of lane `l`
+/// at `q[i·stride + l]`, lanes `0..out.len()`. The same operations per lane in the same order
+/// (so the same bits), as loops across lanes that vectorise.
+pub fn joint_limit_penalty_lanes(
+    q: &[f64],
+    stride: usize,
+    limits: &[PositionLimit],
+    k: f64,
+    out: &mut [f64],
+) {
+    const L: usize = MEASURE_LANES;
+    let n = out.len();
+    assert!(n <= L && (limits.is_empty() || q.len() >= (limits.len() - 1) * stride + n));
+    if limits.is_empty() {
+        out.fill(1.0);
+        return;
+    }
+    let (mut prod, mut dead) = ([1.0; L], [false; L]);
+    for (i, l) in limits.iter().enumerate() {
+        let mut x = [0.5 * (l.lower + l.upper); L];
+        x[..n].copy_from_slice(&q[i * stride..i * stride + n]);
+        let range2 = (l.upper - l.lower) * (l.upper - l.lower);
+        for j in 0..L {
+            let f = (x[j] - l.lower) * (l.upper - x[j]) / range2;
+            dead[j] |= f <= 0.0;
+            prod[j] *= f;
+        }
+    }
+    let mut p = [0.0; L];
+    for j in 0..L {
+        p[j] = neg_expm1(-k * prod[j]);
+    }
+    for (j, o) in out.iter_mut().enumerate() {
+        *o = if dead[j] { 0.0 } else { p[j] };
+    }
+}
+
+/// `1 − eˣ = −expm1(x)` for `x ≤ 0` (NaN stays NaN), without libm so that the lane-wise
+/// penalty vectorises (plain multiply-adds: the baseline target has no FMA, and `mul_add`
+/// would be a library call): `x = n·ln 2 + r` (Cody–Waite, `|r| ≤ ln 2 / 2`), `eʳ − 1` from its
+/// Taylor series to `r¹⁴` (truncation below 2⁻⁶⁰), then `1 − eˣ = (1 − 2ⁿ) − 2ⁿ(eʳ − 1)` with
+/// `1 − 2ⁿ` exact. Relatively accurate for small `|x|` as well (where `1 − exp(x)` cancels);
+/// within 2 ulp of libm's `exp_m1` (tested). Below `−40`, `eˣ < 2⁻⁵⁷` and the result is 1.
+#[inline(always)]
+pub(crate) fn neg_expm1(x: f64) -> f64 {
+    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1; // ln 2 to 33 bits: n·LN2_HI is exact
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    const ROUND: f64 = 6_755_399_441_055_744.0; // 1.5·2⁵²: adding it rounds to an integer
+    let x = if x < -40.0 { -40.0 } else { x };
+    let t = x * std::f64::consts::LOG2_E + ROUND;
+    let n = t - ROUND;
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    // eʳ − 1 = r·(1 + r/2! + r²/3! + … + r¹³/14!), Horner.
+    let mut q: f64 = 1.0 / 87_178_291_200.0;
+    for d in [
+        6_227_020_800.0,
+        479_001_600.0,
+        39_916_800.0,
+        3_628_800.0,
+        362_880.0,
+        40_320.0,
+        5_040.0,
+        720.0,
+        120.0,
+        24.0,
+        6.0,
+        2.0,
+        1.0,
+    ] {
+        q = q * r + 1.0 / d;
+    }
+    let em1 = r * q;
+    // 2ⁿ from the integer in t's low bits (n ∈ [−58, 0]).
+    let pow2n = f64::from_bits((t.to_bits().wrapping_sub(ROUND.to_bits()) + 1023) << 52);
+    (1.0 - pow2n) - pow2n * em1
 }
 
 #[cfg(test)]
@@ -256,6 +333,70 @@ mod tests {
             }
         }
         assert_eq!(Measures::from_sigma(&[2.0; 6], 1.0).isotropy, 1.0);
+    }
+
+    #[test]
+    fn neg_expm1_is_within_two_ulp_of_libm() {
+        let ulp = |x: f64| (f64::from_bits(x.abs().to_bits() + 1) - x.abs()).max(f64::MIN_POSITIVE);
+        let mut check = |x: f64| {
+            let (got, want) = (neg_expm1(x), -x.exp_m1());
+            let err = (got - want).abs() / ulp(want);
+            assert!(
+                err <= 2.0,
+                "1 - exp({x:e}) = {got:e}, libm {want:e}: {err} ulp"
+            );
+        };
+        for x in [
+            0.0, -0.0, -1e-300, -1e-20, -1e-8, -0.25, -0.3465, -0.35, -0.6931, -1.0, -40.0,
+        ] {
+            check(x);
+        }
+        let mut u = 0.37f64;
+        for _ in 0..200_000 {
+            u = (u * 3.7 + 0.31).fract();
+            check(-60.0 * u);
+            check(-(10f64.powf(-20.0 * u)));
+        }
+        assert_eq!(neg_expm1(-1e3), 1.0);
+        assert!(neg_expm1(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn lane_penalty_is_the_scalar_penalty_bitwise() {
+        let limits = [
+            PositionLimit {
+                lower: -3.0,
+                upper: 3.0,
+            },
+            PositionLimit {
+                lower: -1.0,
+                upper: 2.5,
+            },
+            PositionLimit {
+                lower: 0.0,
+                upper: 0.5,
+            },
+        ];
+        let mut u = 0.61f64;
+        for n in 0..=MEASURE_LANES {
+            for _ in 0..200 {
+                let stride = MEASURE_LANES;
+                let mut q = [0.0; 3 * MEASURE_LANES];
+                for (i, x) in q.iter_mut().enumerate() {
+                    u = (u * 3.7 + 0.31).fract();
+                    let l = limits[i / stride];
+                    // Mostly inside, some at or beyond a limit.
+                    *x = l.lower + (l.upper - l.lower) * (1.2 * u - 0.1);
+                }
+                let mut out = [f64::NAN; MEASURE_LANES];
+                joint_limit_penalty_lanes(&q, stride, &limits, 100.0, &mut out[..n]);
+                for l in 0..n {
+                    let ql = [q[l], q[stride + l], q[2 * stride + l]];
+                    let want = joint_limit_penalty(&ql, &limits, 100.0);
+                    assert_eq!(out[l].to_bits(), want.to_bits(), "lane {l} of {n}: {ql:?}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -306,12 +306,13 @@ impl<'a> Worker<'a> {
                     // on store forwarding; this loop was half of the time outside the kernels.
                     for (lane, sig) in lane_sigma[..n].iter_mut().enumerate() {
                         b.ws.lane_singular_values(lane, &mut sig[..m]);
-                        let kl = first + lane;
-                        for (k, p) in pos[..n_pos].iter_mut().enumerate() {
-                            *p = bd.joint_positions[k * BATCH_LANES + kl];
-                        }
-                        penalty[lane] = self.analyzer.penalty_at(&pos[..n_pos]);
                     }
+                    self.analyzer.penalty_lanes(
+                        &bd.joint_positions[first..],
+                        BATCH_LANES,
+                        n_pos,
+                        &mut penalty[..n],
+                    );
                     self.analyzer.serial_summaries_lanes(
                         b.ws.singular_values(),
                         svd_lanes,
