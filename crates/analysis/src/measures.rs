@@ -269,8 +269,9 @@ pub fn joint_limit_penalty_lanes(
 /// within 2 ulp of libm's `exp_m1` (tested). Below `−40`, `eˣ < 2⁻⁵⁷` and the result is 1.
 #[inline(always)]
 pub(crate) fn neg_expm1(x: f64) -> f64 {
-    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1; // ln 2 to 33 bits: n·LN2_HI is exact
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    // fdlibm's split of ln 2: LN2_HI has 32 significant bits, so n·LN2_HI is exact.
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
     const ROUND: f64 = 6_755_399_441_055_744.0; // 1.5·2⁵²: adding it rounds to an integer
     let x = if x < -40.0 { -40.0 } else { x };
     let t = x * std::f64::consts::LOG2_E + ROUND;
