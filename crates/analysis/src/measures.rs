@@ -339,7 +339,7 @@ mod tests {
     #[test]
     fn neg_expm1_is_within_two_ulp_of_libm() {
         let ulp = |x: f64| (f64::from_bits(x.abs().to_bits() + 1) - x.abs()).max(f64::MIN_POSITIVE);
-        let mut check = |x: f64| {
+        let check = |x: f64| {
             let (got, want) = (neg_expm1(x), -x.exp_m1());
             let err = (got - want).abs() / ulp(want);
             assert!(
@@ -348,7 +348,17 @@ mod tests {
             );
         };
         for x in [
-            0.0, -0.0, -1e-300, -1e-20, -1e-8, -0.25, -0.3465, -0.35, -0.6931, -1.0, -40.0,
+            0.0,
+            -0.0,
+            -1e-300,
+            -1e-20,
+            -1e-8,
+            -0.25,
+            -0.3465,
+            -0.35,
+            -std::f64::consts::LN_2,
+            -1.0,
+            -40.0,
         ] {
             check(x);
         }
