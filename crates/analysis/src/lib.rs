@@ -739,6 +739,15 @@ impl Analyzer {
         self.structure == Structure::Serial && !self.settings.axes && self.force_w.is_none()
     }
 
+    /// Whether the serial fast path's matrix M is J_T itself (all six rows in order, no
+    /// weights, no padding): then [`Self::write_serial_matrix_lanes`] is a plain copy of a
+    /// structure-of-arrays J_T, and a batch kernel may read J_T in place.
+    pub fn serial_matrix_is_jt(&self) -> bool {
+        self.unit_serial
+            && self.settings.task.rows.iter().copied().eq(0..6)
+            && self.serial_matrix_cols() == self.n
+    }
+
     /// Columns of the serial fast path's matrix M = J_T W_v (padded to at least m).
     pub fn serial_matrix_cols(&self) -> usize {
         self.n.max(self.task_dim())

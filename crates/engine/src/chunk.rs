@@ -240,6 +240,8 @@ impl<'a> Worker<'a> {
         // Placeholders, overwritten lane by lane.
         let mut sums = [self.analyzer.serial_summary(&[1.0; 6][..m], 1.0); BatchJacobi::MAX_LANES];
         let mut pos = [0.0; LOCKSTEP_MAX_LIMITS];
+        let jt_in_place = self.analyzer.serial_matrix_is_jt()
+            && bd.jt.len() == m * BATCH_LANES * self.analyzer.serial_matrix_cols();
         let mut i = 0;
         while i < count {
             // Gather up to BATCH_LANES valid configurations.
@@ -292,15 +294,21 @@ impl<'a> Worker<'a> {
             let mut first = 0;
             while first < filled {
                 let n = svd_lanes.min(filled - first);
-                self.analyzer.write_serial_matrix_lanes(
-                    &bd.jt,
-                    BATCH_LANES,
-                    first,
-                    n,
-                    b.ws.input_mut(),
-                    svd_lanes,
-                );
-                if b.ws.run(n).is_ok() {
+                // A full batch whose M is J_T in the kernel's own layout: decomposed in place.
+                let ran = if n == BATCH_LANES && svd_lanes == BATCH_LANES && jt_in_place {
+                    b.ws.run_from(&bd.jt)
+                } else {
+                    self.analyzer.write_serial_matrix_lanes(
+                        &bd.jt,
+                        BATCH_LANES,
+                        first,
+                        n,
+                        b.ws.input_mut(),
+                        svd_lanes,
+                    );
+                    b.ws.run(n)
+                };
+                if ran.is_ok() {
                     // Transpose every lane's σ first, then read them: reading one lane's
                     // values (with wider loads) right after storing them one by one stalls
                     // on store forwarding; this loop was half of the time outside the kernels.

@@ -306,13 +306,27 @@ impl BatchWorkspace {
                 }
             }
         }
+        self.run_on(None)
+    }
+
+    /// [`BatchWorkspace::run`] on all lanes of `input` (laid out as
+    /// [`BatchWorkspace::input_mut`]) instead of the workspace's own input buffer: for callers
+    /// that already hold the matrices in this layout (lockstep kinematics), no copy.
+    pub fn run_from(&mut self, input: &[f64]) -> Result<usize, SvdError> {
+        if input.len() != self.input.len() {
+            return Err(SvdError::Shape("input must hold m · n · lanes values"));
+        }
+        self.run_on(Some(input))
+    }
+
+    fn run_on(&mut self, input: Option<&[f64]>) -> Result<usize, SvdError> {
         let io = Io {
             plan: &self.plan,
             pairs: &self.pairs,
             tall: self.tall,
             m: self.m,
             n: self.n,
-            input: &self.input,
+            input: input.unwrap_or(&self.input),
             s: &mut self.s,
             u: &mut self.u,
         };
