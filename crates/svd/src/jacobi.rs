@@ -48,6 +48,7 @@ pub(crate) fn plan(m: usize, n: usize, u: Vectors, v: Vectors) -> (Plan, bool) {
         q,
         want_rb: rb_kind != Vectors::None,
         lb_cols,
+        quadratic_stop: true,
     };
     (plan, tall)
 }

@@ -25,10 +25,10 @@
 
 use crate::lanes::Lane;
 
-/// Sweep limit. Random 6 × 6 inputs take 5–6 sweeps including the final check sweep (5.1 on
-/// average per matrix; the maximum over 8 lanes averages 5.64 for Gaussian 6 × 6 and 5.76 for
-/// 6 × 7 inputs, measured with the single-precision big-angle rotations); hitting the limit
-/// means non-convergence (an error).
+/// Sweep limit. The maximum over 8 lanes averages 5.00 sweeps for Gaussian 6 × 6 and 6 × 7
+/// inputs and 4.27 for UR5 task Jacobians (`svd_quick`; 5.64, 5.76 and 5.02 before the
+/// quadratic stop, [`FINE`], skipped most checking sweeps); hitting the limit means
+/// non-convergence (an error).
 pub(crate) const MAX_SWEEPS: usize = 40;
 
 /// Widest lane type (AVX-512: 8 × f64).
@@ -48,6 +48,10 @@ pub(crate) struct Plan {
     pub want_rb: bool,
     /// Columns of the left factor `Πᵀ Q [V_W ⊕ I]` to compute: 0, `q` (thin) or `p` (full).
     pub lb_cols: usize,
+    /// Stop after a sweep whose rotations were all tiny (see [`FINE`]) instead of confirming
+    /// with one more sweep that rotates nothing. The same bits either way (tested); off only
+    /// in that test.
+    pub quadratic_stop: bool,
 }
 
 impl Plan {
@@ -464,22 +468,24 @@ pub(crate) fn run<V: Lane, D: Dims>(
     while sweeps < MAX_SWEEPS {
         sweeps += 1;
         let mut rotated = V::mask_none();
+        let mut fine = plan.quadratic_stop;
         for round in pairs.chunks(per_round) {
             for group in round.chunks(GROUP) {
-                let r = match group.len() {
-                    1 => ctx.step::<1>(buf.w, buf.vw, group),
-                    2 => ctx.step::<2>(buf.w, buf.vw, group),
-                    3 => ctx.step::<3>(buf.w, buf.vw, group),
-                    4 => ctx.step::<4>(buf.w, buf.vw, group),
-                    5 => ctx.step::<5>(buf.w, buf.vw, group),
-                    6 => ctx.step::<6>(buf.w, buf.vw, group),
-                    7 => ctx.step::<7>(buf.w, buf.vw, group),
-                    _ => ctx.step::<8>(buf.w, buf.vw, group),
+                let (r, f) = match group.len() {
+                    1 => ctx.step::<1>(buf.w, buf.vw, group, fine),
+                    2 => ctx.step::<2>(buf.w, buf.vw, group, fine),
+                    3 => ctx.step::<3>(buf.w, buf.vw, group, fine),
+                    4 => ctx.step::<4>(buf.w, buf.vw, group, fine),
+                    5 => ctx.step::<5>(buf.w, buf.vw, group, fine),
+                    6 => ctx.step::<6>(buf.w, buf.vw, group, fine),
+                    7 => ctx.step::<7>(buf.w, buf.vw, group, fine),
+                    _ => ctx.step::<8>(buf.w, buf.vw, group, fine),
                 };
                 rotated = V::mask_or(rotated, r);
+                fine &= f;
             }
         }
-        if !V::any(rotated) {
+        if !V::any(rotated) || fine {
             converged = true;
             break;
         }
@@ -631,6 +637,17 @@ struct SweepCtx<V> {
     accumulate: bool,
 }
 
+/// A sweep whose every rotation (every pair, every lane) had `|γ| ≤ FINE·√(αβ)` and sine
+/// `|s| ≤ 2·FINE` is the last one that rotates: a later rotation of columns `(i, k)` changes
+/// another pair's `γ_ij` by `s·γ_kj`, which relative to `√(α_i α_j)` is at most
+/// `|s|·√(max(α_i, α_k)/min(α_i, α_k))·FINE ≤ 2√2·FINE²` (for column norms apart by more
+/// than √2, |s| ≈ |t| ≤ |γ_ik|/|α_k − α_i| gives the bound; closer ones have |s| ≤ 2·FINE), and
+/// each pair meets at most `2(q − 2)` later rotations in a sweep: `2(q − 2)·2√2·FINE² <
+/// 0.36·q·ε`, under the stopping threshold `q·ε` with room for rounding. So the checking
+/// sweep, which would rotate nothing, is skipped (Drmač's `dgesvj` stops on a test of the same
+/// kind).
+const FINE: f64 = 1.0 / (1u64 << 28) as f64;
+
 /// Below this `|u| = |2γ/τ|` the rotation comes from a short series (one division, no square root).
 const SMALL_ANGLE: f64 = 1.0 / 16.0;
 
@@ -661,9 +678,16 @@ fn horner<V: Lane, const N: usize>(x: V, coef: &[f64; N]) -> V {
 
 impl<V: Lane> SweepCtx<V> {
     /// One group of `G` disjoint pairs: dots, stopping test, rotation parameters, updates.
-    /// Returns the lanes that rotated.
+    /// Returns the lanes that rotated and, if `fine` (every rotation of the sweep so far was
+    /// tiny in every lane), whether this group's were too (see [`FINE`]).
     #[inline(always)]
-    fn step<const G: usize>(&self, w: &mut [V], vw: &mut [V], group: &[[u32; 2]]) -> V::Mask {
+    fn step<const G: usize>(
+        &self,
+        w: &mut [V],
+        vw: &mut [V],
+        group: &[[u32; 2]],
+        mut fine: bool,
+    ) -> (V::Mask, bool) {
         let q = self.q;
         let zero = V::splat(0.0);
         let one = V::splat(1.0);
@@ -694,7 +718,7 @@ impl<V: Lane> SweepCtx<V> {
             rotated = V::mask_or(rotated, m);
         }
         if !V::any(rotated) {
-            return rotated;
+            return (rotated, fine);
         }
         // Rotation zeroing the (i, j) entry of the Gram matrix: t = tan θ is the smaller root
         // of t² + 2ζt − 1 = 0, ζ = τ/(2γ), τ = β − α; with u = 2γ/τ, t = u/(1 + √(1 + u²)).
@@ -731,6 +755,12 @@ impl<V: Lane> SweepCtx<V> {
             // |γ| > q·ε·√(αβ); either way (2γ)² stays far above the single-precision underflow
             // threshold, and d, e, h are normal.
             let big = V::mask_andnot(m, small);
+            if fine {
+                // Tiny: |γ| ≤ FINE·√(αβ) and |s| ≤ 2·FINE (big angles never are).
+                let f2 = V::splat(FINE * FINE);
+                let coarse = V::mask_or((g * g).gt(f2 * a * b), (s * s).gt(V::splat(4.0) * f2));
+                fine = !V::any(V::mask_or(big, V::mask_and(small, coarse)));
+            }
             if V::any(big) {
                 let sc = a.max(b).pow2_recip();
                 let (c0, s0) = V::rot_f32(tau * sc, g2 * sc);
@@ -753,7 +783,7 @@ impl<V: Lane> SweepCtx<V> {
                 rotate(vw, q, i, j, c, s);
             }
         }
-        rotated
+        (rotated, fine)
     }
 }
 
@@ -840,6 +870,51 @@ fn complete_basis<V: Lane>(u: &mut [V], s: &[V], tmp: &mut [V], q: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::harness::{Family, Rng};
+    use crate::Vectors;
+
+    /// Singular values from the `f64` kernel with or without the quadratic stop, and sweeps.
+    fn kernel_sigma(a: &faer::Mat<f64>, quadratic_stop: bool) -> (Vec<u64>, usize) {
+        let (m, n) = a.shape();
+        let (mut plan, tall) = crate::jacobi::plan(m, n, Vectors::None, Vectors::None);
+        plan.quadratic_stop = quadratic_stop;
+        let mut arena = vec![0.0; plan.arena_len()];
+        let mut pairs = vec![[0u32; 2]; plan.pair_count()];
+        round_robin(plan.q, &mut pairs);
+        let mut buf = Buffers::new(&plan, &mut arena);
+        let p = plan.p;
+        for c in 0..plan.q {
+            for r in 0..p {
+                buf.b[c * p + r] = if tall { a[(r, c)] } else { a[(c, r)] };
+            }
+        }
+        let sweeps = run::<f64, Dyn>(Dyn(p, plan.q), &plan, &pairs, &mut buf).unwrap();
+        (buf.s.iter().map(|x| x.to_bits()).collect(), sweeps)
+    }
+
+    #[test]
+    fn quadratic_stop_gives_the_same_bits_without_the_checking_sweep() {
+        let mut rng = Rng::new(0x0DD5);
+        let (mut all_saved, mut all_total) = (0, 0);
+        for family in Family::GENERATED {
+            let (mut saved, mut total) = (0, 0);
+            for (m, n) in [(3, 3), (6, 6), (6, 7), (7, 6), (3, 6), (6, 12), (12, 12)] {
+                for _ in 0..150 {
+                    let a = family.generate(&mut rng, m, n);
+                    let (s1, k1) = kernel_sigma(&a, true);
+                    let (s0, k0) = kernel_sigma(&a, false);
+                    assert_eq!(s1, s0, "{} {m}x{n}: {a:?}", family.name());
+                    assert!(k1 <= k0);
+                    saved += k0 - k1;
+                    total += 1;
+                }
+            }
+            eprintln!(
+                "{}: {saved} sweeps saved over {total} matrices",
+                family.name()
+            );
+        }
+    }
 
     #[test]
     fn round_robin_covers_every_pair_once_in_disjoint_rounds() {
