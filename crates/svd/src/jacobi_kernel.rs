@@ -913,7 +913,11 @@ mod tests {
                 "{}: {saved} sweeps saved over {total} matrices",
                 family.name()
             );
+            all_saved += saved;
+            all_total += total;
         }
+        // One lane alone ends a sweep sooner for about a third of these (34% when written).
+        assert!(4 * all_saved > all_total, "{all_saved} of {all_total}");
     }
 
     #[test]
