@@ -242,12 +242,19 @@ impl<'a> Worker<'a> {
         let mut pos = [0.0; LOCKSTEP_MAX_LIMITS];
         let jt_in_place = self.analyzer.serial_matrix_is_jt()
             && bd.jt.len() == m * BATCH_LANES * self.analyzer.serial_matrix_cols();
+        // Usually every configuration is valid; then one pass checks the whole chunk.
+        let all_valid = kin.check_all(&buf.q[..count * dq], dq);
         let mut i = 0;
         while i < count {
             // Gather up to BATCH_LANES valid configurations.
             let mut filled = 0;
             while filled < BATCH_LANES && i < count {
-                match kin.check(&buf.q[i * dq..(i + 1) * dq]) {
+                let valid = if all_valid {
+                    Ok(())
+                } else {
+                    kin.check(&buf.q[i * dq..(i + 1) * dq])
+                };
+                match valid {
                     Ok(()) => {
                         slot[filled] = i;
                         filled += 1;

@@ -45,6 +45,11 @@ impl BatchData {
 pub trait BatchKinematics: Send + Sync {
     /// The validity check `Mechanism::compute` performs (same errors), without computing.
     fn check(&self, q: &[f64]) -> Result<(), ConfigError>;
+    /// Whether every configuration of `qs` (rows of `dim` values, back to back) passes
+    /// [`BatchKinematics::check`]: one pass over a whole chunk instead of a call per row.
+    fn check_all(&self, qs: &[f64], dim: usize) -> bool {
+        dim > 0 && qs.chunks(dim).all(|q| self.check(q).is_ok())
+    }
     fn new_batch_data(&self) -> BatchData;
     /// Evaluate `qs.len() ≤ BATCH_LANES` configurations that passed `check`; lane l ← qs[l].
     /// Lanes ≥ qs.len() hold unspecified (finite) values. Must not allocate.

@@ -627,6 +627,12 @@ impl BatchKinematics for SerialMechanism {
     fn check(&self, q: &[f64]) -> Result<(), ConfigError> {
         check_config(q, &self.columns)
     }
+    fn check_all(&self, qs: &[f64], dim: usize) -> bool {
+        // `check_config` is arity plus finiteness; the finiteness of a whole chunk vectorises.
+        dim == self.columns.len()
+            && qs.len().is_multiple_of(dim)
+            && qs.iter().all(|x| x.is_finite())
+    }
     fn new_batch_data(&self) -> BatchData {
         BatchData::new(self.chain.dof(), self.limited.len())
     }

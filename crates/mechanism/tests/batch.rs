@@ -408,3 +408,30 @@ fn urdf_chain_with_non_z_axes_matches_compute_bit_for_bit() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn check_all_agrees_with_checking_each_row() {
+    use wsmap_mechanism::BatchKinematics;
+    let arm = robot("ur5.toml");
+    let n = arm.config_columns().len();
+    let mut rng = Rng(0x5eed_c4ec_0000_0041);
+    for bad in [
+        None,
+        Some(f64::NAN),
+        Some(f64::INFINITY),
+        Some(f64::NEG_INFINITY),
+    ] {
+        let mut flat: Vec<f64> = configs(&mut rng, n, 37).concat();
+        if let Some(v) = bad {
+            let at = ((rng.next() + 1.0) * 0.5 * (flat.len() - 1) as f64) as usize;
+            flat[at] = v;
+        }
+        let each = flat.chunks(n).all(|q| arm.check(q).is_ok());
+        assert_eq!(arm.check_all(&flat, n), each, "{bad:?}");
+        assert_eq!(each, bad.is_none());
+    }
+    // Rows of the wrong length never pass.
+    let flat = vec![0.1; 4 * (n + 1)];
+    assert!(!arm.check_all(&flat, n + 1));
+    assert!(!arm.check_all(&flat[..3 * n + 1], n));
+}
