@@ -85,6 +85,46 @@ impl Measures {
     }
 }
 
+/// Runs `$body` (a call of an `#[inline(always)]` function) compiled for AVX-512 or AVX2 where
+/// the CPU has them, else for the baseline: the lane loops then take 8 or 4 lanes per
+/// instruction instead of SSE2's 2. (Tried on `Measures::from_sigma_lanes` too: slower there,
+/// its row copies then stall on store forwarding.) Plain IEEE operations only (Rust contracts nothing into
+/// FMAs), so every variant gives the same bits.
+macro_rules! with_wide_vectors {
+    ($body:expr) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[target_feature(enable = "avx512f")]
+            fn avx512(f: impl FnOnce()) {
+                f()
+            }
+            #[target_feature(enable = "avx2")]
+            fn avx2(f: impl FnOnce()) {
+                f()
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU has AVX-512F (checked just above).
+                return unsafe {
+                    avx512(
+                        #[inline(always)]
+                        || $body,
+                    )
+                };
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                return unsafe {
+                    avx2(
+                        #[inline(always)]
+                        || $body,
+                    )
+                };
+            }
+        }
+        $body
+    }};
+}
+
 /// Lanes of [`Measures::from_sigma_lanes`].
 pub const MEASURE_LANES: usize = 8;
 
@@ -234,6 +274,11 @@ pub fn joint_limit_penalty_lanes(
     k: f64,
     out: &mut [f64],
 ) {
+    with_wide_vectors!(penalty_lanes_body(q, stride, limits, k, out))
+}
+
+#[inline(always)]
+fn penalty_lanes_body(q: &[f64], stride: usize, limits: &[PositionLimit], k: f64, out: &mut [f64]) {
     const L: usize = MEASURE_LANES;
     let n = out.len();
     assert!(n <= L && (limits.is_empty() || q.len() >= (limits.len() - 1) * stride + n));
@@ -244,7 +289,12 @@ pub fn joint_limit_penalty_lanes(
     let (mut prod, mut dead) = ([1.0; L], [false; L]);
     for (i, l) in limits.iter().enumerate() {
         let mut x = [0.5 * (l.lower + l.upper); L];
-        x[..n].copy_from_slice(&q[i * stride..i * stride + n]);
+        if n == L {
+            // Whole rows: a fixed-size copy (a runtime-length one stalls the vector loads).
+            x.copy_from_slice(&q[i * stride..i * stride + L]);
+        } else {
+            x[..n].copy_from_slice(&q[i * stride..i * stride + n]);
+        }
         let range2 = (l.upper - l.lower) * (l.upper - l.lower);
         for j in 0..L {
             let f = (x[j] - l.lower) * (l.upper - x[j]) / range2;
