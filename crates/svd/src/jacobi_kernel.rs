@@ -11,7 +11,8 @@
 //!    factor of a column-pivoted QR Jacobi needs fewer sweeps, and the relative accuracy for
 //!    column-scaled inputs carries over): rotate columns `(i, j)` while
 //!    `|wᵢᵀwⱼ| > tol‖wᵢ‖‖wⱼ‖` (Demmel & Veselić), pairs in round-robin order so each round is
-//!    `⌊q/2⌋` independent rotations;
+//!    `⌊q/2⌋` independent rotations, until a sweep rotates nothing or all its rotations were
+//!    tiny ([`FINE`]: then the next one would rotate nothing);
 //! 4. `σ = ‖wᵢ‖`, sorted descending.
 //!
 //! With `W V_W = U_W Σ`: `B = (Πᵀ Q V_W) Σ (P U_W)ᵀ`. The right factor `P U_W` (called `rb`)
