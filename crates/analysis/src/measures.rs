@@ -348,7 +348,7 @@ pub(crate) fn neg_expm1(x: f64) -> f64 {
     }
     let em1 = r * q;
     // 2ⁿ from the integer in t's low bits (n ∈ [−58, 0]).
-    let pow2n = f64::from_bits((t.to_bits().wrapping_sub(ROUND.to_bits()) + 1023) << 52);
+    let pow2n = f64::from_bits(t.to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(1023) << 52);
     (1.0 - pow2n) - pow2n * em1
 }
 

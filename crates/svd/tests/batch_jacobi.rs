@@ -162,6 +162,32 @@ fn soa_input_and_output_layout() {
 }
 
 #[test]
+fn run_from_reads_an_outside_buffer_like_its_own_input() {
+    let mut rng = Rng::new(0x0F0F);
+    for bj in isas() {
+        for (m, n) in [(6, 6), (3, 6), (6, 7)] {
+            let mut ws = bj.workspace(m, n, false).unwrap();
+            let lanes = ws.lanes();
+            let outside: Vec<f64> = (0..m * n * lanes).map(|_| rng.normal()).collect();
+            ws.input_mut().copy_from_slice(&outside);
+            ws.run(lanes).unwrap();
+            let own = ws.singular_values().to_vec();
+            ws.input_mut().fill(0.0);
+            ws.run_from(&outside).unwrap();
+            assert_eq!(ws.singular_values(), &own[..], "{:?} {m}x{n}", bj.isa());
+            assert!(
+                ws.input_mut().iter().all(|&x| x == 0.0),
+                "own input untouched"
+            );
+            assert!(matches!(
+                ws.run_from(&outside[1..]),
+                Err(SvdError::Shape(_))
+            ));
+        }
+    }
+}
+
+#[test]
 fn errors() {
     let bj = BatchJacobi::new();
     assert!(matches!(bj.workspace(7, 3, false), Err(SvdError::Shape(_))));
