@@ -87,9 +87,9 @@ impl Measures {
 
 /// Runs `$body` (a call of an `#[inline(always)]` function) compiled for AVX-512 or AVX2 where
 /// the CPU has them, else for the baseline: the lane loops then take 8 or 4 lanes per
-/// instruction instead of SSE2's 2. (Tried on `Measures::from_sigma_lanes` too: slower there,
-/// its row copies then stall on store forwarding.) Plain IEEE operations only (Rust contracts nothing into
-/// FMAs), so every variant gives the same bits.
+/// instruction instead of SSE2's 2. Plain IEEE operations only (Rust contracts nothing into
+/// FMAs), so every variant gives the same bits. (Tried on `Measures::from_sigma_lanes` too:
+/// slower there, its row copies then stall on store forwarding.)
 macro_rules! with_wide_vectors {
     ($body:expr) => {{
         #[cfg(target_arch = "x86_64")]
