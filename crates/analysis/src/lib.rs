@@ -19,7 +19,9 @@ mod measures;
 mod task;
 mod workspace;
 
-pub use measures::{joint_limit_penalty, joint_limit_penalty_lanes, Measures, MEASURE_LANES};
+pub use measures::{
+    joint_limit_penalty, joint_limit_penalty_lanes, MeasureLanes, Measures, MEASURE_LANES,
+};
 pub use task::{TaskSelection, ROW_NAMES};
 pub use workspace::Workspace;
 
@@ -192,6 +194,31 @@ pub struct Summary {
     pub singular: bool,
     pub singularity: Option<Singularity>,
     pub measures: Measures,
+}
+
+/// The [`Summary`] of up to [`MEASURE_LANES`] serial-arm configurations (case 1, stable),
+/// field by field: [`Analyzer::serial_lanes`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SummaryLanes {
+    pub measures: MeasureLanes,
+    pub manipulable: [bool; MEASURE_LANES],
+    pub rank: [u8; MEASURE_LANES],
+}
+
+impl SummaryLanes {
+    /// Lane `l` as one [`Summary`].
+    pub fn lane(&self, l: usize) -> Summary {
+        let manipulable = self.manipulable[l];
+        Summary {
+            case: Case::One,
+            rank: self.rank[l] as usize,
+            stable: true,
+            manipulable,
+            singular: !manipulable,
+            singularity: (!manipulable).then_some(Singularity::I),
+            measures: self.measures.lane(l),
+        }
+    }
 }
 
 impl Evaluation {
@@ -902,33 +929,18 @@ impl Analyzer {
 
     /// [`Self::serial_summary`] for up to [`MEASURE_LANES`] configurations from
     /// structure-of-arrays singular values (`σ_i` of lane `l` at `s[i·stride + l]`): lanes
-    /// `0..out.len()`, the same values (measures vectorised across lanes).
-    pub fn serial_summaries_lanes(
-        &self,
-        s: &[f64],
-        stride: usize,
-        penalty: &[f64],
-        out: &mut [Summary],
-    ) {
+    /// `0..n` of `out`, the same values (measures vectorised across lanes). A serial arm is
+    /// always case 1, stable; only its rank varies.
+    pub fn serial_lanes(&self, s: &[f64], stride: usize, penalty: &[f64], out: &mut SummaryLanes) {
         let m = self.task_dim();
-        let n = out.len();
-        let mut measures = [Measures::default(); MEASURE_LANES];
-        Measures::from_sigma_lanes(s, stride, m, penalty, &mut measures[..n]);
+        let n = penalty.len();
+        Measures::from_sigma_lanes(s, stride, m, n, penalty, &mut out.measures);
         let tol = self.settings.tolerances.singular;
-        for (l, (o, me)) in out.iter_mut().zip(measures).enumerate() {
+        measures::rank_lanes(s, stride, m, n, tol, &mut out.rank);
+        for (l, manipulable) in out.manipulable[..n].iter_mut().enumerate() {
             let smax = if m > 0 { s[l] } else { 0.0 };
-            let nonzero = (0..m).filter(|&i| s[i * stride + l] > tol * smax).count();
             // `classify` for case 1 without unbounded directions.
-            let manipulable = nonzero == m && (smax > 0.0 || m == 0);
-            *o = Summary {
-                case: Case::One,
-                rank: nonzero,
-                stable: true,
-                manipulable,
-                singular: !manipulable,
-                singularity: (!manipulable).then_some(Singularity::I),
-                measures: me,
-            };
+            *manipulable = out.rank[l] as usize == m && (smax > 0.0 || m == 0);
         }
     }
 

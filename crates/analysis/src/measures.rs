@@ -88,8 +88,9 @@ impl Measures {
 /// Runs `$body` (a call of an `#[inline(always)]` function) compiled for AVX-512 or AVX2 where
 /// the CPU has them, else for the baseline: the lane loops then take 8 or 4 lanes per
 /// instruction instead of SSE2's 2. Plain IEEE operations only (Rust contracts nothing into
-/// FMAs), so every variant gives the same bits. (Tried on `Measures::from_sigma_lanes` too:
-/// slower there, its row copies then stall on store forwarding.)
+/// FMAs), so every variant gives the same bits. (`Measures::from_sigma_lanes` gained from it
+/// only once its output became structure-of-arrays: writing one `Measures` per lane had
+/// stalled on store forwarding.)
 macro_rules! with_wide_vectors {
     ($body:expr) => {{
         #[cfg(target_arch = "x86_64")]
@@ -128,106 +129,191 @@ macro_rules! with_wide_vectors {
 /// Lanes of [`Measures::from_sigma_lanes`].
 pub const MEASURE_LANES: usize = 8;
 
+/// [`Measures`] of up to [`MEASURE_LANES`] configurations, one array per field (structure of
+/// arrays): what a chunk's measure columns take with a few whole-array copies.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MeasureLanes {
+    pub yoshikawa: [f64; MEASURE_LANES],
+    pub condition: [f64; MEASURE_LANES],
+    pub inv_condition: [f64; MEASURE_LANES],
+    pub sigma_min: [f64; MEASURE_LANES],
+    pub sigma_max: [f64; MEASURE_LANES],
+    pub isotropy: [f64; MEASURE_LANES],
+    pub penalty: [f64; MEASURE_LANES],
+    pub penalized: [f64; MEASURE_LANES],
+}
+
+impl MeasureLanes {
+    /// Lane `l` as one [`Measures`].
+    pub fn lane(&self, l: usize) -> Measures {
+        Measures {
+            yoshikawa: self.yoshikawa[l],
+            condition: self.condition[l],
+            inv_condition: self.inv_condition[l],
+            sigma_min: self.sigma_min[l],
+            sigma_max: self.sigma_max[l],
+            isotropy: self.isotropy[l],
+            penalty: self.penalty[l],
+            penalized: self.penalized[l],
+        }
+    }
+
+    fn set_lane(&mut self, l: usize, m: &Measures) {
+        self.yoshikawa[l] = m.yoshikawa;
+        self.condition[l] = m.condition;
+        self.inv_condition[l] = m.inv_condition;
+        self.sigma_min[l] = m.sigma_min;
+        self.sigma_max[l] = m.sigma_max;
+        self.isotropy[l] = m.isotropy;
+        self.penalty[l] = m.penalty;
+        self.penalized[l] = m.penalized;
+    }
+}
+
 impl Measures {
     /// [`Measures::from_sigma`] for up to [`MEASURE_LANES`] configurations at once, from
     /// structure-of-arrays singular values (`σ_i` of lane `l` at `s[i·stride + l]`, `m` per
-    /// lane, descending): lanes `0..out.len()`. The same operations per lane in the same order,
-    /// written as loops across lanes so they vectorise (divisions, square roots and the cube
-    /// root become a few vector instructions per batch), so the same bits; lanes off the
-    /// common path (a zero or infinite σ, a product that underflows, a dimension without a
-    /// root shortcut) are recomputed by [`Measures::from_sigma`].
-    #[inline]
+    /// lane, descending): lanes `0..n` of `out` (the others get unspecified values). The same
+    /// operations per lane in the same order, written as loops across lanes so they vectorise
+    /// (divisions, square roots and the cube root become a few vector instructions per batch),
+    /// so the same bits; lanes off the common path (a zero or infinite σ, a product that
+    /// underflows, a dimension without a root shortcut) are recomputed by
+    /// [`Measures::from_sigma`].
     pub fn from_sigma_lanes(
         s: &[f64],
         stride: usize,
         m: usize,
+        n: usize,
         penalty: &[f64],
-        out: &mut [Measures],
+        out: &mut MeasureLanes,
     ) {
-        const L: usize = MEASURE_LANES;
-        let n = out.len();
-        assert!(n <= L && penalty.len() >= n && (m == 0 || s.len() >= (m - 1) * stride + n));
-        if m == 0 || !matches!(m, 1 | 2 | 3 | 4 | 6) {
-            let mut col = [0.0; 64];
-            for (l, o) in out.iter_mut().enumerate() {
-                for (i, c) in col[..m].iter_mut().enumerate() {
-                    *c = s[i * stride + l];
-                }
-                *o = Measures::from_sigma(&col[..m], penalty[l]);
-            }
-            return;
+        assert!(
+            n <= MEASURE_LANES && penalty.len() >= n && (m == 0 || s.len() >= (m - 1) * stride + n)
+        );
+        with_wide_vectors!(from_sigma_lanes_body(s, stride, m, n, penalty, out))
+    }
+}
+
+/// The body of [`Measures::from_sigma_lanes`] (inlined into its instruction-set variants).
+#[inline(always)]
+fn from_sigma_lanes_body(
+    s: &[f64],
+    stride: usize,
+    m: usize,
+    n: usize,
+    penalty: &[f64],
+    out: &mut MeasureLanes,
+) {
+    const L: usize = MEASURE_LANES;
+    let column = |l: usize, col: &mut [f64]| {
+        for (i, c) in col.iter_mut().enumerate() {
+            *c = s[i * stride + l];
         }
-        let lane = |i: usize| -> [f64; L] {
-            let mut v = [1.0; L];
-            let row = &s[i * stride..];
-            if row.len() >= L {
-                // Whole rows (lanes ≥ n are ignored): a fixed-size copy, not a memmove call.
-                v.copy_from_slice(&row[..L]);
-            } else {
-                v[..n].copy_from_slice(&row[..n]);
-            }
-            v
-        };
-        let (smax, smin) = (lane(0), lane(m - 1));
-        let (mut w, mut sum) = ([1.0; L], [0.0; L]);
-        for i in 0..m {
-            let x = lane(i);
-            for l in 0..L {
-                w[l] *= x[l];
-                sum[l] += x[l];
-            }
+    };
+    if m == 0 || !matches!(m, 1 | 2 | 3 | 4 | 6) {
+        let mut col = [0.0; 64];
+        for (l, &pen) in penalty[..n].iter().enumerate() {
+            column(l, &mut col[..m]);
+            out.set_lane(l, &Measures::from_sigma(&col[..m], pen));
         }
-        let mut inv = [0.0; L];
+        return;
+    }
+    let lane = |i: usize| -> [f64; L] {
+        let mut v = [1.0; L];
+        let row = &s[i * stride..];
+        if row.len() >= L {
+            // Whole rows (lanes ≥ n are ignored): a fixed-size copy, not a memmove call.
+            v.copy_from_slice(&row[..L]);
+        } else {
+            v[..n].copy_from_slice(&row[..n]);
+        }
+        v
+    };
+    let (smax, smin) = (lane(0), lane(m - 1));
+    let (mut w, mut sum) = ([1.0; L], [0.0; L]);
+    for i in 0..m {
+        let x = lane(i);
         for l in 0..L {
-            inv[l] = 1.0 / (sum[l] / m as f64);
-        }
-        let mut p = [1.0; L];
-        for i in 0..m {
-            let x = lane(i);
-            for l in 0..L {
-                p[l] *= x[l] * inv[l];
-            }
-        }
-        let mut iso = [0.0; L];
-        for l in 0..L {
-            // Out-of-domain lanes are recomputed below; keep the root's input in range.
-            let q = if p[l] >= f64::MIN_POSITIVE { p[l] } else { 1.0 };
-            iso[l] = match m {
-                1 => q,
-                2 => q.sqrt(),
-                3 => cbrt_normal(q),
-                4 => q.sqrt().sqrt(),
-                _ => cbrt_normal(q.sqrt()),
-            }
-            .min(1.0);
-        }
-        for (l, o) in out.iter_mut().enumerate() {
-            let common = smin[l] > 0.0 && smax[l].is_finite() && p[l] >= f64::MIN_POSITIVE;
-            if !common {
-                let mut col = [0.0; 6];
-                for (i, c) in col[..m].iter_mut().enumerate() {
-                    *c = s[i * stride + l];
-                }
-                *o = Measures::from_sigma(&col[..m], penalty[l]);
-                continue;
-            }
-            let inv_condition = smin[l] / smax[l];
-            *o = Measures {
-                yoshikawa: w[l],
-                condition: smax[l] / smin[l],
-                inv_condition,
-                sigma_min: smin[l],
-                sigma_max: smax[l],
-                isotropy: iso[l],
-                penalty: penalty[l],
-                penalized: if penalty[l] == 0.0 {
-                    0.0
-                } else {
-                    penalty[l] * w[l]
-                },
-            };
+            w[l] *= x[l];
+            sum[l] += x[l];
         }
     }
+    let mut inv = [0.0; L];
+    for l in 0..L {
+        inv[l] = 1.0 / (sum[l] / m as f64);
+    }
+    let mut p = [1.0; L];
+    for i in 0..m {
+        let x = lane(i);
+        for l in 0..L {
+            p[l] *= x[l] * inv[l];
+        }
+    }
+    let mut pen = [0.0; L];
+    pen[..n].copy_from_slice(&penalty[..n]);
+    let mut common = [false; L];
+    // Out-of-domain lanes are recomputed below; keep the root's input in range.
+    let mut root = [1.0; L];
+    for l in 0..L {
+        root[l] = if p[l] >= f64::MIN_POSITIVE { p[l] } else { 1.0 };
+    }
+    // One loop per dimension, so that each vectorises.
+    match m {
+        1 => {}
+        2 => root.iter_mut().for_each(|x| *x = x.sqrt()),
+        3 => root.iter_mut().for_each(|x| *x = cbrt_normal(*x)),
+        4 => root.iter_mut().for_each(|x| *x = x.sqrt().sqrt()),
+        _ => root.iter_mut().for_each(|x| *x = cbrt_normal(x.sqrt())),
+    }
+    for l in 0..L {
+        out.isotropy[l] = root[l].min(1.0);
+        common[l] = smin[l] > 0.0 && smax[l].is_finite() && p[l] >= f64::MIN_POSITIVE;
+        out.yoshikawa[l] = w[l];
+        out.condition[l] = smax[l] / smin[l];
+        out.inv_condition[l] = smin[l] / smax[l];
+        out.sigma_min[l] = smin[l];
+        out.sigma_max[l] = smax[l];
+        out.penalty[l] = pen[l];
+        out.penalized[l] = if pen[l] == 0.0 { 0.0 } else { pen[l] * w[l] };
+    }
+    for l in 0..n {
+        if !common[l] {
+            let mut col = [0.0; 6];
+            column(l, &mut col[..m]);
+            out.set_lane(l, &Measures::from_sigma(&col[..m], pen[l]));
+        }
+    }
+}
+
+/// Per lane `l < n`, how many of its `m` singular values (`σ_i` at `s[i·stride + l]`,
+/// descending) exceed `tol · σ_1`.
+pub(crate) fn rank_lanes(s: &[f64], stride: usize, m: usize, n: usize, tol: f64, out: &mut [u8]) {
+    assert!(n <= MEASURE_LANES && out.len() >= n && (m == 0 || s.len() >= (m - 1) * stride + n));
+    with_wide_vectors!(rank_lanes_body(s, stride, m, n, tol, out))
+}
+
+#[inline(always)]
+fn rank_lanes_body(s: &[f64], stride: usize, m: usize, n: usize, tol: f64, out: &mut [u8]) {
+    const L: usize = MEASURE_LANES;
+    if m == 0 || n < L || s.len() < (m - 1) * stride + L {
+        for (l, o) in out[..n].iter_mut().enumerate() {
+            let smax = if m > 0 { s[l] } else { 0.0 };
+            *o = (0..m).filter(|&i| s[i * stride + l] > tol * smax).count() as u8;
+        }
+        return;
+    }
+    let mut bound = [0.0; L];
+    for (b, &x) in bound.iter_mut().zip(&s[..L]) {
+        *b = tol * x;
+    }
+    let mut count = [0u8; L];
+    for i in 0..m {
+        let row = &s[i * stride..i * stride + L];
+        for l in 0..L {
+            count[l] += (row[l] > bound[l]) as u8;
+        }
+    }
+    out[..L].copy_from_slice(&count);
 }
 
 /// Cube root of `x ∈ [f64::MIN_POSITIVE, 1e300]` (the measures call it on (0, 1]): a first guess from the exponent bits (÷ 3), two
@@ -237,7 +323,9 @@ impl Measures {
 #[inline(always)]
 pub(crate) fn cbrt_normal(x: f64) -> f64 {
     debug_assert!(x.is_normal() && x > 0.0 && x <= 1e300);
-    let mut y = f64::from_bits(x.to_bits() / 3 + 0x2A9F_7893_782D_A1CE);
+    // The guess from the high word only (u32 arithmetic vectorises; u64 division does not).
+    let hi = (x.to_bits() >> 32) as u32 / 3 + 0x2A9F_7893;
+    let mut y = f64::from_bits((hi as u64) << 32);
     for _ in 0..2 {
         let y3 = y * y * y;
         y *= (y3 + 2.0 * x) / (2.0 * y3 + x);
@@ -522,8 +610,8 @@ mod tests {
                         }
                         cols.push(c);
                     }
-                    let mut out = vec![Measures::default(); n];
-                    Measures::from_sigma_lanes(&s, stride, m, &pen, &mut out);
+                    let mut out = MeasureLanes::default();
+                    Measures::from_sigma_lanes(&s, stride, m, n, &pen, &mut out);
                     for l in 0..n {
                         let want = Measures::from_sigma(&cols[l], pen[l]);
                         let bits = |v: &Measures| {
@@ -540,7 +628,7 @@ mod tests {
                             .map(f64::to_bits)
                         };
                         assert_eq!(
-                            bits(&out[l]),
+                            bits(&out.lane(l)),
                             bits(&want),
                             "m = {m}, lane {l}: {:?}",
                             cols[l]

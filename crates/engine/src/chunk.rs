@@ -1,7 +1,7 @@
 //! Evaluation of one chunk of configurations into a reusable structure-of-arrays buffer.
 //! This is the hot loop: it must not allocate (see tests/no_alloc.rs).
 
-use wsmap_analysis::{Analyzer, Summary, Workspace};
+use wsmap_analysis::{Analyzer, Summary, SummaryLanes, Workspace, MEASURE_LANES};
 use wsmap_mechanism::{BatchData, BatchKinematics, Data, Mechanism, BATCH_LANES};
 use wsmap_sampler::Sampler;
 use wsmap_svd::{BatchJacobi, BatchWorkspace, SvdBackend};
@@ -235,10 +235,8 @@ impl<'a> Worker<'a> {
         let n_pos = bd.joint_positions.len() / BATCH_LANES;
         let mut slot = [0usize; BATCH_LANES];
         let mut sigma = [0.0; 6];
-        let mut lane_sigma = [[0.0; 6]; BatchJacobi::MAX_LANES];
         let mut penalty = [0.0; BatchJacobi::MAX_LANES];
-        // Placeholders, overwritten lane by lane.
-        let mut sums = [self.analyzer.serial_summary(&[1.0; 6][..m], 1.0); BatchJacobi::MAX_LANES];
+        let mut sums = SummaryLanes::default();
         let mut pos = [0.0; LOCKSTEP_MAX_LIMITS];
         let jt_in_place = self.analyzer.serial_matrix_is_jt()
             && bd.jt.len() == m * BATCH_LANES * self.analyzer.serial_matrix_cols();
@@ -316,27 +314,27 @@ impl<'a> Worker<'a> {
                     b.ws.run(n)
                 };
                 if ran.is_ok() {
-                    // Transpose every lane's σ first, then read them: reading one lane's
-                    // values (with wider loads) right after storing them one by one stalls
-                    // on store forwarding; this loop was half of the time outside the kernels.
-                    for (lane, sig) in lane_sigma[..n].iter_mut().enumerate() {
-                        b.ws.lane_singular_values(lane, &mut sig[..m]);
-                    }
                     self.analyzer.penalty_lanes(
                         &bd.joint_positions[first..],
                         BATCH_LANES,
                         n_pos,
                         &mut penalty[..n],
                     );
-                    self.analyzer.serial_summaries_lanes(
-                        b.ws.singular_values(),
-                        svd_lanes,
-                        &penalty[..n],
-                        &mut sums[..n],
-                    );
-                    for (lane, (sig, sum)) in lane_sigma[..n].iter().zip(&sums[..n]).enumerate() {
-                        let position = bd.task_pose[first + lane].translation.to_array();
-                        store(buf, slot[first + lane], &sig[..m], sum, position);
+                    let s = b.ws.singular_values();
+                    self.analyzer
+                        .serial_lanes(s, svd_lanes, &penalty[..n], &mut sums);
+                    let poses = &bd.task_pose[first..first + n];
+                    let slots = &slot[first..first + n];
+                    if slots[n - 1] - slots[0] == n - 1 {
+                        // Consecutive slots (every configuration valid): whole-array copies
+                        // into the chunk's columns.
+                        store_lanes(buf, slots[0], s, svd_lanes, &sums, poses);
+                    } else {
+                        for (lane, (&at, pose)) in slots.iter().zip(poses).enumerate() {
+                            b.ws.lane_singular_values(lane, &mut sigma[..m]);
+                            let position = pose.translation.to_array();
+                            store(buf, at, &sigma[..m], &sums.lane(lane), position);
+                        }
                     }
                 } else {
                     // A lane that will not converge (or a non-finite Jacobian): one matrix at
@@ -448,6 +446,60 @@ fn invalid(buf: &mut ChunkBuf, i: usize, start: u64, msg: String) {
     buf.errors += 1;
     if buf.first_error.is_none() {
         buf.first_error = Some((start + i as u64, msg));
+    }
+}
+
+/// [`store`] for `n = poses.len()` consecutive configurations from `i0`, lane by lane from
+/// structure-of-arrays singular values (`σ_r` of lane `l` at `s[r·stride + l]`).
+fn store_lanes(
+    buf: &mut ChunkBuf,
+    i0: usize,
+    s: &[f64],
+    stride: usize,
+    sums: &SummaryLanes,
+    poses: &[glam::DAffine3],
+) {
+    let (m, n, cap) = (buf.m, poses.len(), buf.capacity());
+    debug_assert!(n <= MEASURE_LANES && i0 + n <= cap);
+    for (l, out) in buf.sigma[i0 * m..(i0 + n) * m]
+        .chunks_exact_mut(m)
+        .enumerate()
+    {
+        for (r, o) in out.iter_mut().enumerate() {
+            *o = s[r * stride + l];
+        }
+    }
+    let me = &sums.measures;
+    let cols = [
+        &me.yoshikawa,
+        &me.inv_condition,
+        &me.sigma_min,
+        &me.sigma_max,
+        &me.condition,
+        &me.isotropy,
+        &me.penalty,
+        &me.penalized,
+    ];
+    for (k, col) in cols.into_iter().enumerate() {
+        buf.measures[k * cap + i0..k * cap + i0 + n].copy_from_slice(&col[..n]);
+    }
+    for (l, pose) in poses.iter().enumerate() {
+        let manipulable = sums.manipulable[l];
+        let i = i0 + l;
+        buf.case[i] = wsmap_analysis::Case::One as u8;
+        buf.flags[i] = flag::VALID
+            | flag::STABLE
+            | if manipulable {
+                flag::MANIPULABLE
+            } else {
+                flag::SINGULAR
+            };
+        buf.singularity[i] = if manipulable {
+            0
+        } else {
+            wsmap_analysis::Singularity::I as u8 + 1
+        };
+        buf.position[i] = pose.translation.to_array();
     }
 }
 

@@ -4,10 +4,11 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
 use wsmap_analysis::{Analyzer, Settings, TaskSelection};
+use wsmap_engine::chunk::flag;
 use wsmap_engine::maps::Aggregate;
 use wsmap_engine::{pipeline, ChunkBuf, Plan};
 use wsmap_mechanism::{load_mechanism, Mechanism};
-use wsmap_sampler::{Axis, Sampler, Sobol};
+use wsmap_sampler::{Axis, Grid, GridAxis, Sampler, Sobol};
 use wsmap_svd::FaerSvd;
 
 fn ur5() -> wsmap_mechanism::Model {
@@ -209,6 +210,52 @@ fn batched_kernel_matches_per_matrix_evaluation() {
                     );
                 }
             }
+        }
+    }
+}
+
+#[test]
+fn batched_kernel_classifies_singular_configurations_like_the_reference() {
+    // A grid through elbow = 0 and wrist 2 = 0 (both UR5 singularities, exactly) and the
+    // shoulder singularity's neighbourhood: the lockstep path's lane-wise classification
+    // (rank, flags, singularity kind, case) against one configuration at a time.
+    let model = ur5();
+    let counts = [3, 5, 5, 3, 5, 2];
+    let axes = model
+        .config_columns()
+        .iter()
+        .zip(counts)
+        .map(|(c, k)| GridAxis::new(Axis::new(c.name.clone(), -1.5, 1.5), k))
+        .collect();
+    let s = Sampler::Grid(Grid::new(axes).unwrap());
+    let n = s.len() as usize;
+    let mut settings = Settings::new(TaskSelection::parse("all").unwrap());
+    settings.axes = false;
+    settings.force_ellipsoid = false;
+    let an = Analyzer::new(&*model, settings).unwrap();
+    let jacobi = wsmap_svd::backend_by_name("jacobi").unwrap();
+    let batch = wsmap_svd::BatchJacobi::new();
+    let mut plain = wsmap_engine::Worker::per_configuration(&*model, &an, jacobi);
+    let mut fast = wsmap_engine::Worker::with_batch(&*model, &an, jacobi, Some(&batch));
+    let (mut a, mut b) = (ChunkBuf::new(n, 6, 6), ChunkBuf::new(n, 6, 6));
+    plain.run_chunk(&s, 0, 0, n, &mut a);
+    fast.run_chunk(&s, 0, 0, n, &mut b);
+    let singular = (0..n).filter(|&i| a.flags[i] & flag::SINGULAR != 0).count();
+    assert!(
+        singular > n / 3 && singular < n,
+        "{singular} of {n} singular"
+    );
+    for i in 0..n {
+        assert_eq!(a.flags[i], b.flags[i], "configuration {i}: {:?}", a.q(i));
+        assert_eq!(a.singularity[i], b.singularity[i], "configuration {i}");
+        assert_eq!(a.case[i], b.case[i], "configuration {i}");
+        assert_eq!(a.position[i], b.position[i], "configuration {i}");
+        for k in 0..8 {
+            let (x, y) = (a.measure(i, k), b.measure(i, k));
+            assert!(
+                x == y || (x - y).abs() <= 1e-11 * x.abs().max(y.abs()).max(1e-300),
+                "configuration {i}, measure {k}: {x} vs {y}"
+            );
         }
     }
 }
