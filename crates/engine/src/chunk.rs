@@ -481,7 +481,13 @@ fn store_lanes(
         &me.penalized,
     ];
     for (k, col) in cols.into_iter().enumerate() {
-        buf.measures[k * cap + i0..k * cap + i0 + n].copy_from_slice(&col[..n]);
+        let dst = &mut buf.measures[k * cap + i0..k * cap + i0 + n];
+        if n == MEASURE_LANES {
+            // The common full batch: a fixed-size copy, not a memmove call.
+            dst[..MEASURE_LANES].copy_from_slice(col);
+        } else {
+            dst.copy_from_slice(&col[..n]);
+        }
     }
     for (l, pose) in poses.iter().enumerate() {
         let manipulable = sums.manipulable[l];
