@@ -929,8 +929,8 @@ impl Analyzer {
 
     /// [`Self::serial_summary`] for up to [`MEASURE_LANES`] configurations from
     /// structure-of-arrays singular values (`σ_i` of lane `l` at `s[i·stride + l]`): lanes
-    /// `0..n` of `out`, the same values (measures vectorised across lanes). A serial arm is
-    /// always case 1, stable; only its rank varies.
+    /// `0..penalty.len()` of `out`, the same values (measures vectorised across lanes). A
+    /// serial arm is always case 1, stable; only its rank varies.
     pub fn serial_lanes(&self, s: &[f64], stride: usize, penalty: &[f64], out: &mut SummaryLanes) {
         let m = self.task_dim();
         let n = penalty.len();

@@ -206,3 +206,54 @@ fn batched_serial_interface_reproduces_evaluate() {
         }
     }
 }
+
+#[test]
+fn lane_summaries_are_the_one_at_a_time_summaries() {
+    // `serial_lanes` against `serial_summary` lane by lane: ranks at the singular tolerance,
+    // zero and tiny σ, every partial batch width.
+    use wsmap_analysis::{Analyzer, Settings, SummaryLanes, TaskSelection, MEASURE_LANES};
+    let r = load("ur5.toml");
+    let mut rng = Rng::new(29);
+    for task in ["all", "trans"] {
+        let mut s = Settings::new(TaskSelection::parse(task).unwrap());
+        s.axes = false;
+        s.force_ellipsoid = false;
+        let an = Analyzer::new(&*r.model, s).unwrap();
+        let m = an.task_dim();
+        let tol = an.settings().tolerances.singular;
+        for n in 1..=MEASURE_LANES {
+            for round in 0..30 {
+                let stride = MEASURE_LANES;
+                let mut sig = vec![0.0; m * stride];
+                let mut pen = vec![0.0; n];
+                let mut cols = Vec::new();
+                for l in 0..n {
+                    let mut c: Vec<f64> =
+                        (0..m).map(|_| 10f64.powf(rng.range(-3.0, 1.0))).collect();
+                    match (round + l) % 5 {
+                        0 => c[m - 1] = 0.0,
+                        1 => c[m - 1] = c.iter().cloned().fold(0.0, f64::max) * tol * 0.5,
+                        2 => c[m - 1] = c.iter().cloned().fold(0.0, f64::max) * tol * 2.0,
+                        _ => {}
+                    }
+                    c.sort_by(|a, b| b.total_cmp(a));
+                    pen[l] = rng.uniform();
+                    for (i, v) in c.iter().enumerate() {
+                        sig[i * stride + l] = *v;
+                    }
+                    cols.push(c);
+                }
+                let mut out = SummaryLanes::default();
+                an.serial_lanes(&sig, stride, &pen, &mut out);
+                for l in 0..n {
+                    assert_eq!(
+                        out.lane(l),
+                        an.serial_summary(&cols[l], pen[l]),
+                        "{task}, lane {l} of {n}: {:?}",
+                        cols[l]
+                    );
+                }
+            }
+        }
+    }
+}
