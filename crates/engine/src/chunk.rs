@@ -493,18 +493,10 @@ fn store_lanes(
         let manipulable = sums.manipulable[l];
         let i = i0 + l;
         buf.case[i] = wsmap_analysis::Case::One as u8;
-        buf.flags[i] = flag::VALID
-            | flag::STABLE
-            | if manipulable {
-                flag::MANIPULABLE
-            } else {
-                flag::SINGULAR
-            };
-        buf.singularity[i] = if manipulable {
-            0
-        } else {
-            wsmap_analysis::Singularity::I as u8 + 1
-        };
+        // A serial arm: case 1, stable, singular (type I) exactly where not manipulable.
+        buf.flags[i] = flag_bits(true, manipulable, !manipulable);
+        buf.singularity[i] =
+            singularity_code((!manipulable).then_some(wsmap_analysis::Singularity::I));
         buf.position[i] = pose.translation.to_array();
     }
 }
@@ -528,10 +520,22 @@ fn store(buf: &mut ChunkBuf, i: usize, sigma: &[f64], ev: &Summary, position: [f
         buf.measures[k * cap + i] = v;
     }
     buf.case[i] = ev.case as u8;
-    buf.flags[i] = flag::VALID
-        | if ev.stable { flag::STABLE } else { 0 }
-        | if ev.manipulable { flag::MANIPULABLE } else { 0 }
-        | if ev.singular { flag::SINGULAR } else { 0 };
-    buf.singularity[i] = ev.singularity.map_or(0, |s| s as u8 + 1);
+    buf.flags[i] = flag_bits(ev.stable, ev.manipulable, ev.singular);
+    buf.singularity[i] = singularity_code(ev.singularity);
     buf.position[i] = position;
+}
+
+/// [`ChunkBuf::flags`] of a valid configuration.
+#[inline(always)]
+fn flag_bits(stable: bool, manipulable: bool, singular: bool) -> u8 {
+    flag::VALID
+        | if stable { flag::STABLE } else { 0 }
+        | if manipulable { flag::MANIPULABLE } else { 0 }
+        | if singular { flag::SINGULAR } else { 0 }
+}
+
+/// [`ChunkBuf::singularity`]: 0 none, 1 I, 2 II, 3 III.
+#[inline(always)]
+fn singularity_code(s: Option<wsmap_analysis::Singularity>) -> u8 {
+    s.map_or(0, |s| s as u8 + 1)
 }
