@@ -71,6 +71,8 @@ const EMPTY: u64 = u64::MAX;
 /// Configurations between a prefetch and its use: enough to cover a memory access with the
 /// per-configuration work of the loop.
 const PREFETCH_AHEAD: usize = 32;
+/// Samples per growth check in [`VoxelTable::add_batch`].
+const GROW_STEP: usize = 512;
 
 /// `key` in one word, if every coordinate lies in `[−2^20, 2^20)`.
 #[inline(always)]
@@ -205,13 +207,24 @@ impl VoxelTable {
     /// Add `samples` in order (the same result as adding them one by one), overlapping the
     /// memory accesses of consecutive samples.
     pub fn add_batch(&mut self, samples: &[Sample]) {
-        // Worst case every sample is a new voxel: grow first so slots stay put below.
+        for part in samples.chunks(GROW_STEP) {
+            self.add_part(part);
+        }
+    }
+
+    fn add_part(&mut self, samples: &[Sample]) {
+        // Worst case every sample is a new voxel: grow first so slots stay put below. (Per
+        // part, not per batch: reserving for a whole 4096-sample chunk would double the table
+        // past what the voxels need, out of cache.)
         while 2 * (self.len + samples.len()) > self.slots.len() {
             self.grow();
         }
         let mut home = std::mem::take(&mut self.home);
         home.clear();
         home.extend(samples.iter().map(|s| pack(s.key).map(|p| self.hash(p))));
+        for h in home.iter().take(PREFETCH_AHEAD).flatten() {
+            prefetch(&self.slots[*h]);
+        }
         for (i, s) in samples.iter().enumerate() {
             if let Some(Some(h)) = home.get(i + PREFETCH_AHEAD) {
                 prefetch(&self.slots[*h]);

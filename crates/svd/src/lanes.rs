@@ -663,3 +663,117 @@ pub(crate) mod x86 {
         }
     }
 }
+
+/// Two lane packs side by side: `2 × V::LANES` matrices whose operations are independent
+/// instruction streams. Used for the latency-bound QR preconditioning (a chain of dependent
+/// reductions, square roots and divisions per Householder step), where two batches in flight
+/// keep the vector units busy that one batch leaves idle; the throughput-bound sweeps run on
+/// each half alone.
+#[derive(Clone, Copy, Debug)]
+#[repr(C)]
+pub(crate) struct Pair<V>(pub V, pub V);
+
+macro_rules! pair_binop {
+    ($tr:ident, $f:ident) => {
+        impl<V: Lane> $tr for Pair<V> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                Pair(self.0.$f(o.0), self.1.$f(o.1))
+            }
+        }
+    };
+}
+pair_binop!(Add, add);
+pair_binop!(Sub, sub);
+pair_binop!(Mul, mul);
+pair_binop!(Div, div);
+
+impl<V: Lane> Lane for Pair<V> {
+    type Mask = (V::Mask, V::Mask);
+    const LANES: usize = 2 * V::LANES;
+
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        Pair(V::splat(x), V::splat(x))
+    }
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        Pair(self.0.mul_add(b.0, c.0), self.1.mul_add(b.1, c.1))
+    }
+    #[inline(always)]
+    fn mul_sub(self, b: Self, c: Self) -> Self {
+        Pair(self.0.mul_sub(b.0, c.0), self.1.mul_sub(b.1, c.1))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Pair(self.0.sqrt(), self.1.sqrt())
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Pair(self.0.abs(), self.1.abs())
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        Pair(self.0.max(o.0), self.1.max(o.1))
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        Pair(self.0.copysign(sign.0), self.1.copysign(sign.1))
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> Self::Mask {
+        (self.0.gt(o.0), self.1.gt(o.1))
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> Self::Mask {
+        (self.0.eq(o.0), self.1.eq(o.1))
+    }
+    #[inline(always)]
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self {
+        Pair(V::select(m.0, a.0, b.0), V::select(m.1, a.1, b.1))
+    }
+    #[inline(always)]
+    fn mask_or(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        (V::mask_or(a.0, b.0), V::mask_or(a.1, b.1))
+    }
+    #[inline(always)]
+    fn mask_and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        (V::mask_and(a.0, b.0), V::mask_and(a.1, b.1))
+    }
+    #[inline(always)]
+    fn mask_andnot(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        (V::mask_andnot(a.0, b.0), V::mask_andnot(a.1, b.1))
+    }
+    #[inline(always)]
+    fn mask_none() -> Self::Mask {
+        (V::mask_none(), V::mask_none())
+    }
+    #[inline(always)]
+    fn any(m: Self::Mask) -> bool {
+        V::any(m.0) | V::any(m.1)
+    }
+    #[inline(always)]
+    fn load(src: &[f64]) -> Self {
+        Pair(V::load(src), V::load(&src[V::LANES..]))
+    }
+    #[inline(always)]
+    fn store(self, dst: &mut [f64]) {
+        self.0.store(dst);
+        self.1.store(&mut dst[V::LANES..]);
+    }
+    #[inline(always)]
+    fn lane0(self) -> f64 {
+        self.0.lane0()
+    }
+    #[inline(always)]
+    fn pow2_recip(self) -> Self {
+        Pair(self.0.pow2_recip(), self.1.pow2_recip())
+    }
+    #[inline(always)]
+    fn rot_f32(tau: Self, g2: Self) -> (Self, Self) {
+        let (c0, s0) = V::rot_f32(tau.0, g2.0);
+        let (c1, s1) = V::rot_f32(tau.1, g2.1);
+        (Pair(c0, c1), Pair(s0, s1))
+    }
+}
