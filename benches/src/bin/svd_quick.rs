@@ -21,11 +21,6 @@ struct Cell {
 }
 
 fn batch_cell(bj: BatchJacobi, m: usize, n: usize, want_u: bool) -> Cell {
-    batch_cell_with(bj, m, n, want_u, false)
-}
-
-/// `paired`: two batches per `run_pair_from` (singular values only).
-fn batch_cell_with(bj: BatchJacobi, m: usize, n: usize, want_u: bool, paired: bool) -> Cell {
     let mut ws = bj.workspace(m, n, want_u).unwrap();
     let lanes = ws.lanes();
     let mut rng = Rng::new(0x5EED ^ ((m as u64) << 8 | n as u64));
@@ -49,11 +44,10 @@ fn batch_cell_with(bj: BatchJacobi, m: usize, n: usize, want_u: bool, paired: bo
         })
         .collect();
     let label = format!(
-        "{}-{} {m}x{n} {}{}",
+        "{}-{} {m}x{n} {}",
         BatchJacobi::NAME,
         bj.isa().name(),
-        if want_u { "s+U" } else { "s" },
-        if paired { " paired" } else { "" }
+        if want_u { "s+U" } else { "s" }
     );
     Cell {
         label,
@@ -61,18 +55,9 @@ fn batch_cell_with(bj: BatchJacobi, m: usize, n: usize, want_u: bool, paired: bo
         sweeps: 0.0,
         run: Box::new(move |reps| {
             let mut sweeps = 0;
-            // In place, as the engine runs it (no copy into the workspace).
-            if paired {
-                for r in 0..reps / 2 {
-                    let (a, b) = (&inputs[2 * r % BATCHES], &inputs[(2 * r + 1) % BATCHES]);
-                    sweeps += 2 * ws.run_pair_from(a, b).unwrap();
-                    black_box(ws.singular_values());
-                    black_box(ws.paired_singular_values());
-                }
-                return (reps / 2 * 2 * lanes, sweeps);
-            }
             for r in 0..reps {
-                sweeps += ws.run_from(&inputs[r % BATCHES]).unwrap();
+                ws.input_mut().copy_from_slice(&inputs[r % BATCHES]);
+                sweeps += ws.run(lanes).unwrap();
                 black_box(ws.singular_values());
                 black_box(ws.u());
             }
@@ -144,9 +129,6 @@ fn main() {
                     BatchJacobi::with_isa(isa).filter(|_| all || isa == BatchIsa::detect())
                 {
                     cells.push(batch_cell(bj, m, n, want_u));
-                    if !want_u {
-                        cells.push(batch_cell_with(bj, m, n, want_u, true));
-                    }
                 }
             }
             if scalar {

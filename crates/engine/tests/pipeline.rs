@@ -178,8 +178,9 @@ fn batched_kernel_matches_per_matrix_evaluation() {
         let (mut a, mut b) = (ChunkBuf::new(512, 6, m), ChunkBuf::new(512, 6, m));
         let (mut c, mut d) = (ChunkBuf::new(512, 6, m), ChunkBuf::new(512, 6, m));
         for k in 0..(n / 500) {
-            // Odd counts leave lanes partly filled.
-            let count = 499;
+            // Counts that leave lanes partly filled, with and without a second group of 8
+            // for a paired decomposition (499 = 31·16 + 3, 493 = 30·16 + 8 + 5, 488 = 30·16 + 8).
+            let count = [499, 493, 488, 500][k as usize];
             plain.run_chunk(&s, k, k * 500, count, &mut a);
             fast.run_chunk(&s, k, k * 500, count, &mut b);
             plain_faer.run_chunk(&s, k, k * 500, count, &mut c);

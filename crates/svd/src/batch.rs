@@ -30,7 +30,7 @@ use faer::{MatMut, MatRef};
 
 use crate::jacobi::map_err;
 use crate::jacobi_kernel::{self, Buffers, Plan};
-use crate::lanes::{F64x4, F64x8, Lane, Pair};
+use crate::lanes::{F64x4, F64x8, Lane};
 use crate::{SvdError, Vectors};
 
 /// Instruction set of the batched kernel. Chosen at run time, so one binary runs everywhere.
@@ -185,12 +185,6 @@ impl BatchJacobi {
             8 => Arena::X8(vec![F64x8([0.0; 8]); len]),
             _ => Arena::X4(vec![F64x4([0.0; 4]); len]),
         };
-        // Two batches at once (`run_pair_from`): singular values of wide inputs only.
-        let paired = !want_u && !tall;
-        let pair_arena = paired.then(|| match self.isa.lanes() {
-            8 => Arena::X8(vec![F64x8([0.0; 8]); 2 * len]),
-            _ => Arena::X4(vec![F64x4([0.0; 4]); 2 * len]),
-        });
         let mut pairs = vec![[0u32; 2]; plan.pair_count()];
         jacobi_kernel::round_robin(plan.q, &mut pairs);
         Ok(BatchWorkspace {
@@ -202,10 +196,8 @@ impl BatchJacobi {
             tall,
             pairs,
             arena,
-            pair_arena,
             input: vec![0.0; m * n * lanes],
             s: vec![0.0; k * lanes],
-            s2: vec![0.0; if paired { k * lanes } else { 0 }],
             u: vec![0.0; if want_u { m * m * lanes } else { 0 }],
             sweeps: 0,
         })
@@ -232,12 +224,8 @@ pub struct BatchWorkspace {
     tall: bool,
     pairs: Vec<[u32; 2]>,
     arena: Arena,
-    /// Twice the arena, for [`BatchWorkspace::run_pair_from`]; `None` where it is unavailable.
-    pair_arena: Option<Arena>,
     input: Vec<f64>,
     s: Vec<f64>,
-    /// Singular values of the second batch of a pair.
-    s2: Vec<f64>,
     u: Vec<f64>,
     sweeps: usize,
 }
@@ -331,65 +319,6 @@ impl BatchWorkspace {
         self.run_on(Some(input))
     }
 
-    /// Whether [`BatchWorkspace::run_pair_from`] is available: workspaces for singular values
-    /// alone of matrices with `m ≤ n`.
-    pub fn pairs(&self) -> bool {
-        self.pair_arena.is_some()
-    }
-
-    /// Two full batches at once, each laid out as [`BatchWorkspace::input_mut`]: the results
-    /// of [`BatchWorkspace::run_from`] on `a` and then on `b` (the same bits), in
-    /// [`BatchWorkspace::singular_values`] for `a` and
-    /// [`BatchWorkspace::paired_singular_values`] for `b`, in less time: the QR
-    /// preconditioning, a chain of dependent steps that leaves most of the vector units idle
-    /// for one batch, runs for both interleaved. Returns the sweeps of the slower batch.
-    ///
-    /// Errors: as [`BatchWorkspace::run`], for either batch (outputs unspecified then; run
-    /// them one at a time to find the culprit); [`SvdError::Shape`] if the workspace has no
-    /// pairs ([`BatchWorkspace::pairs`]) or an input has the wrong length.
-    pub fn run_pair_from(&mut self, a: &[f64], b: &[f64]) -> Result<usize, SvdError> {
-        if a.len() != self.input.len() || b.len() != self.input.len() {
-            return Err(SvdError::Shape(
-                "inputs must hold m · n · lanes values each",
-            ));
-        }
-        let Some(pair_arena) = self.pair_arena.as_mut() else {
-            return Err(SvdError::Shape(
-                "paired runs need a workspace for singular values alone with m ≤ n",
-            ));
-        };
-        let io = PairIo {
-            plan: &self.plan,
-            pairs: &self.pairs,
-            inputs: [a, b],
-            s: [&mut self.s, &mut self.s2],
-        };
-        let r = match (&mut self.arena, pair_arena, self.isa) {
-            #[cfg(target_arch = "x86_64")]
-            (Arena::X8(h), Arena::X8(p), BatchIsa::Avx512) => {
-                // SAFETY: `BatchJacobi::with_isa` only hands out available instruction sets.
-                unsafe { run_pair_avx512(io, h, p) }
-            }
-            #[cfg(target_arch = "x86_64")]
-            (Arena::X4(h), Arena::X4(p), BatchIsa::Avx2) => {
-                // SAFETY: as above.
-                unsafe { run_pair_avx2(io, h, p) }
-            }
-            (Arena::X4(h), Arena::X4(p), _) => run_pair_lanes::<F64x4>(io, h, as_pairs(p)),
-            (Arena::X8(h), Arena::X8(p), _) => run_pair_lanes::<F64x8>(io, h, as_pairs(p)),
-            _ => unreachable!("both arenas have the batch's lane type"),
-        };
-        let (m, n) = (self.m, self.n);
-        self.sweeps = r.map_err(|e| map_err(e, m, n))?;
-        Ok(self.sweeps)
-    }
-
-    /// Singular values of the second batch of the last [`BatchWorkspace::run_pair_from`],
-    /// laid out as [`BatchWorkspace::singular_values`]; empty without pairs.
-    pub fn paired_singular_values(&self) -> &[f64] {
-        &self.s2
-    }
-
     fn run_on(&mut self, input: Option<&[f64]>) -> Result<usize, SvdError> {
         let io = Io {
             plan: &self.plan,
@@ -473,84 +402,6 @@ struct Io<'a> {
     input: &'a [f64],
     s: &'a mut [f64],
     u: &'a mut [f64],
-}
-
-/// What one paired run reads and writes besides the arenas.
-struct PairIo<'a> {
-    plan: &'a Plan,
-    pairs: &'a [[u32; 2]],
-    inputs: [&'a [f64]; 2],
-    s: [&'a mut [f64]; 2],
-}
-
-/// `arena` (an even number of packs) as pairs of packs.
-fn as_pairs<V: Lane>(arena: &mut [V]) -> &mut [Pair<V>] {
-    // SAFETY: `Pair<V>` is `repr(C)` of two `V`: the size of two consecutive packs, the
-    // alignment of one, and any bits valid for `V` are valid for it.
-    unsafe { std::slice::from_raw_parts_mut(arena.as_mut_ptr().cast::<Pair<V>>(), arena.len() / 2) }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn run_pair_avx512(
-    io: PairIo<'_>,
-    half: &mut [F64x8],
-    both: &mut [F64x8],
-) -> Result<usize, jacobi_kernel::KernelError> {
-    use crate::lanes::x86::Avx512x8;
-    // SAFETY: same size (64 bytes), alignment (64) and validity (plain f64 bits).
-    let (half, both) = unsafe {
-        (
-            std::slice::from_raw_parts_mut(half.as_mut_ptr().cast::<Avx512x8>(), half.len()),
-            std::slice::from_raw_parts_mut(both.as_mut_ptr().cast::<Avx512x8>(), both.len()),
-        )
-    };
-    run_pair_lanes::<Avx512x8>(io, half, as_pairs(both))
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn run_pair_avx2(
-    io: PairIo<'_>,
-    half: &mut [F64x4],
-    both: &mut [F64x4],
-) -> Result<usize, jacobi_kernel::KernelError> {
-    use crate::lanes::x86::Avx2x4;
-    // SAFETY: same size (32 bytes), alignment (32) and validity (plain f64 bits).
-    let (half, both) = unsafe {
-        (
-            std::slice::from_raw_parts_mut(half.as_mut_ptr().cast::<Avx2x4>(), half.len()),
-            std::slice::from_raw_parts_mut(both.as_mut_ptr().cast::<Avx2x4>(), both.len()),
-        )
-    };
-    run_pair_lanes::<Avx2x4>(io, half, as_pairs(both))
-}
-
-/// [`run_lanes`] for two wide batches: loads each into its half of the pairs, runs
-/// [`jacobi_kernel::run_pair`], stores each half's σ.
-#[inline(always)]
-fn run_pair_lanes<V: Lane>(
-    io: PairIo<'_>,
-    half: &mut [V],
-    both: &mut [Pair<V>],
-) -> Result<usize, jacobi_kernel::KernelError> {
-    let lanes = V::LANES;
-    let plan = io.plan;
-    let mut pb = Buffers::new(plan, both);
-    let [a, b] = io.inputs;
-    for (idx, x) in pb.b.iter_mut().enumerate() {
-        *x = Pair(V::load(&a[idx * lanes..]), V::load(&b[idx * lanes..]));
-    }
-    let mut hb = Buffers::new(plan, half);
-    let sweeps = jacobi_kernel::with_dims!(plan.p, plan.q, |d| jacobi_kernel::run_pair::<V, _>(
-        d, plan, io.pairs, &mut pb, &mut hb
-    ))?;
-    let [s0, s1] = io.s;
-    for (i, x) in pb.s.iter().enumerate() {
-        x.0.store(&mut s0[i * lanes..]);
-        x.1.store(&mut s1[i * lanes..]);
-    }
-    Ok(sweeps)
 }
 
 #[cfg(target_arch = "x86_64")]

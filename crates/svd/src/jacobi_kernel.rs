@@ -24,7 +24,7 @@
 //! unchanged. Uniform branches on "any lane needs this" skip work, which for one lane
 //! (`f64`) is simply the scalar algorithm.
 
-use crate::lanes::{Lane, Pair};
+use crate::lanes::Lane;
 
 /// Sweep limit. The maximum over 8 lanes averages 5.00 sweeps for Gaussian 6 × 6 and 6 × 7
 /// inputs and 4.27 for UR5 task Jacobians (`svd_quick`; 5.64, 5.76 and 5.02 before the
@@ -32,8 +32,8 @@ use crate::lanes::{Lane, Pair};
 /// non-convergence (an error).
 pub(crate) const MAX_SWEEPS: usize = 40;
 
-/// Widest lane type (a [`Pair`] of AVX-512 packs: 16 × f64).
-const MAX_LANES: usize = 16;
+/// Widest lane type (AVX-512: 8 × f64).
+const MAX_LANES: usize = 8;
 
 /// Pairs of a round processed together (a round has `⌊q/2⌋` pairs; larger rounds are split).
 const GROUP: usize = 8;
@@ -303,56 +303,12 @@ pub(crate) fn run<V: Lane, D: Dims>(
     pairs: &[[u32; 2]],
     buf: &mut Buffers<'_, V>,
 ) -> Result<usize, KernelError> {
-    precondition(dims, plan, buf)?;
-    finish(dims, plan, pairs, buf)
-}
-
-/// [`run`] for two batches at once (singular values only): the preconditioning of both runs
-/// interleaved on `both` (its QR is a chain of dependent steps, so one batch alone leaves
-/// the vector units mostly idle), then the sweeps of each half on `half` in turn. Half `h`'s
-/// singular values end in lane pack `h` of `both.s`; the bits are those of [`run`] on that
-/// half alone. Returns the sweeps of the slower half.
-#[inline(always)]
-pub(crate) fn run_pair<V: Lane, D: Dims>(
-    dims: D,
-    plan: &Plan,
-    pairs: &[[u32; 2]],
-    both: &mut Buffers<'_, Pair<V>>,
-    half: &mut Buffers<'_, V>,
-) -> Result<usize, KernelError> {
-    debug_assert!(!plan.want_rb && plan.lb_cols == 0, "values only");
-    precondition(dims, plan, both)?;
-    let mut sweeps = 0;
-    for h in 0..2 {
-        let pick = |x: &Pair<V>| if h == 0 { x.0 } else { x.1 };
-        for (d, s) in half.w.iter_mut().zip(both.w.iter()) {
-            *d = pick(s);
-        }
-        half.scale[0] = pick(&both.scale[0]);
-        sweeps = sweeps.max(finish(dims, plan, pairs, half)?);
-        for (d, s) in both.s.iter_mut().zip(half.s.iter()) {
-            if h == 0 {
-                d.0 = *s;
-            } else {
-                d.1 = *s;
-            }
-        }
-    }
-    Ok(sweeps)
-}
-
-/// Steps 1–2 and the start of 3: scaling, row sorting, pivoted QR, `W = Rᵀ`.
-#[inline(always)]
-fn precondition<V: Lane, D: Dims>(
-    dims: D,
-    plan: &Plan,
-    buf: &mut Buffers<'_, V>,
-) -> Result<(), KernelError> {
     let (p, q) = (dims.p(), dims.q());
     debug_assert_eq!((p, q), (plan.p, plan.q));
     debug_assert!(p >= q && q >= 1);
     let zero = V::splat(0.0);
     let one = V::splat(1.0);
+    let lanes = V::LANES;
 
     // 0. Finiteness (x·0 is NaN exactly for ±inf and NaN) and power-of-two scaling.
     {
@@ -494,23 +450,6 @@ fn precondition<V: Lane, D: Dims>(
             }
         }
     }
-
-    Ok(())
-}
-
-/// Steps 3–4 after [`precondition`]: the sweeps, σ, the requested factors, unscaling.
-#[inline(always)]
-fn finish<V: Lane, D: Dims>(
-    dims: D,
-    plan: &Plan,
-    pairs: &[[u32; 2]],
-    buf: &mut Buffers<'_, V>,
-) -> Result<usize, KernelError> {
-    let (p, q) = (dims.p(), dims.q());
-    let zero = V::splat(0.0);
-    let one = V::splat(1.0);
-    let lanes = V::LANES;
-    let accumulate = plan.lb_cols > 0;
 
     // 4. One-sided Jacobi sweeps.
     let tol = q as f64 * f64::EPSILON;

@@ -188,67 +188,6 @@ fn run_from_reads_an_outside_buffer_like_its_own_input() {
 }
 
 #[test]
-fn paired_runs_give_the_bits_of_two_single_runs() {
-    let mut rng = Rng::new(0x9A12);
-    for bj in isas() {
-        // Every wide shape up to 6 × 12 (the paired path takes m ≤ n, singular values only).
-        for m in 1..=BatchJacobi::MAX_ROWS {
-            for n in m..=BatchJacobi::MAX_COLS {
-                let mut ws = bj.workspace(m, n, false).unwrap();
-                assert!(ws.pairs(), "{m}x{n}");
-                let lanes = ws.lanes();
-                let batch = |rng: &mut Rng| {
-                    let mut v = vec![0.0; m * n * lanes];
-                    for l in 0..lanes {
-                        let a = input(rng, m, n, l + n);
-                        for i in 0..m {
-                            for j in 0..n {
-                                v[(i * n + j) * lanes + l] = a[(i, j)];
-                            }
-                        }
-                    }
-                    v
-                };
-                let (a, b) = (batch(&mut rng), batch(&mut rng));
-                ws.run_from(&a).unwrap();
-                let sa = ws.singular_values().to_vec();
-                let sweeps_a = ws.last_sweeps();
-                ws.run_from(&b).unwrap();
-                let sb = ws.singular_values().to_vec();
-                let sweeps = ws.run_pair_from(&a, &b).unwrap();
-                let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-                let what = format!("{:?} {m}x{n}", bj.isa());
-                assert_eq!(bits(ws.singular_values()), bits(&sa), "{what} first");
-                assert_eq!(
-                    bits(ws.paired_singular_values()),
-                    bits(&sb),
-                    "{what} second"
-                );
-                assert_eq!(sweeps, sweeps_a.max(ws.last_sweeps()), "{what}");
-                assert!(matches!(
-                    ws.run_pair_from(&a, &b[1..]),
-                    Err(SvdError::Shape(_))
-                ));
-            }
-        }
-        // Not for U or tall inputs; a non-finite entry in either batch is an error.
-        let mut ws = bj.workspace(6, 6, true).unwrap();
-        let full = vec![1.0; 36 * ws.lanes()];
-        assert!(!ws.pairs());
-        assert!(matches!(
-            ws.run_pair_from(&full, &full),
-            Err(SvdError::Shape(_))
-        ));
-        assert!(!bj.workspace(6, 3, false).unwrap().pairs());
-        let mut ws = bj.workspace(6, 6, false).unwrap();
-        let mut bad = full.clone();
-        bad[7] = f64::INFINITY;
-        assert_eq!(ws.run_pair_from(&full, &bad), Err(SvdError::NonFinite));
-        assert_eq!(ws.run_pair_from(&bad, &full), Err(SvdError::NonFinite));
-    }
-}
-
-#[test]
 fn errors() {
     let bj = BatchJacobi::new();
     assert!(matches!(bj.workspace(7, 3, false), Err(SvdError::Shape(_))));
