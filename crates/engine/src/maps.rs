@@ -152,7 +152,20 @@ impl Aggregate {
         if self.first_error.is_none() {
             self.first_error = c.first_error.clone();
         }
+        // The next ellipsoid index (a multiple of the stride) at or after the chunk's start:
+        // a comparison per configuration instead of a 64-bit division.
+        let stride = self.ellipsoid_stride;
+        let mut next_ellipsoid = c
+            .start
+            .div_ceil(stride)
+            .checked_mul(stride)
+            .unwrap_or(u64::MAX);
         for i in 0..c.count {
+            let index = c.start + i as u64;
+            let ellipsoid = index == next_ellipsoid;
+            if ellipsoid {
+                next_ellipsoid = index.checked_add(stride).unwrap_or(u64::MAX);
+            }
             let f = c.flags[i];
             if f & flag::VALID == 0 {
                 continue;
@@ -185,7 +198,6 @@ impl Aggregate {
                     unstable,
                 });
             }
-            let index = c.start + i as u64;
             if singular && self.singular.len() < self.max_singular {
                 self.singular.push(SingularPoint {
                     index,
@@ -193,9 +205,7 @@ impl Aggregate {
                     kind: c.singularity[i],
                 });
             }
-            if index.is_multiple_of(self.ellipsoid_stride)
-                && self.ellipsoids.len() < self.max_ellipsoids
-            {
+            if ellipsoid && self.ellipsoids.len() < self.max_ellipsoids {
                 self.ellipsoids.push(EllipsoidSample { index, position: p });
             }
         }

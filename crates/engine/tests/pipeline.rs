@@ -75,6 +75,9 @@ fn results_do_not_depend_on_threads_or_chunking() {
     );
     assert_eq!(agg_a.singular, agg_c.singular);
     assert_eq!(agg_a.ellipsoids, agg_c.ellipsoids);
+    // Every configuration is valid: the ellipsoids are at the first 50 multiples of 97.
+    let at: Vec<u64> = agg_b.ellipsoids.iter().map(|e| e.index).collect();
+    assert_eq!(at, (0..n).step_by(97).take(50).collect::<Vec<_>>());
     assert_eq!(agg_a.totals.evaluated, n);
 }
 
