@@ -11,6 +11,8 @@ pub struct VoxelMap {
     pub cells: VoxelTable,
     /// The current chunk's samples, reused.
     batch: Vec<Sample>,
+    /// The current chunk's keys, reused.
+    keys: Vec<[i64; 3]>,
 }
 
 impl VoxelMap {
@@ -19,11 +21,44 @@ impl VoxelMap {
             resolution,
             cells: VoxelTable::new(),
             batch: Vec::new(),
+            keys: Vec::new(),
         }
     }
 
     pub fn key(&self, p: [f64; 3]) -> [i64; 3] {
         p.map(|x| floor_i64(x / self.resolution))
+    }
+
+    /// [`VoxelMap::key`] of every position, into `self.keys`.
+    fn fill_keys(&mut self, positions: &[[f64; 3]]) {
+        self.keys.clear();
+        self.keys.resize(positions.len(), [0; 3]);
+        let (res, out) = (self.resolution, self.keys.as_flattened_mut());
+        let pos = positions.as_flattened();
+        // One vector loop over the chunk (division, floor and conversion per lane); the
+        // scalar floor's branch on the sign of the fraction mispredicts for half the keys.
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[target_feature(enable = "avx512f,avx512dq")]
+            fn avx512(pos: &[f64], res: f64, out: &mut [i64]) {
+                keys_body(pos, res, out)
+            }
+            #[target_feature(enable = "avx2")]
+            fn avx2(pos: &[f64], res: f64, out: &mut [i64]) {
+                keys_body(pos, res, out)
+            }
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512dq")
+            {
+                // SAFETY: the CPU has AVX-512F and DQ (checked just above).
+                return unsafe { avx512(pos, res, out) };
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                return unsafe { avx2(pos, res, out) };
+            }
+        }
+        keys_body(pos, res, out)
     }
 
     /// Centre of a voxel.
@@ -41,6 +76,15 @@ impl VoxelMap {
     /// Occupied volume, m³.
     pub fn volume(&self) -> f64 {
         self.cells.len() as f64 * self.resolution.powi(3)
+    }
+}
+
+/// `floor_i64(p / res)` for each value (the same bits: `floor` is exact, `as` saturates and
+/// maps NaN to 0 like [`floor_i64`]).
+#[inline(always)]
+fn keys_body(pos: &[f64], res: f64, out: &mut [i64]) {
+    for (o, &x) in out.iter_mut().zip(pos) {
+        *o = (x / res).floor() as i64;
     }
 }
 
@@ -160,6 +204,9 @@ impl Aggregate {
             .div_ceil(stride)
             .checked_mul(stride)
             .unwrap_or(u64::MAX);
+        if let Some(v) = &mut self.voxels {
+            v.fill_keys(&c.position[..c.count]);
+        }
         for i in 0..c.count {
             let index = c.start + i as u64;
             let ellipsoid = index == next_ellipsoid;
@@ -189,9 +236,8 @@ impl Aggregate {
             t.sum_inv_condition += inv_k;
             let p = c.position[i];
             if let Some(v) = &mut self.voxels {
-                let key = v.key(p);
                 v.batch.push(Sample {
-                    key,
+                    key: v.keys[i],
                     w,
                     inv_k,
                     singular,
@@ -220,6 +266,27 @@ impl Aggregate {
 #[cfg(test)]
 mod tests {
     use super::floor_i64;
+
+    #[test]
+    fn chunk_keys_match_one_at_a_time_keys() {
+        let mut v = super::VoxelMap::new(0.05);
+        let mut x = 0.377f64;
+        let mut pos: Vec<[f64; 3]> = (0..1000)
+            .map(|_| {
+                x = (x * 3.7 + 0.31).fract();
+                [(x - 0.5) * 3.0, (0.5 - x) * 1e-3, x * 1e21 - 5e20]
+            })
+            .collect();
+        // Exact boundaries, their neighbours, non-finite and huge values.
+        for t in [0.05, -0.05, 0.1, -0.15, 0.0, -0.0, 1e300, -1e300] {
+            pos.push([t, t.next_up(), t.next_down()]);
+        }
+        pos.push([f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
+        v.fill_keys(&pos);
+        for (p, k) in pos.iter().zip(&v.keys) {
+            assert_eq!(*k, v.key(*p), "{p:?}");
+        }
+    }
 
     #[test]
     fn floor_matches_f64_floor() {

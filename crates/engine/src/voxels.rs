@@ -4,10 +4,14 @@
 //! A map job touches tens of thousands of voxels in random order (the samples are spread over
 //! the whole workspace), so a general hash map spends its time waiting for cache misses: it
 //! was 15% of a one-thread UR5 run. Here keys that fit 21 bits per axis are packed into one
-//! `u64` and kept in an open-addressing table (linear probing, Fibonacci hashing) of
-//! cache-line slots, and [`VoxelTable::add_batch`] prefetches the slot of a configuration a
-//! few places ahead, so the misses overlap. Keys outside that range (a tiny resolution over a
-//! huge workspace) go to a plain hash map: correct, only slower.
+//! `u64` and kept in an open-addressing table (linear probing, Fibonacci hashing) of 32-byte
+//! slots, and [`VoxelTable::add_batch`] prefetches the slot of a configuration a few places
+//! ahead, so the misses overlap. A slot holds what nearly every sample updates (32-bit counts,
+//! the sum, the best values as `f32`, which is what the map stores): two per cache line, so
+//! the 31k voxels of the UR5 map fit a core's L2. The rest — unstable and non-finite counts,
+//! and the high part of a count past `u32::MAX` — lives in a side map touched only by the
+//! samples that need it. Keys outside the packed range (a tiny resolution over a huge
+//! workspace) go to a plain hash map: correct, only slower.
 //!
 //! Updates are applied in the order given, so sums are bitwise those of any other map fed in
 //! the same order.
@@ -23,6 +27,8 @@ pub struct VoxelStats {
     /// Over configurations with finite w.
     pub finite: u64,
     pub sum_yoshikawa: f64,
+    /// Best values rounded to `f32` (the map's precision): the maximum of the rounded values
+    /// is the rounded maximum.
     pub best_yoshikawa: f64,
     pub best_inv_condition: f64,
 }
@@ -47,9 +53,9 @@ impl VoxelStats {
         if s.w.is_finite() {
             self.finite += 1;
             self.sum_yoshikawa += s.w;
-            self.best_yoshikawa = self.best_yoshikawa.max(s.w);
+            self.best_yoshikawa = self.best_yoshikawa.max(s.w as f32 as f64);
         }
-        self.best_inv_condition = self.best_inv_condition.max(s.inv_k);
+        self.best_inv_condition = self.best_inv_condition.max(s.inv_k as f32 as f64);
     }
 }
 
@@ -73,6 +79,12 @@ const EMPTY: u64 = u64::MAX;
 const PREFETCH_AHEAD: usize = 32;
 /// Samples per growth check in [`VoxelTable::add_batch`].
 const GROW_STEP: usize = 512;
+/// A slot's 32-bit counts carry into the side map at this value (small in tests, so that the
+/// carry is exercised).
+#[cfg(not(test))]
+const COUNT_LIMIT: u32 = u32::MAX;
+#[cfg(test)]
+const COUNT_LIMIT: u32 = 5;
 
 /// `key` in one word, if every coordinate lies in `[−2^20, 2^20)`.
 #[inline(always)]
@@ -93,26 +105,36 @@ fn unpack(packed: u64) -> [i64; 3] {
     [2, 1, 0].map(|shift| ((packed >> (shift * AXIS_BITS)) & mask) as i64 - AXIS_OFFSET)
 }
 
-/// A cache line: the packed key and its statistics.
+/// Half a cache line: the packed key and the statistics every sample updates.
 #[derive(Clone, Copy, Debug)]
-#[repr(C, align(64))]
+#[repr(C, align(32))]
 struct Slot {
     key: u64,
-    stats: VoxelStats,
+    count: u32,
+    singular: u32,
+    sum_yoshikawa: f64,
+    best_yoshikawa: f32,
+    best_inv_condition: f32,
 }
 
 const EMPTY_SLOT: Slot = Slot {
     key: EMPTY,
-    stats: VoxelStats {
-        count: 0,
-        singular: 0,
-        unstable: 0,
-        finite: 0,
-        sum_yoshikawa: 0.0,
-        best_yoshikawa: 0.0,
-        best_inv_condition: 0.0,
-    },
+    count: 0,
+    singular: 0,
+    sum_yoshikawa: 0.0,
+    best_yoshikawa: 0.0,
+    best_inv_condition: 0.0,
 };
+
+/// What a few samples update: kept out of the slots.
+#[derive(Clone, Copy, Debug, Default)]
+struct Rare {
+    unstable: u64,
+    nonfinite: u64,
+    /// Carried out of the slot's 32-bit counts.
+    count: u64,
+    singular: u64,
+}
 
 /// Voxel key → [`VoxelStats`].
 #[derive(Clone, Debug)]
@@ -122,6 +144,8 @@ pub struct VoxelTable {
     /// `64 − log2(slots.len())`: Fibonacci hashing keeps the top bits.
     shift: u32,
     len: usize,
+    /// The slots' unstable and non-finite counts and count carries, by packed key.
+    rare: FxHashMap<u64, Rare>,
     /// Keys that do not pack.
     overflow: FxHashMap<[i64; 3], VoxelStats>,
     /// Slot index of each sample of the current batch (`None`: overflow), reused.
@@ -131,6 +155,19 @@ pub struct VoxelTable {
 impl Default for VoxelTable {
     fn default() -> Self {
         Self::new()
+    }
+}
+
+/// Slot of `slots` holding `packed`, or the empty slot where it belongs.
+#[inline(always)]
+fn probe(slots: &[Slot], packed: u64, mut i: usize) -> usize {
+    let mask = slots.len() - 1;
+    loop {
+        let k = slots[i].key;
+        if k == packed || k == EMPTY {
+            return i;
+        }
+        i = (i + 1) & mask;
     }
 }
 
@@ -145,6 +182,7 @@ impl VoxelTable {
             slots: vec![EMPTY_SLOT; n],
             shift: 64 - n.trailing_zeros(),
             len: 0,
+            rare: FxHashMap::default(),
             overflow: FxHashMap::default(),
             home: Vec::new(),
         }
@@ -164,38 +202,39 @@ impl VoxelTable {
         (packed.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> self.shift) as usize
     }
 
-    /// Slot holding `packed`, or the empty slot where it belongs.
-    #[inline(always)]
-    fn probe(&self, packed: u64, mut i: usize) -> usize {
-        let mask = self.slots.len() - 1;
-        loop {
-            let k = self.slots[i].key;
-            if k == packed || k == EMPTY {
-                return i;
-            }
-            i = (i + 1) & mask;
+    fn grow(&mut self) {
+        let mut bigger = Self::with_slots(self.slots.len() * 2);
+        for s in self.slots.iter().filter(|s| s.key != EMPTY) {
+            let i = probe(&bigger.slots, s.key, bigger.hash(s.key));
+            bigger.slots[i] = *s;
         }
+        self.slots = bigger.slots;
+        self.shift = bigger.shift;
     }
 
-    fn grow(&mut self) {
-        let old = std::mem::replace(self, Self::with_slots(self.slots.len() * 2));
-        self.overflow = old.overflow;
-        self.home = old.home;
-        for s in old.slots.iter().filter(|s| s.key != EMPTY) {
-            let i = self.probe(s.key, self.hash(s.key));
-            self.slots[i] = *s;
-            self.len += 1;
+    /// A slot's full statistics.
+    fn stats(&self, s: &Slot) -> VoxelStats {
+        let r = self.rare.get(&s.key).copied().unwrap_or_default();
+        let count = r.count + s.count as u64;
+        VoxelStats {
+            count,
+            singular: r.singular + s.singular as u64,
+            unstable: r.unstable,
+            finite: count - r.nonfinite,
+            sum_yoshikawa: s.sum_yoshikawa,
+            best_yoshikawa: s.best_yoshikawa as f64,
+            best_inv_condition: s.best_inv_condition as f64,
         }
     }
 
     /// Stats of `key`'s voxel, if any sample fell in it.
-    pub fn get(&self, key: [i64; 3]) -> Option<&VoxelStats> {
+    pub fn get(&self, key: [i64; 3]) -> Option<VoxelStats> {
         match pack(key) {
             Some(p) => {
-                let s = &self.slots[self.probe(p, self.hash(p))];
-                (s.key == p).then_some(&s.stats)
+                let s = &self.slots[probe(&self.slots, p, self.hash(p))];
+                (s.key == p).then(|| self.stats(s))
             }
-            None => self.overflow.get(&key),
+            None => self.overflow.get(&key).copied(),
         }
     }
 
@@ -222,22 +261,44 @@ impl VoxelTable {
         let mut home = std::mem::take(&mut self.home);
         home.clear();
         home.extend(samples.iter().map(|s| pack(s.key).map(|p| self.hash(p))));
+        let slots = &mut self.slots[..];
         for h in home.iter().take(PREFETCH_AHEAD).flatten() {
-            prefetch(&self.slots[*h]);
+            prefetch(&slots[*h]);
         }
         for (i, s) in samples.iter().enumerate() {
             if let Some(Some(h)) = home.get(i + PREFETCH_AHEAD) {
-                prefetch(&self.slots[*h]);
+                prefetch(&slots[*h]);
             }
             match (pack(s.key), home[i]) {
                 (Some(p), Some(h)) => {
-                    let j = self.probe(p, h);
-                    let slot = &mut self.slots[j];
+                    let j = probe(slots, p, h);
+                    let slot = &mut slots[j];
                     if slot.key == EMPTY {
                         slot.key = p;
                         self.len += 1;
                     }
-                    slot.stats.add(s);
+                    let finite = s.w.is_finite();
+                    let full = slot.count == COUNT_LIMIT || slot.singular == COUNT_LIMIT;
+                    if s.unstable || !finite || full {
+                        let r = self.rare.entry(p).or_default();
+                        r.unstable += s.unstable as u64;
+                        r.nonfinite += !finite as u64;
+                        if slot.count == COUNT_LIMIT {
+                            r.count += COUNT_LIMIT as u64;
+                            slot.count = 0;
+                        }
+                        if slot.singular == COUNT_LIMIT {
+                            r.singular += COUNT_LIMIT as u64;
+                            slot.singular = 0;
+                        }
+                    }
+                    slot.count += 1;
+                    slot.singular += s.singular as u32;
+                    if finite {
+                        slot.sum_yoshikawa += s.w;
+                        slot.best_yoshikawa = slot.best_yoshikawa.max(s.w as f32);
+                    }
+                    slot.best_inv_condition = slot.best_inv_condition.max(s.inv_k as f32);
                 }
                 _ => self.overflow.entry(s.key).or_default().add(s),
             }
@@ -250,7 +311,7 @@ impl VoxelTable {
         self.slots
             .iter()
             .filter(|s| s.key != EMPTY)
-            .map(|s| (unpack(s.key), s.stats))
+            .map(|s| (unpack(s.key), self.stats(s)))
             .chain(self.overflow.iter().map(|(k, v)| (*k, *v)))
     }
 }
@@ -352,7 +413,7 @@ mod tests {
                 prop_assert_eq!(gs.sum_yoshikawa.to_bits(), ws.sum_yoshikawa.to_bits());
                 prop_assert_eq!(gs.best_yoshikawa.to_bits(), ws.best_yoshikawa.to_bits());
                 prop_assert_eq!(gs.best_inv_condition.to_bits(), ws.best_inv_condition.to_bits());
-                prop_assert_eq!(t.get(*gk), Some(gs));
+                prop_assert_eq!(t.get(*gk), Some(*gs));
             }
             prop_assert_eq!(t.get([7, 7, 7]), None);
         }
