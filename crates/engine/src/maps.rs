@@ -199,11 +199,7 @@ impl Aggregate {
         // The next ellipsoid index (a multiple of the stride) at or after the chunk's start:
         // a comparison per configuration instead of a 64-bit division.
         let stride = self.ellipsoid_stride;
-        let mut next_ellipsoid = c
-            .start
-            .div_ceil(stride)
-            .checked_mul(stride)
-            .unwrap_or(u64::MAX);
+        let mut next_ellipsoid = c.start.div_ceil(stride).saturating_mul(stride);
         if let Some(v) = &mut self.voxels {
             v.fill_keys(&c.position[..c.count]);
         }
@@ -211,7 +207,7 @@ impl Aggregate {
             let index = c.start + i as u64;
             let ellipsoid = index == next_ellipsoid;
             if ellipsoid {
-                next_ellipsoid = index.checked_add(stride).unwrap_or(u64::MAX);
+                next_ellipsoid = index.saturating_add(stride);
             }
             let f = c.flags[i];
             if f & flag::VALID == 0 {
