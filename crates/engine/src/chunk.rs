@@ -461,12 +461,19 @@ fn store_lanes(
 ) {
     let (m, n, cap) = (buf.m, poses.len(), buf.capacity());
     debug_assert!(n <= MEASURE_LANES && i0 + n <= cap);
-    for (l, out) in buf.sigma[i0 * m..(i0 + n) * m]
-        .chunks_exact_mut(m)
-        .enumerate()
-    {
-        for (r, o) in out.iter_mut().enumerate() {
-            *o = s[r * stride + l];
+    let dst = &mut buf.sigma[i0 * m..(i0 + n) * m];
+    if (m, n, stride) == (6, MEASURE_LANES, MEASURE_LANES) {
+        // The common full batch of 6 × n Jacobians: a fixed-size transpose (no bounds checks,
+        // unrolled).
+        transpose_6x8(
+            s[..48].try_into().expect("48 values"),
+            dst.try_into().expect("48"),
+        );
+    } else {
+        for (l, out) in dst.chunks_exact_mut(m).enumerate() {
+            for (r, o) in out.iter_mut().enumerate() {
+                *o = s[r * stride + l];
+            }
         }
     }
     let me = &sums.measures;
@@ -498,6 +505,16 @@ fn store_lanes(
         buf.singularity[i] =
             singularity_code((!manipulable).then_some(wsmap_analysis::Singularity::I));
         buf.position[i] = pose.translation.to_array();
+    }
+}
+
+/// `dst[l·6 + r] = src[r·8 + l]`.
+#[inline(always)]
+fn transpose_6x8(src: &[f64; 48], dst: &mut [f64; 48]) {
+    for l in 0..8 {
+        for r in 0..6 {
+            dst[l * 6 + r] = src[r * 8 + l];
+        }
     }
 }
 
