@@ -26,7 +26,9 @@ impl VoxelMap {
     }
 
     pub fn key(&self, p: [f64; 3]) -> [i64; 3] {
-        p.map(|x| floor_i64(x / self.resolution))
+        let mut k = [0; 3];
+        keys_body(&p, self.resolution, &mut k);
+        k
     }
 
     /// [`VoxelMap::key`] of every position, into `self.keys`.
@@ -79,24 +81,13 @@ impl VoxelMap {
     }
 }
 
-/// `floor_i64(p / res)` for each value (the same bits: `floor` is exact, `as` saturates and
-/// maps NaN to 0 like [`floor_i64`]).
+/// `⌊p / res⌋` for each value (`as` saturates and maps NaN to 0). Inlined into
+/// [`VoxelMap::fill_keys`]' wide-vector entry points, `floor` is one instruction; on baseline
+/// x86-64 it is a libm call, which only [`VoxelMap::key`] (one position) takes.
 #[inline(always)]
 fn keys_body(pos: &[f64], res: f64, out: &mut [i64]) {
     for (o, &x) in out.iter_mut().zip(pos) {
         *o = (x / res).floor() as i64;
-    }
-}
-
-/// `t.floor() as i64` (saturating; NaN → 0) without the libm call `floor` is on baseline
-/// x86-64: truncation, then one down where that rounded up.
-#[inline(always)]
-fn floor_i64(t: f64) -> i64 {
-    let i = t as i64;
-    if (i as f64) > t {
-        i.saturating_sub(1)
-    } else {
-        i
     }
 }
 
@@ -261,11 +252,11 @@ impl Aggregate {
 
 #[cfg(test)]
 mod tests {
-    use super::floor_i64;
+    use super::VoxelMap;
 
     #[test]
     fn chunk_keys_match_one_at_a_time_keys() {
-        let mut v = super::VoxelMap::new(0.05);
+        let mut v = VoxelMap::new(0.05);
         let mut x = 0.377f64;
         let mut pos: Vec<[f64; 3]> = (0..1000)
             .map(|_| {
@@ -285,7 +276,7 @@ mod tests {
     }
 
     #[test]
-    fn floor_matches_f64_floor() {
+    fn keys_at_unit_resolution_are_floors() {
         let mut x = 0.123f64;
         let mut cases = vec![
             0.0,
@@ -312,8 +303,14 @@ mod tests {
             x = (x * 3.7 + 0.31).fract();
             cases.push((x - 0.5) * 10f64.powf(20.0 * x));
         }
-        for t in cases {
-            assert_eq!(floor_i64(t), t.floor() as i64, "{t}");
+        // Through the chunk's vector loop and one position at a time.
+        let mut v = VoxelMap::new(1.0);
+        let pos: Vec<[f64; 3]> = cases.iter().map(|&t| [t, -t, t * 0.5]).collect();
+        v.fill_keys(&pos);
+        for (p, k) in pos.iter().zip(&v.keys) {
+            let want = p.map(|t| t.floor() as i64);
+            assert_eq!(*k, want, "{p:?}");
+            assert_eq!(v.key(*p), want, "{p:?}");
         }
     }
 }
