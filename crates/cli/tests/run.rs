@@ -194,7 +194,7 @@ fn bad_jobs_name_the_field_and_leave_no_output() {
             format!("{mech}[sampler]\nkind = \"sobol\"\ncount = 10\n[[maps.slices]]\ncolumns = [\"elbow\", \"knee\"]\n"),
             vec!["maps.slices[0]", "knee"],
         ),
-        ("nomech.toml", "mechanism = \"nowhere.toml\"\n[sampler]\nkind = \"sobol\"\ncount = 10\n".into(), vec!["nowhere.toml"]),
+        ("nomech.toml", "mechanism = \"nowhere.toml\"\n[sampler]\nkind = \"sobol\"\ncount = 10\n".into(), vec!["nomech.toml", "field `mechanism`", "nowhere.toml"]),
     ];
     for (name, text, needles) in cases {
         let job = dir.join(name);

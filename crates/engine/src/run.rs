@@ -10,7 +10,7 @@ use wsmap_mcap::{
     Compression, ConfigurationBatch, ConfigurationLayout, Ellipsoid, GridData, MapWriter,
     PointCloudData, RunInfo, ScalarField, WriterOptions,
 };
-use wsmap_mechanism::{load_mechanism, Loaded, Mechanism};
+use wsmap_mechanism::{load_mechanism, Loaded, Mechanism, MechanismError};
 use wsmap_sampler::{Axis, Grid, GridAxis, Limit, Sampler};
 use wsmap_svd::{BatchJacobi, SvdBackend};
 
@@ -116,7 +116,17 @@ fn parse_weight(job_file: &Path, w: Option<&str>) -> Result<Weighting, EngineErr
 pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared, EngineError> {
     let loaded = match opts.mechanism_text {
         Some(text) => wsmap_mechanism::load_mechanism_str(text, &job.mechanism)?,
-        None => load_mechanism(&job.mechanism)?,
+        // The mechanism file itself unreadable: the job's field is what to fix.
+        None => load_mechanism(&job.mechanism).map_err(|e| match e {
+            MechanismError::Io { file, source } if file == job.mechanism => EngineError::Job {
+                file: job_file.to_path_buf(),
+                message: format!(
+                    "field `mechanism`: cannot read {}: {source}",
+                    file.display()
+                ),
+            },
+            e => e.into(),
+        })?,
     };
     let model: &dyn Mechanism = &*loaded.model;
     let analysis_err = |source| EngineError::Analysis {
