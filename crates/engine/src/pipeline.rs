@@ -1,10 +1,11 @@
 //! Parallel evaluation in chunks with an ordered consumer.
 //!
-//! Workers (a rayon pool, one [`Worker`] per thread, created once) claim chunk numbers from an
-//! atomic counter and fill recycled [`ChunkBuf`]s; the calling thread receives them, puts them
-//! back in order and hands each to `consume`. A fixed pool of buffers bounds memory (and gives
-//! back-pressure): a worker claims a chunk only after it holds a free buffer, so the chunk the
-//! consumer waits for is always being computed and the pipeline cannot deadlock.
+//! Workers (the calling thread and a rayon pool of helpers, one [`Worker`] per thread, created
+//! once) claim chunk numbers from an atomic counter and fill recycled [`ChunkBuf`]s; the
+//! calling thread puts them back in order and hands each to `consume` between its own chunks.
+//! A fixed pool of buffers bounds memory (and gives back-pressure): a worker claims a chunk
+//! only after it holds a free buffer, so the chunk the consumer waits for is always being
+//! computed and the pipeline cannot deadlock.
 
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -88,11 +89,17 @@ pub fn run<E>(
     let free_rx = Mutex::new(free_rx);
     let (done_tx, done_rx) = mpsc::channel::<ChunkBuf>();
     let next = AtomicU64::new(0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(plan.threads)
-        .thread_name(|i| format!("wsmap-worker-{i}"))
-        .build()
-        .expect("thread pool");
+    // The calling thread is one of the `threads` workers (and the consumer), so the run uses
+    // exactly `threads` threads: a separate consumer thread had been a third runnable thread
+    // on two cores, preempting the workers thousands of times per run.
+    let helpers = plan.threads - 1;
+    let pool = (helpers > 0).then(|| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(helpers)
+            .thread_name(|i| format!("wsmap-worker-{}", i + 1))
+            .build()
+            .expect("thread pool")
+    });
 
     let mut progress = Progress {
         chunks: 0,
@@ -102,42 +109,48 @@ pub fn run<E>(
     let mut failure = None;
     std::thread::scope(|scope| {
         let (free_rx, next) = (&free_rx, &next);
-        let done_tx_workers = done_tx.clone();
-        scope.spawn(move || {
-            pool.scope(|ps| {
-                for _ in 0..plan.threads {
-                    let done_tx = done_tx_workers.clone();
-                    ps.spawn(move |_| {
-                        let mut worker = Worker::with_batch(model, analyzer, svd, batch);
-                        loop {
-                            if stop.load(Ordering::Relaxed) {
-                                break;
+        if let Some(pool) = pool {
+            let done_tx_helpers = done_tx.clone();
+            scope.spawn(move || {
+                pool.scope(|ps| {
+                    for _ in 0..helpers {
+                        let done_tx = done_tx_helpers.clone();
+                        ps.spawn(move |_| {
+                            let mut worker = Worker::with_batch(model, analyzer, svd, batch);
+                            loop {
+                                if stop.load(Ordering::Relaxed) {
+                                    break;
+                                }
+                                let Ok(mut buf) = free_rx.lock().expect("no poisoned lock").recv()
+                                else {
+                                    break;
+                                };
+                                let seq = next.fetch_add(1, Ordering::Relaxed);
+                                if seq >= n_chunks {
+                                    break;
+                                }
+                                let (start, count) = plan.chunk(seq);
+                                worker.run_chunk(sampler, seq, start, count, &mut buf);
+                                if done_tx.send(buf).is_err() {
+                                    break;
+                                }
                             }
-                            let Ok(mut buf) = free_rx.lock().expect("no poisoned lock").recv()
-                            else {
-                                break;
-                            };
-                            let seq = next.fetch_add(1, Ordering::Relaxed);
-                            if seq >= n_chunks {
-                                break;
-                            }
-                            let (start, count) = plan.chunk(seq);
-                            worker.run_chunk(sampler, seq, start, count, &mut buf);
-                            if done_tx.send(buf).is_err() {
-                                break;
-                            }
-                        }
-                    });
-                }
+                        });
+                    }
+                });
+                drop(done_tx_helpers);
             });
-            drop(done_tx_workers);
-        });
+        }
         drop(done_tx);
 
+        let mut own = Worker::with_batch(model, analyzer, svd, batch);
         let mut pending: BTreeMap<u64, ChunkBuf> = BTreeMap::new();
         let mut expected = 0u64;
-        while let Ok(buf) = done_rx.recv() {
-            pending.insert(buf.seq, buf);
+        let mut claiming = true;
+        loop {
+            while let Ok(buf) = done_rx.try_recv() {
+                pending.insert(buf.seq, buf);
+            }
             while let Some(buf) = pending.remove(&expected) {
                 if failure.is_none() {
                     match consume(&buf) {
@@ -152,8 +165,37 @@ pub fn run<E>(
                     }
                 }
                 expected += 1;
-                // The free channel outlives the workers: a send can only fail after they stop.
+                // The free channel outlives the helpers: a send can only fail after they stop.
                 let _ = free_tx.send(buf);
+            }
+            if expected == n_chunks {
+                break;
+            }
+            claiming &= !stop.load(Ordering::Relaxed);
+            // Compute a chunk here when a buffer is free. `try_lock`: a helper waiting for a
+            // buffer holds the lock, and only this thread can free one.
+            if claiming {
+                let free = free_rx.try_lock().ok().and_then(|rx| rx.try_recv().ok());
+                if let Some(mut buf) = free {
+                    let seq = next.fetch_add(1, Ordering::Relaxed);
+                    if seq < n_chunks {
+                        let (start, count) = plan.chunk(seq);
+                        own.run_chunk(sampler, seq, start, count, &mut buf);
+                        pending.insert(seq, buf);
+                        continue;
+                    }
+                    claiming = false;
+                    let _ = free_tx.send(buf);
+                }
+            }
+            // Nothing to compute: wait for a helper's chunk. The chunk `expected` is always
+            // claimed by a helper at this point (this thread's own are already pending), so
+            // it arrives, or the helpers have stopped and the channel closes.
+            match done_rx.recv() {
+                Ok(buf) => {
+                    pending.insert(buf.seq, buf);
+                }
+                Err(_) => break,
             }
         }
         drop(free_tx);
