@@ -343,13 +343,20 @@ pub fn joint_limit_penalty(q: &[f64], limits: &[PositionLimit], k: f64) -> f64 {
     }
     let mut prod = 1.0;
     for (&x, l) in q.iter().zip(limits) {
-        let f = (x - l.lower) * (l.upper - x) / ((l.upper - l.lower) * (l.upper - l.lower));
+        let f = (x - l.lower) * (l.upper - x) * inv_range2(l);
         if f <= 0.0 {
             return 0.0;
         }
         prod *= f;
     }
     neg_expm1(-k * prod)
+}
+
+/// `1/(u − l)²`: one division per joint and batch, not per configuration (a vector division
+/// per joint had been ≈ 40% of the lane-wise penalty).
+#[inline(always)]
+fn inv_range2(l: &PositionLimit) -> f64 {
+    1.0 / ((l.upper - l.lower) * (l.upper - l.lower))
 }
 
 /// [`joint_limit_penalty`] for up to [`MEASURE_LANES`] configurations: joint `i` of lane `l`
@@ -383,9 +390,9 @@ fn penalty_lanes_body(q: &[f64], stride: usize, limits: &[PositionLimit], k: f64
         } else {
             x[..n].copy_from_slice(&q[i * stride..i * stride + n]);
         }
-        let range2 = (l.upper - l.lower) * (l.upper - l.lower);
+        let inv = inv_range2(l);
         for j in 0..L {
-            let f = (x[j] - l.lower) * (l.upper - x[j]) / range2;
+            let f = (x[j] - l.lower) * (l.upper - x[j]) * inv;
             dead[j] |= f <= 0.0;
             prod[j] *= f;
         }

@@ -158,7 +158,7 @@ impl Sobol {
     ///
     /// Column by column in blocks of rows: the recursion is a serial XOR chain per column, and
     /// the scrambling and scaling that follow are independent per value, so they run as one
-    /// vector loop over the block (see [`to_unit`]).
+    /// vector loop over the block (see [`to_axis`]).
     pub(crate) fn fill_chunk_unchecked(&self, start: u64, count: usize, out: &mut [f64]) {
         const BLOCK: usize = 256;
         let dim = self.dim();
@@ -174,7 +174,7 @@ impl Sobol {
         for (s, d) in state.iter_mut().zip(&self.dims) {
             *s = direct(&d.v, gray);
         }
-        let (mut k, mut bits, mut unit) = ([0u8; BLOCK], [0u32; BLOCK], [0f64; BLOCK]);
+        let (mut k, mut bits, mut value) = ([0u8; BLOCK], [0u32; BLOCK], [0f64; BLOCK]);
         let mut done = 0;
         while done < count {
             let n = BLOCK.min(count - done);
@@ -195,11 +195,10 @@ impl Sobol {
                 }
                 *s = x;
                 let seed = self.seed.is_some().then_some(d.seed);
-                to_unit_dispatch(&bits[..n], seed, &mut unit[..n]);
-                let axis = &self.axes[d.column];
+                to_axis_dispatch(&bits[..n], seed, &self.axes[d.column], &mut value[..n]);
                 let rows = out[done * dim..].chunks_exact_mut(dim);
-                for (row, &u) in rows.zip(&unit[..n]) {
-                    row[d.column] = axis.at(u);
+                for (row, &x) in rows.zip(&value[..n]) {
+                    row[d.column] = x;
                 }
             }
             done += n;
@@ -207,20 +206,21 @@ impl Sobol {
     }
 }
 
-/// `bits → [0, 1)`, Owen-scrambled with `seed` if given: what [`Sobol::write`] does per value.
-/// Plain loops over contiguous values; compiled for AVX-512 (GFNI bit reversal) or AVX2 by
-/// [`to_unit_dispatch`].
+/// `bits → [0, 1)`, Owen-scrambled with `seed` if given, mapped onto `axis` ([`Axis::at`]'s
+/// operations): what [`Sobol::write`] does per value. Plain loops over contiguous values;
+/// compiled for AVX-512 (GFNI bit reversal) or AVX2 by [`to_axis_dispatch`].
 #[inline(always)]
-fn to_unit(bits: &[u32], seed: Option<u32>, unit: &mut [f64]) {
+fn to_axis(bits: &[u32], seed: Option<u32>, axis: &Axis, out: &mut [f64]) {
+    let (lower, span) = (axis.lower, axis.upper - axis.lower);
     match seed {
         Some(seed) => {
-            for (u, &b) in unit.iter_mut().zip(bits) {
-                *u = owen_scramble(b, seed) as f64 * (1.0 / 4_294_967_296.0);
+            for (o, &b) in out.iter_mut().zip(bits) {
+                *o = lower + span * (owen_scramble(b, seed) as f64 * (1.0 / 4_294_967_296.0));
             }
         }
         None => {
-            for (u, &b) in unit.iter_mut().zip(bits) {
-                *u = b as f64 * (1.0 / 4_294_967_296.0);
+            for (o, &b) in out.iter_mut().zip(bits) {
+                *o = lower + span * (b as f64 * (1.0 / 4_294_967_296.0));
             }
         }
     }
@@ -228,18 +228,18 @@ fn to_unit(bits: &[u32], seed: Option<u32>, unit: &mut [f64]) {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw,avx512vl,gfni")]
-fn to_unit_avx512(bits: &[u32], seed: Option<u32>, unit: &mut [f64]) {
-    to_unit(bits, seed, unit)
+fn to_axis_avx512(bits: &[u32], seed: Option<u32>, axis: &Axis, out: &mut [f64]) {
+    to_axis(bits, seed, axis, out)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn to_unit_avx2(bits: &[u32], seed: Option<u32>, unit: &mut [f64]) {
-    to_unit(bits, seed, unit)
+fn to_axis_avx2(bits: &[u32], seed: Option<u32>, axis: &Axis, out: &mut [f64]) {
+    to_axis(bits, seed, axis, out)
 }
 
 /// Integer operations and exact conversions: every variant gives the same bits.
-fn to_unit_dispatch(bits: &[u32], seed: Option<u32>, unit: &mut [f64]) {
+fn to_axis_dispatch(bits: &[u32], seed: Option<u32>, axis: &Axis, out: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::sync::OnceLock;
@@ -259,12 +259,12 @@ fn to_unit_dispatch(bits: &[u32], seed: Option<u32>, unit: &mut [f64]) {
         });
         match level {
             // SAFETY: the CPU has the features (detected above).
-            2 => return unsafe { to_unit_avx512(bits, seed, unit) },
-            1 => return unsafe { to_unit_avx2(bits, seed, unit) },
+            2 => return unsafe { to_axis_avx512(bits, seed, axis, out) },
+            1 => return unsafe { to_axis_avx2(bits, seed, axis, out) },
             _ => {}
         }
     }
-    to_unit(bits, seed, unit)
+    to_axis(bits, seed, axis, out)
 }
 
 /// XOR of the direction numbers over the set bits of `gray`.
