@@ -1,11 +1,13 @@
-//! `wsmap bench svd [--sizes 3x3,6x6,6x7,36x42] [--backends …]`: ns per matrix on 1 thread and
-//! on all threads, matrices/s, max relative error on random and graded matrices; written as
-//! a table on stdout and as CSV and JSON files.
+//! `wsmap bench svd [--sizes 3x3,6x6,6x7,36x42] [--backends …] [--accuracy]`: ns per matrix on
+//! 1 thread and on all threads, matrices/s, max relative error on random and graded matrices;
+//! written as a table on stdout and as CSV and JSON files. `--accuracy` adds the full harness:
+//! every matrix family at each size and robot Jacobians near their singularities.
 
 use std::path::PathBuf;
 
 use clap::Args;
 use wsmap_svd::bench::{known_names, BenchOptions};
+use wsmap_svd::harness::{self, Family, Suite};
 
 use crate::CliError;
 
@@ -20,10 +22,21 @@ pub struct SvdBenchArgs {
     /// Longer measurements (about 2 s per cell instead of 0.2 s).
     #[arg(long)]
     pub long: bool,
-    /// Where to write the CSV and JSON reports (`<out>.csv`, `<out>.json`).
+    /// Where to write the CSV and JSON reports (`<out>.csv`, `<out>.json`; with `--accuracy`
+    /// also `<out>-accuracy.csv`, `<out>-accuracy.json`).
     #[arg(long, default_value = "wsmap-out/bench-svd")]
     pub out: PathBuf,
+    /// Also run the accuracy harness: per backend, every matrix family at each size (graded,
+    /// clustered, rank-deficient, row-, column- and two-sided-scaled, …) and UR5 / Puma 560
+    /// task Jacobians at 1e-2 … 1e-8 rad from a singularity; max relative error of every σ and
+    /// of σ_min against double-double references.
+    #[arg(long)]
+    pub accuracy: bool,
 }
+
+/// Matrices per generated family and size, and singular crossings per robot, in the harness.
+const ACCURACY_CASES: usize = 8;
+const ROBOT_CROSSINGS: usize = 4;
 
 fn parse_size(s: &str) -> Result<(usize, usize), String> {
     let (m, n) = s
@@ -59,8 +72,29 @@ pub fn run(args: &SvdBenchArgs) -> Result<(), CliError> {
             source,
         })?;
     }
-    for (ext, text) in [("csv", report.to_csv()), ("json", report.to_json())] {
-        let path = args.out.with_extension(ext);
+    let mut files = vec![
+        (args.out.with_extension("csv"), report.to_csv()),
+        (args.out.with_extension("json"), report.to_json()),
+    ];
+    if args.accuracy {
+        let mut suite = Suite::generated(&args.sizes, &Family::GENERATED, ACCURACY_CASES, 1);
+        crate::near_singular::push_robot_cases(&mut suite, ROBOT_CROSSINGS, 1)
+            .map_err(|e| CliError::Usage(format!("wsmap bench svd --accuracy: {e}")))?;
+        let rows = harness::evaluate(&suite, &names)
+            .map_err(|e| CliError::Usage(format!("wsmap bench svd: {e}")))?;
+        println!();
+        print!("{}", harness::accuracy_table(&rows));
+        println!(
+            "max relative error of every σ and of σ_min vs double-double references; \
+             a zero reference σ is measured against σ_max"
+        );
+        let mut stem = args.out.file_name().unwrap_or_default().to_os_string();
+        stem.push("-accuracy");
+        let base = args.out.with_file_name(stem);
+        files.push((base.with_extension("csv"), harness::accuracy_csv(&rows)));
+        files.push((base.with_extension("json"), harness::accuracy_json(&rows)));
+    }
+    for (path, text) in files {
         std::fs::write(&path, text).map_err(|source| CliError::Write {
             path: path.clone(),
             source,

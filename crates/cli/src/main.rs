@@ -9,6 +9,7 @@ mod bench_svd;
 mod error;
 mod eval;
 mod inspect;
+mod near_singular;
 mod output;
 mod run;
 

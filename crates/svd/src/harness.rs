@@ -344,12 +344,19 @@ pub struct AccuracyRow {
     pub backend: String,
     /// Matrix family.
     pub family: Family,
+    /// What the row aggregates: the family's name for generated matrices, the case label
+    /// for given ones (so each caller-supplied group, e.g. one robot at one distance from a
+    /// singularity, gets its own row).
+    pub group: String,
     /// Rows.
     pub m: usize,
     /// Columns.
     pub n: usize,
     /// Cases evaluated successfully.
     pub cases: usize,
+    /// Smallest and largest `σ_min/σ_max` of the group's matrices (from the references): how
+    /// close to singular they are.
+    pub ratio: [f64; 2],
     /// Largest relative error over every singular value of every case.
     pub max_rel: f64,
     /// Largest relative error of σ_min.
@@ -420,11 +427,15 @@ pub fn evaluate(suite: &Suite, backends: &[&str]) -> Result<Vec<AccuracyRow>, St
     {
         return Err(format!("unknown SVD backend `{b}`"));
     }
-    // Group cases by (family, shape), keeping first-appearance order.
-    type Group<'a> = ((Family, usize, usize), Vec<&'a Case>);
+    // Group cases by (family, shape, group), keeping first-appearance order.
+    type Group<'a> = ((Family, usize, usize, String), Vec<&'a Case>);
     let mut groups: Vec<Group> = Vec::new();
     for c in &suite.cases {
-        let key = (c.family, c.a.nrows(), c.a.ncols());
+        let group = match c.family {
+            Family::Given => c.label.clone(),
+            f => f.name().to_string(),
+        };
+        let key = (c.family, c.a.nrows(), c.a.ncols(), group);
         match groups.iter_mut().find(|(k, _)| *k == key) {
             Some((_, v)) => v.push(c),
             None => groups.push((key, vec![c])),
@@ -432,13 +443,21 @@ pub fn evaluate(suite: &Suite, backends: &[&str]) -> Result<Vec<AccuracyRow>, St
     }
     let mut rows = Vec::new();
     for &backend in backends {
-        for ((family, m, n), cases) in &groups {
+        for ((family, m, n, group), cases) in &groups {
             let mut row = AccuracyRow {
                 backend: backend.to_string(),
                 family: *family,
+                group: group.clone(),
                 m: *m,
                 n: *n,
                 cases: 0,
+                ratio: cases.iter().fold([f64::INFINITY, 0.0], |[lo, hi], c| {
+                    let r = match (c.reference.first(), c.reference.last()) {
+                        (Some(a), Some(b)) if a.to_f64() > 0.0 => b.to_f64() / a.to_f64(),
+                        _ => 0.0,
+                    };
+                    [lo.min(r), hi.max(r)]
+                }),
                 max_rel: 0.0,
                 max_rel_min: 0.0,
                 failures: 0,
@@ -482,9 +501,10 @@ pub fn evaluate(suite: &Suite, backends: &[&str]) -> Result<Vec<AccuracyRow>, St
 pub fn accuracy_table(rows: &[AccuracyRow]) -> String {
     let header = [
         "backend",
-        "family",
+        "matrices",
         "size",
         "cases",
+        "σ_min/σ_max",
         "max rel err",
         "σ_min rel err",
         "failures",
@@ -494,9 +514,14 @@ pub fn accuracy_table(rows: &[AccuracyRow]) -> String {
         .map(|r| {
             vec![
                 r.backend.clone(),
-                r.family.name().to_string(),
+                r.group.clone(),
                 format!("{}x{}", r.m, r.n),
                 r.cases.to_string(),
+                if r.ratio[0] == r.ratio[1] {
+                    format!("{:.1e}", r.ratio[0])
+                } else {
+                    format!("{:.1e}–{:.1e}", r.ratio[0], r.ratio[1])
+                },
                 format!("{:.1e}", r.max_rel),
                 format!("{:.1e}", r.max_rel_min),
                 match &r.error {
@@ -507,4 +532,56 @@ pub fn accuracy_table(rows: &[AccuracyRow]) -> String {
         })
         .collect();
     crate::bench::align(&header, &body)
+}
+
+/// Accuracy rows as CSV (one line per backend, group and size).
+pub fn accuracy_csv(rows: &[AccuracyRow]) -> String {
+    let mut s = String::from(
+        "backend,family,matrices,m,n,cases,min_ratio,max_ratio,max_rel_err,sigma_min_rel_err,\
+         failures,error\n",
+    );
+    for r in rows {
+        let quote = |t: &str| format!("\"{}\"", t.replace('"', "\"\""));
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},{}\n",
+            r.backend,
+            r.family.name(),
+            quote(&r.group),
+            r.m,
+            r.n,
+            r.cases,
+            r.ratio[0],
+            r.ratio[1],
+            r.max_rel,
+            r.max_rel_min,
+            r.failures,
+            quote(r.error.as_deref().unwrap_or("")),
+        ));
+    }
+    s
+}
+
+/// Accuracy rows as JSON (`{"rows": [...]}`).
+pub fn accuracy_json(rows: &[AccuracyRow]) -> String {
+    use serde_json::json;
+    let rows: Vec<serde_json::Value> = rows
+        .iter()
+        .map(|r| {
+            json!({
+                "backend": r.backend,
+                "family": r.family.name(),
+                "matrices": r.group,
+                "m": r.m,
+                "n": r.n,
+                "cases": r.cases,
+                "min_ratio": r.ratio[0],
+                "max_ratio": r.ratio[1],
+                "max_rel_err": r.max_rel,
+                "sigma_min_rel_err": r.max_rel_min,
+                "failures": r.failures,
+                "error": r.error,
+            })
+        })
+        .collect();
+    serde_json::to_string_pretty(&json!({ "rows": rows })).expect("plain values")
 }

@@ -91,7 +91,7 @@ fn harness_families_and_given_matrices() {
         }
     }
     let table = harness::accuracy_table(&rows);
-    assert!(table.contains("given") && table.contains("row-scaled"));
+    assert!(table.contains("robot near singularity") && table.contains("row-scaled"));
 }
 
 #[test]
