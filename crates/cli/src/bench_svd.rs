@@ -27,9 +27,9 @@ pub struct SvdBenchArgs {
     #[arg(long, default_value = "wsmap-out/bench-svd")]
     pub out: PathBuf,
     /// Also run the accuracy harness: per backend, every matrix family at each size (graded,
-    /// clustered, rank-deficient, row-, column- and two-sided-scaled, …) and UR5 / Puma 560
-    /// task Jacobians at 1e-2 … 1e-8 rad from a singularity; max relative error of every σ and
-    /// of σ_min against double-double references.
+    /// clustered, rank-deficient, row-, column- and two-sided-scaled, …) and the task
+    /// Jacobians of the UR5, Puma 560 and planar arms at 1e-2 … 1e-8 rad from a singularity;
+    /// max relative error of every σ and of σ_min against double-double references.
     #[arg(long)]
     pub accuracy: bool,
 }

@@ -1,21 +1,32 @@
-//! Task Jacobians of the 6-joint arms in `data/robots` near their singularities, for the SVD
-//! accuracy harness (`wsmap bench svd --accuracy`).
+//! Task Jacobians of the serial arms in `data/robots` whose task Jacobian is square (UR5,
+//! Puma 560, planar 2R and 3R), near their singularities, for the SVD accuracy harness
+//! (`wsmap bench svd --accuracy`).
 //!
 //! A square task Jacobian's determinant changes sign where a path in joint space crosses the
 //! singular set. Along seeded random segments between configurations inside the joint limits,
 //! the first sign change of a 256-point scan is bisected down to adjacent parameters; at
 //! joint-space distance δ past the crossing σ_min/σ_max is proportional to δ (a simple
 //! crossing), so δ = 1e-2 … 1e-8 grades the matrices towards the singularity. Nothing here is
-//! specific to a robot: any 6-joint arm file works.
+//! specific to a robot: any arm with as many joints as task rows works. (The 7-joint arms'
+//! singular sets have codimension 2 or more: a segment does not cross them.)
 
 use faer::Mat;
+use wsmap_analysis::TaskSelection;
 use wsmap_mechanism::{load_mechanism_str, Mechanism};
 use wsmap_svd::harness::{Rng, Suite};
 
 /// The arms (name, mechanism file), embedded so the harness runs from any directory.
-const ROBOTS: [(&str, &str); 2] = [
+const ROBOTS: [(&str, &str); 4] = [
     ("ur5", include_str!("../../../data/robots/ur5.toml")),
     ("puma560", include_str!("../../../data/robots/puma560.toml")),
+    (
+        "planar_2r",
+        include_str!("../../../data/robots/planar_2r.toml"),
+    ),
+    (
+        "planar_3r",
+        include_str!("../../../data/robots/planar_3r.toml"),
+    ),
 ];
 
 /// Joint-space distances from the crossing, in radians.
@@ -63,11 +74,20 @@ pub fn push_robot_cases(suite: &mut Suite, per_robot: usize, seed: u64) -> Resul
         let loaded = load_mechanism_str(text, format!("data/robots/{name}.toml"))
             .map_err(|e| e.to_string())?;
         let model: &dyn Mechanism = &*loaded.model;
+        // The file's task rows (as `wsmap run` uses them), unweighted.
+        let task = TaskSelection::parse(loaded.task.as_deref().unwrap_or("all"))
+            .map_err(|e| format!("{name}: {e}"))?;
         let mut data = model.new_data();
         let cols = model.config_columns();
+        if task.rows.len() != cols.len() {
+            return Err(format!("{name}: the task Jacobian is not square"));
+        }
         let mut jacobian = |q: &[f64]| -> Option<Mat<f64>> {
             model.compute(q, &mut data).ok()?;
-            (data.jt.nrows() == 6 && data.jt.ncols() == 6).then(|| data.jt.clone())
+            let jt = &data.jt;
+            Some(Mat::from_fn(task.rows.len(), jt.ncols(), |i, j| {
+                jt[(task.rows[i], j)]
+            }))
         };
         let mut rng = Rng::new(seed ^ (0x9E37_79B9 * (k as u64 + 1)));
         let mut found: Vec<Vec<Mat<f64>>> = vec![Vec::new(); DISTANCES.len()];
@@ -158,7 +178,7 @@ mod tests {
         // crossing by crossing.
         let ratio = |k: usize| {
             let r = &suite.cases[k].reference;
-            r[5].to_f64() / r[0].to_f64()
+            r[r.len() - 1].to_f64() / r[0].to_f64()
         };
         for (r, (robot, _)) in ROBOTS.iter().enumerate() {
             for (i, &d) in DISTANCES.iter().enumerate() {
