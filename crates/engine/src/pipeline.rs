@@ -125,12 +125,9 @@ pub fn run<E>(
                                 else {
                                     break;
                                 };
-                                let seq = next.fetch_add(1, Ordering::Relaxed);
-                                if seq >= n_chunks {
+                                if !claim(next, plan, sampler, &mut worker, &mut buf) {
                                     break;
                                 }
-                                let (start, count) = plan.chunk(seq);
-                                worker.run_chunk(sampler, seq, start, count, &mut buf);
                                 if done_tx.send(buf).is_err() {
                                     break;
                                 }
@@ -177,11 +174,8 @@ pub fn run<E>(
             if claiming {
                 let free = free_rx.try_lock().ok().and_then(|rx| rx.try_recv().ok());
                 if let Some(mut buf) = free {
-                    let seq = next.fetch_add(1, Ordering::Relaxed);
-                    if seq < n_chunks {
-                        let (start, count) = plan.chunk(seq);
-                        own.run_chunk(sampler, seq, start, count, &mut buf);
-                        pending.insert(seq, buf);
+                    if claim(next, plan, sampler, &mut own, &mut buf) {
+                        pending.insert(buf.seq, buf);
                         continue;
                     }
                     claiming = false;
@@ -205,4 +199,22 @@ pub fn run<E>(
     }
     progress.complete = progress.chunks == n_chunks;
     Ok(progress)
+}
+
+/// Claims the next chunk number and computes that chunk into `buf`; false when every chunk
+/// is claimed.
+fn claim(
+    next: &AtomicU64,
+    plan: &Plan,
+    sampler: &Sampler,
+    worker: &mut Worker,
+    buf: &mut ChunkBuf,
+) -> bool {
+    let seq = next.fetch_add(1, Ordering::Relaxed);
+    if seq >= plan.chunks() {
+        return false;
+    }
+    let (start, count) = plan.chunk(seq);
+    worker.run_chunk(sampler, seq, start, count, buf);
+    true
 }
