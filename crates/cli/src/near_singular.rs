@@ -1,22 +1,24 @@
-//! Task Jacobians of the serial arms in `data/robots` whose task Jacobian is square (UR5,
-//! Puma 560, planar 2R and 3R), near their singularities, for the SVD accuracy harness
-//! (`wsmap bench svd --accuracy`).
+//! Task Jacobians of the serial arms in `data/robots` (UR5, Puma 560, planar 2R and 3R, Panda,
+//! iiwa 14) near their singularities, for the SVD accuracy harness (`wsmap bench svd
+//! --accuracy`).
 //!
-//! A square task Jacobian's determinant changes sign where a path in joint space crosses the
-//! singular set. Along seeded random segments between configurations inside the joint limits,
-//! the first sign change of a 256-point scan is bisected down to adjacent parameters; at
-//! joint-space distance δ past the crossing σ_min/σ_max is proportional to δ (a simple
-//! crossing), so δ = 1e-2 … 1e-8 grades the matrices towards the singularity. Nothing here is
-//! specific to a robot: any arm with as many joints as task rows works. (The 7-joint arms'
-//! singular sets have codimension 2 or more: a segment does not cross them.)
+//! A singular configuration `q_s` per seeded attempt, then `J(q_s + δ·d)` for a unit direction
+//! `d` and δ = 1e-2 … 1e-8 rad: σ_min/σ_max is proportional to δ (a simple singularity), which
+//! grades the matrices towards it. Square task Jacobians: det J changes sign where a random
+//! segment between configurations inside the joint limits crosses the singular set; the first
+//! sign change of a 256-point scan is bisected to adjacent parameters and `d` is the segment's
+//! direction. Redundant arms (their singular sets have codimension ≥ 2: a segment misses
+//! them): Gauss–Newton on `Jᵀ(q)u = 0`, kept if inside the limits, and a random `d`. Nothing
+//! here is specific to a robot.
 
 use faer::Mat;
 use wsmap_analysis::TaskSelection;
 use wsmap_mechanism::{load_mechanism_str, Mechanism};
 use wsmap_svd::harness::{Rng, Suite};
+use wsmap_svd::{backend_by_name, SvdWorkspace, Vectors};
 
 /// The arms (name, mechanism file), embedded so the harness runs from any directory.
-const ROBOTS: [(&str, &str); 4] = [
+const ROBOTS: [(&str, &str); 6] = [
     ("ur5", include_str!("../../../data/robots/ur5.toml")),
     ("puma560", include_str!("../../../data/robots/puma560.toml")),
     (
@@ -27,6 +29,8 @@ const ROBOTS: [(&str, &str); 4] = [
         "planar_3r",
         include_str!("../../../data/robots/planar_3r.toml"),
     ),
+    ("panda", include_str!("../../../data/robots/panda.toml")),
+    ("iiwa14", include_str!("../../../data/robots/iiwa14.toml")),
 ];
 
 /// Joint-space distances from the crossing, in radians.
@@ -67,8 +71,109 @@ fn det(a: &Mat<f64>) -> f64 {
     d
 }
 
-/// Adds, for each arm and each of [`DISTANCES`], `per_robot` task Jacobians (one per crossing
-/// found), reproducible from `seed`.
+/// Solves the square system `a x = b` (row-major `n × n`) by Gaussian elimination with
+/// partial pivoting; `None` if singular.
+fn solve(mut a: Vec<f64>, mut b: Vec<f64>) -> Option<Vec<f64>> {
+    let n = b.len();
+    for k in 0..n {
+        let p = (k..n).max_by(|&i, &j| a[i * n + k].abs().total_cmp(&a[j * n + k].abs()))?;
+        if a[p * n + k] == 0.0 {
+            return None;
+        }
+        for c in 0..n {
+            a.swap(k * n + c, p * n + c);
+        }
+        b.swap(k, p);
+        for r in k + 1..n {
+            let f = a[r * n + k] / a[k * n + k];
+            for c in k..n {
+                a[r * n + c] -= f * a[k * n + c];
+            }
+            b[r] -= f * b[k];
+        }
+    }
+    for k in (0..n).rev() {
+        let t: f64 = (k + 1..n).map(|c| a[k * n + c] * b[c]).sum();
+        b[k] = (b[k] - t) / a[k * n + k];
+    }
+    Some(b)
+}
+
+/// A singular configuration of a redundant arm (more joints than task rows) near `q`:
+/// Gauss–Newton with minimum-norm steps on `Jᵀ(q)u = 0`, `uᵀu = 1` in the unknowns `(q, u)`,
+/// from `u` = the left singular vector of σ_min (inverse iteration on `J Jᵀ`); derivatives in
+/// `q` by central differences. `None` if it does not converge.
+fn singular_redundant(
+    jacobian: &mut impl FnMut(&[f64]) -> Option<Mat<f64>>,
+    mut q: Vec<f64>,
+) -> Option<Vec<f64>> {
+    let j = jacobian(&q)?;
+    let (m, n) = (j.nrows(), j.ncols());
+    let gram: Vec<f64> = (0..m * m)
+        .map(|k| (0..n).map(|c| j[(k / m, c)] * j[(k % m, c)]).sum())
+        .collect();
+    let mut u = vec![1.0; m];
+    for _ in 0..8 {
+        let x = solve(gram.clone(), u.clone())?;
+        let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+        u = x.iter().map(|v| v / norm).collect();
+    }
+    const H: f64 = 1e-6;
+    for _ in 0..40 {
+        let j = jacobian(&q)?;
+        // Residual: Jᵀu (n rows) and (uᵀu − 1)/2 (one row).
+        let mut r: Vec<f64> = (0..n)
+            .map(|c| (0..m).map(|i| j[(i, c)] * u[i]).sum())
+            .collect();
+        r.push(0.5 * (u.iter().map(|v| v * v).sum::<f64>() - 1.0));
+        if r.iter().map(|v| v * v).sum::<f64>().sqrt() < 1e-14 {
+            return Some(q);
+        }
+        // A = [∂(Jᵀu)/∂q  Jᵀ; 0  uᵀ], (n + 1) × (n + m).
+        let cols = n + m;
+        let mut a = vec![0.0; (n + 1) * cols];
+        for k in 0..n {
+            let mut qp = q.clone();
+            let mut qm = q.clone();
+            qp[k] += H;
+            qm[k] -= H;
+            let (jp, jm) = (jacobian(&qp)?, jacobian(&qm)?);
+            for c in 0..n {
+                let d: f64 = (0..m).map(|i| (jp[(i, c)] - jm[(i, c)]) * u[i]).sum();
+                a[c * cols + k] = d / (2.0 * H);
+            }
+        }
+        for c in 0..n {
+            for i in 0..m {
+                a[c * cols + n + i] = j[(i, c)];
+            }
+        }
+        for i in 0..m {
+            a[n * cols + n + i] = u[i];
+        }
+        // Minimum-norm step: Δ = −Aᵀ (A Aᵀ)⁻¹ r.
+        let rows = n + 1;
+        let aat: Vec<f64> = (0..rows * rows)
+            .map(|k| {
+                let (x, y) = (k / rows, k % rows);
+                (0..cols).map(|c| a[x * cols + c] * a[y * cols + c]).sum()
+            })
+            .collect();
+        let y = solve(aat, r)?;
+        for c in 0..cols {
+            let step: f64 = (0..rows).map(|x| a[x * cols + c] * y[x]).sum();
+            if c < n {
+                q[c] -= step;
+            } else {
+                u[c - n] -= step;
+            }
+        }
+    }
+    None
+}
+
+/// Adds, for each arm and each of [`DISTANCES`], `per_robot` task Jacobians (one per singular
+/// configuration found), reproducible from `seed`.
 pub fn push_robot_cases(suite: &mut Suite, per_robot: usize, seed: u64) -> Result<(), String> {
     for (k, (name, text)) in ROBOTS.iter().enumerate() {
         let loaded = load_mechanism_str(text, format!("data/robots/{name}.toml"))
@@ -79,9 +184,12 @@ pub fn push_robot_cases(suite: &mut Suite, per_robot: usize, seed: u64) -> Resul
             .map_err(|e| format!("{name}: {e}"))?;
         let mut data = model.new_data();
         let cols = model.config_columns();
-        if task.rows.len() != cols.len() {
-            return Err(format!("{name}: the task Jacobian is not square"));
-        }
+        let (lower, upper): (Vec<f64>, Vec<f64>) = cols
+            .iter()
+            .map(|c| (c.lower.unwrap_or(-3.0), c.upper.unwrap_or(3.0)))
+            .unzip();
+        let inside = |q: &[f64]| (0..q.len()).all(|i| q[i] >= lower[i] && q[i] <= upper[i]);
+        let square = task.rows.len() == cols.len();
         let mut jacobian = |q: &[f64]| -> Option<Mat<f64>> {
             model.compute(q, &mut data).ok()?;
             let jt = &data.jt;
@@ -96,54 +204,33 @@ pub fn push_robot_cases(suite: &mut Suite, per_robot: usize, seed: u64) -> Resul
                 break;
             }
             let mut point = || -> Vec<f64> {
-                cols.iter()
-                    .map(|c| {
-                        let (lo, hi) = (c.lower.unwrap_or(-3.0), c.upper.unwrap_or(3.0));
-                        lo + (hi - lo) * rng.uniform()
-                    })
+                (0..lower.len())
+                    .map(|i| lower[i] + (upper[i] - lower[i]) * rng.uniform())
                     .collect()
             };
             let (q0, q1) = (point(), point());
-            let len = q0
-                .iter()
-                .zip(&q1)
-                .map(|(a, b)| (b - a) * (b - a))
-                .sum::<f64>()
-                .sqrt();
-            let at =
-                |t: f64| -> Vec<f64> { q0.iter().zip(&q1).map(|(a, b)| a + t * (b - a)).collect() };
-            let mut sign = |t: f64| jacobian(&at(t)).map(|j| det(&j).signum());
-            const SCAN: usize = 256;
-            let Some(mut prev) = sign(0.0) else { continue };
-            let mut bracket = None;
-            for i in 1..=SCAN {
-                let t = i as f64 / SCAN as f64;
-                let Some(s) = sign(t) else { break };
-                if s != prev && s != 0.0 && prev != 0.0 {
-                    bracket = Some(((i - 1) as f64 / SCAN as f64, t, prev));
-                    break;
+            // The singular configuration and a unit direction to leave it along.
+            let (qs, dir) = if square {
+                match crossing(&mut jacobian, &q0, &q1) {
+                    Some(qs) => (qs, unit(q0.iter().zip(&q1).map(|(a, b)| b - a).collect())),
+                    None => continue,
                 }
-                prev = s;
-            }
-            let Some((mut lo, mut hi, s_lo)) = bracket else {
-                continue;
+            } else {
+                match singular_redundant(&mut jacobian, q0) {
+                    Some(qs) if inside(&qs) => (qs, unit(q1.iter().map(|x| x - 0.5).collect())),
+                    _ => continue,
+                }
             };
-            for _ in 0..200 {
-                let mid = 0.5 * (lo + hi);
-                if mid <= lo || mid >= hi {
-                    break;
-                }
-                match sign(mid) {
-                    Some(s) if s == s_lo => lo = mid,
-                    Some(_) => hi = mid,
-                    None => break,
-                }
-            }
             let mats: Option<Vec<Mat<f64>>> = DISTANCES
                 .iter()
-                .map(|&d| jacobian(&at(hi + d / len)))
+                .map(|&d| {
+                    let q: Vec<f64> = qs.iter().zip(&dir).map(|(x, v)| x + d * v).collect();
+                    jacobian(&q)
+                })
                 .collect();
-            if let Some(mats) = mats {
+            // Only simple singularities (σ_min growing linearly away from them; a rank drop
+            // by two or a degenerate point grows like δ² and would mislabel the distances).
+            if let Some(mats) = mats.filter(|m| linear(m)) {
                 for (slot, j) in found.iter_mut().zip(mats) {
                     slot.push(j);
                 }
@@ -151,7 +238,7 @@ pub fn push_robot_cases(suite: &mut Suite, per_robot: usize, seed: u64) -> Resul
         }
         if found[0].len() < per_robot {
             return Err(format!(
-                "{name}: found {} of {per_robot} singular crossings",
+                "{name}: found {} of {per_robot} singular configurations",
                 found[0].len()
             ));
         }
@@ -162,6 +249,66 @@ pub fn push_robot_cases(suite: &mut Suite, per_robot: usize, seed: u64) -> Resul
         }
     }
     Ok(())
+}
+
+/// Whether σ_min/σ_max of the matrices at [`DISTANCES`] (1e-2 apart) falls by 100 ± 20%
+/// per step from 1e-4 on.
+fn linear(mats: &[Mat<f64>]) -> bool {
+    let svd = backend_by_name("jacobi").expect("built in");
+    let ratio = |j: &Mat<f64>| -> Option<f64> {
+        let (m, n) = j.shape();
+        let mut ws = SvdWorkspace::new(svd.scratch_req(m, n, Vectors::None, Vectors::None));
+        let mut s = vec![0.0; m.min(n)];
+        svd.singular_values(j.as_ref(), &mut s, ws.stack()).ok()?;
+        Some(s[s.len() - 1] / s[0])
+    };
+    let r: Option<Vec<f64>> = mats.iter().map(ratio).collect();
+    r.is_some_and(|r| {
+        r.windows(2)
+            .skip(1)
+            .all(|w| (80.0..=120.0).contains(&(w[0] / w[1])))
+    })
+}
+
+/// `v / |v|`.
+fn unit(v: Vec<f64>) -> Vec<f64> {
+    let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    v.into_iter().map(|x| x / n).collect()
+}
+
+/// Where the segment `q0 → q1` first crosses the singular set of a square Jacobian (a sign
+/// change of det J on a 256-point scan, bisected to adjacent parameters).
+fn crossing(
+    jacobian: &mut impl FnMut(&[f64]) -> Option<Mat<f64>>,
+    q0: &[f64],
+    q1: &[f64],
+) -> Option<Vec<f64>> {
+    let at = |t: f64| -> Vec<f64> { q0.iter().zip(q1).map(|(a, b)| a + t * (b - a)).collect() };
+    let mut sign = |t: f64| jacobian(&at(t)).map(|j| det(&j).signum());
+    const SCAN: usize = 256;
+    let mut prev = sign(0.0)?;
+    let mut bracket = None;
+    for i in 1..=SCAN {
+        let t = i as f64 / SCAN as f64;
+        let s = sign(t)?;
+        if s != prev && s != 0.0 && prev != 0.0 {
+            bracket = Some(((i - 1) as f64 / SCAN as f64, t, prev));
+            break;
+        }
+        prev = s;
+    }
+    let (mut lo, mut hi, s_lo) = bracket?;
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        match sign(mid)? {
+            s if s == s_lo => lo = mid,
+            _ => hi = mid,
+        }
+    }
+    Some(at(hi))
 }
 
 #[cfg(test)]

@@ -70,8 +70,8 @@ fn accuracy_report_separates_the_backends_near_a_singularity() {
             .unwrap();
     assert_eq!(json["rows"].as_array().unwrap().len(), rows.len());
     let robot = |r: &(String, String, f64, f64)| r.1.contains("from a singularity");
-    // 3 backends × 4 arms (UR5, Puma 560, planar 2R, 3R) × 4 distances.
-    assert_eq!(rows.iter().filter(|r| robot(r)).count(), 3 * 4 * 4);
+    // 3 backends × 6 arms (UR5, Puma 560, planar 2R, 3R, Panda, iiwa) × 4 distances.
+    assert_eq!(rows.iter().filter(|r| robot(r)).count(), 3 * 6 * 4);
     for (backend, group, max_ratio, err) in &rows {
         // Robot Jacobians within a decade or two of σ_min/σ_max = 1e-6 (the point):
         // Jacobi is within 1e-8 there, the Gram route is not.
