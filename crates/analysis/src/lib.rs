@@ -15,12 +15,17 @@
 //! [`Analyzer`] is immutable and shared by threads; [`Workspace`] holds every buffer, so
 //! [`Analyzer::evaluate`] does not allocate.
 
+mod general;
+mod inverse;
 mod measures;
+mod scale;
+mod serial;
 mod task;
 mod workspace;
 
 pub use measures::{
-    joint_limit_penalty, joint_limit_penalty_lanes, MeasureLanes, Measures, MEASURE_LANES,
+    joint_limit_penalty, joint_limit_penalty_lanes, MeasureLanes, Measures, PenaltyForm,
+    MEASURE_LANES,
 };
 pub use task::{TaskSelection, ROW_NAMES};
 pub use workspace::Workspace;
@@ -99,8 +104,10 @@ pub struct Settings {
     pub task: TaskSelection,
     pub tolerances: Tolerances,
     pub weighting: Weighting,
-    /// Steepness k of the joint-limit penalty `1 − exp(−k Π (q−l)(u−q)/(u−l)²)` (Tsai).
+    /// Steepness k of the joint-limit penalty `1 − exp(−k Π f_i)`.
     pub penalty_k: f64,
+    /// The penalty's per-joint factor f_i (docs/theory.md §4).
+    pub penalty: PenaltyForm,
     /// Compute the principal axes. Off, `axes`/`force_axes` stay zero and the final SVD
     /// computes singular values only (cheaper: what maps of scalar measures need).
     pub axes: bool,
@@ -117,6 +124,7 @@ impl Settings {
             tolerances: Tolerances::default(),
             weighting: Weighting::default(),
             penalty_k: 100.0,
+            penalty: PenaltyForm::Normalized,
             axes: true,
             force_ellipsoid: true,
         }
@@ -292,6 +300,9 @@ pub struct Analyzer {
     inverse_fast: bool,
     /// Serial matrix M is J_T's selected rows as they are (no weights, every coordinate active).
     unit_serial: bool,
+    /// Batched serial σ decide a configuration when σ_m > serial_band · σ_1
+    /// ([`Analyzer::serial_decided`]).
+    serial_band: f64,
 }
 
 impl Analyzer {
@@ -350,8 +361,17 @@ impl Analyzer {
         let unit_serial = settings.task.unweighted()
             && vel_w.iter().all(|&w| w == 1.0)
             && active.iter().copied().eq(0..coords.len());
+        let (wmin, wmax) = vel_w
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &w| (a.min(w), b.max(w)));
+        let serial_band = if vel_w.iter().all(|&w| w == 1.0) {
+            settings.tolerances.singular
+        } else {
+            settings.tolerances.singular * (wmax / wmin)
+        };
         Ok(Self {
             unit_serial,
+            serial_band,
             structure,
             n: coords.len(),
             c: model.constraint_rows(),
@@ -404,26 +424,31 @@ impl Analyzer {
         backend: &dyn SvdBackend,
         fast: bool,
     ) -> Result<Evaluation, AnalysisError> {
-        self.select_task(data.jt.as_ref(), ws.jsel.as_mut());
+        self.select_task(data.jt.as_ref(), ws);
         let m = self.task_dim();
         let mut ev = Evaluation::empty(m);
         let path =
             |ws: &mut Workspace, w: &[f64], out: &mut Ellipsoid| -> Result<(), AnalysisError> {
-                match (&self.structure, fast) {
-                    (Structure::Serial, true) => self.serial(ws, w, backend, out),
-                    (Structure::Inverse { .. }, true) if self.inverse_fast => {
-                        self.inverse(data.jinv.as_ref(), 0, ws, w, backend, out)
-                    }
+                // The inverse-Jacobian path covers unweighted passes (weights would not
+                // commute with its G = (I + J_invᵀ J_inv)^(-1/2)).
+                let unit = w.iter().all(|&x| x == 1.0);
+                let spins = match (&self.structure, fast) {
+                    (Structure::Serial, true) => return self.serial(ws, w, backend, out),
+                    (Structure::Inverse { .. }, true) if self.inverse_fast && unit => Some(0),
                     (
                         Structure::Eliminated {
                             passive_motions, ..
                         },
                         true,
-                    ) if self.inverse_fast => {
-                        self.inverse(data.jinv.as_ref(), *passive_motions, ws, w, backend, out)
+                    ) if self.inverse_fast && unit => Some(*passive_motions),
+                    _ => None,
+                };
+                if let Some(spins) = spins {
+                    if self.inverse(data.jinv.as_ref(), spins, ws, backend, out)? {
+                        return Ok(());
                     }
-                    _ => self.general(data.jc.as_ref(), None, ws, w, backend, out),
                 }
+                self.general(data.jc.as_ref(), None, ws, w, backend, out)
             };
         let mut vel = Ellipsoid::new(m);
         path(ws, &self.vel_w, &mut vel)?;
@@ -448,7 +473,7 @@ impl Analyzer {
         ws: &mut Workspace,
         backend: &dyn SvdBackend,
     ) -> Result<Evaluation, AnalysisError> {
-        self.select_task(data.jt.as_ref(), ws.jsel.as_mut());
+        self.select_task(data.jt.as_ref(), ws);
         let m = self.task_dim();
         let mut ev = Evaluation::empty(m);
         let mut vel = Ellipsoid::new(m);
@@ -472,237 +497,18 @@ impl Analyzer {
         Ok(ev)
     }
 
-    fn select_task(&self, jt: MatRef<'_, f64>, mut out: MatMut<'_, f64>) {
+    /// J_T,sel into `ws.jsel`, divided by `2^ws.task_exp` when its entries are out of the
+    /// range the SVDs take as they are.
+    fn select_task(&self, jt: MatRef<'_, f64>, ws: &mut Workspace) {
         let task = &self.settings.task;
+        let mut out = ws.jsel.as_mut();
         for (i, (&r, &w)) in task.rows.iter().zip(&task.weights).enumerate() {
             for j in 0..self.n {
                 out[(i, j)] = w * jt[(r, j)];
             }
         }
-    }
-
-    /// Serial arm: M = J_T W_v (padded with zero columns to at least m).
-    fn serial(
-        &self,
-        ws: &mut Workspace,
-        w: &[f64],
-        backend: &dyn SvdBackend,
-        out: &mut Ellipsoid,
-    ) -> Result<(), AnalysisError> {
-        let m = self.task_dim();
-        let cols = self.n.max(m);
-        let mut mm = ws.mm.as_mut().submatrix_mut(0, 0, m, cols);
-        mm.fill(0.0);
-        for (j, &wj) in w.iter().enumerate() {
-            let a = self.active[j];
-            for i in 0..m {
-                mm[(i, j)] = ws.jsel[(i, a)] / wj;
-            }
-        }
-        ws.ellipsoid_of_m(m, cols, 0, self.settings.axes, backend, out)?;
-        out.case = Case::One;
-        out.feasible_dim = self.n;
-        Ok(())
-    }
-
-    /// Pose-configured parallel mechanism: X = W J_inv (t × t); σ(M) = 1/σ(X). `spins`
-    /// passive motions that move no task coordinate (eliminated chains) make case 2.
-    fn inverse(
-        &self,
-        jinv: MatRef<'_, f64>,
-        spins: usize,
-        ws: &mut Workspace,
-        w: &[f64],
-        backend: &dyn SvdBackend,
-        out: &mut Ellipsoid,
-    ) -> Result<(), AnalysisError> {
-        let t = self.task_dim();
-        let mut x = ws.sa.as_mut().submatrix_mut(0, 0, t, t);
-        for i in 0..t {
-            for j in 0..t {
-                x[(i, j)] = w[i] * jinv[(i, j)];
-            }
-        }
-        let (s, v, stack) = (
-            &mut ws.s_a[..t],
-            ws.v_a.as_mut().submatrix_mut(0, 0, t, t),
-            ws.stack.stack(),
-        );
-        backend.svd(
-            ws.sa.as_ref().submatrix(0, 0, t, t),
-            s,
-            None,
-            Some(v),
-            stack,
-        )?;
-        let r = rank(&ws.s_a[..t], self.settings.tolerances.active);
-        let d = t - r;
-        out.case = match (d, spins) {
-            (0, 0) => Case::One,
-            (0, _) => Case::Two,
-            _ => Case::Three,
-        };
-        out.unbounded = d;
-        out.passive_motions = d + spins;
-        out.feasible_dim = t + spins;
-        // Unbounded directions: N(X) (right singular vectors of the zero singular values).
-        for i in 0..d {
-            out.sigma[i] = f64::INFINITY;
-            for k in 0..t {
-                out.axes[i][k] = ws.v_a[(k, r + i)];
-            }
-        }
-        // Finite axes: σ = 1/σ_X ascending in σ_X, directions the matching right vectors.
-        for j in 0..r {
-            let src = r - 1 - j;
-            out.sigma[d + j] = 1.0 / ws.s_a[src];
-            for k in 0..t {
-                out.axes[d + j][k] = ws.v_a[(k, src)];
-            }
-        }
-        Ok(())
-    }
-
-    /// The general constrained path. `basis`: use this basis of N(J_c) instead of the SVD's.
-    fn general(
-        &self,
-        jc: MatRef<'_, f64>,
-        basis: Option<MatRef<'_, f64>>,
-        ws: &mut Workspace,
-        w: &[f64],
-        backend: &dyn SvdBackend,
-        out: &mut Ellipsoid,
-    ) -> Result<(), AnalysisError> {
-        let (m, n, c, na) = (self.task_dim(), self.n, self.c, self.active.len());
-        let tol = self.settings.tolerances;
-        // 1. S: n × k basis of N(J_c), stored in v_c columns [r_c, n) (or the caller's basis).
-        let (k, s_off) = match basis {
-            Some(b) => {
-                ws.v_c
-                    .as_mut()
-                    .submatrix_mut(0, 0, n, b.ncols())
-                    .copy_from(b);
-                (b.ncols(), 0)
-            }
-            None if c == 0 => {
-                let mut v = ws.v_c.as_mut();
-                v.fill(0.0);
-                for i in 0..n {
-                    v[(i, i)] = 1.0;
-                }
-                (n, 0)
-            }
-            None => {
-                let p = c.min(n);
-                backend.svd(
-                    jc,
-                    &mut ws.s_c[..p],
-                    None,
-                    Some(ws.v_c.as_mut()),
-                    ws.stack.stack(),
-                )?;
-                let rc = rank(&ws.s_c[..p], tol.constraint);
-                (n - rc, rc)
-            }
-        };
-        out.feasible_dim = k;
-        if k == 0 {
-            // Locked mechanism: no feasible motion at all.
-            out.case = Case::One;
-            out.sigma[..m].fill(0.0);
-            identity_axes(m, &mut out.axes);
-            return Ok(());
-        }
-        let s = ws.v_c.as_ref().submatrix(0, s_off, n, k);
-        // 2. S_a' = W S_a (na × k), SVD with full V_a (k × k).
-        for (i, (&a, &wi)) in self.active.iter().zip(w).enumerate() {
-            for j in 0..k {
-                ws.sa[(i, j)] = wi * s[(a, j)];
-            }
-        }
-        let pa = na.min(k);
-        backend.svd(
-            ws.sa.as_ref().submatrix(0, 0, na, k),
-            &mut ws.s_a[..pa],
-            None,
-            Some(ws.v_a.as_mut().submatrix_mut(0, 0, k, k)),
-            ws.stack.stack(),
-        )?;
-        let ra = rank(&ws.s_a[..pa], tol.active);
-        // 3. JS = J_T S (m × k).
-        gemm(
-            ws.js.as_mut().submatrix_mut(0, 0, m, k),
-            ws.jsel.as_ref(),
-            s,
-        );
-        let v_a = ws.v_a.as_ref().submatrix(0, 0, k, k);
-        let d2 = k - ra;
-        out.passive_motions = d2;
-        let mut d = 0;
-        if d2 > 0 {
-            gemm(
-                ws.t2.as_mut().submatrix_mut(0, 0, m, d2),
-                ws.js.as_ref().submatrix(0, 0, m, k),
-                v_a.subcols(ra, d2),
-            );
-            let p = m.min(d2);
-            backend.svd(
-                ws.t2.as_ref().submatrix(0, 0, m, d2),
-                &mut ws.s_t2[..p],
-                Some(ws.u_t2.as_mut().submatrix_mut(0, 0, m, p)),
-                None,
-                ws.stack.stack(),
-            )?;
-            let scale = ws.js.as_ref().submatrix(0, 0, m, k).norm_l2();
-            d = ws.s_t2[..p]
-                .iter()
-                .take_while(|&&x| x > tol.unstable * scale)
-                .count();
-        }
-        out.case = if d2 == 0 {
-            Case::One
-        } else if d == 0 {
-            Case::Two
-        } else {
-            Case::Three
-        };
-        out.unbounded = d;
-        // 4. M = JS V_1 Σ_1⁻¹, padded to at least m columns.
-        let cols = ra.max(m);
-        {
-            let mut mm = ws.mm.as_mut().submatrix_mut(0, 0, m, cols);
-            mm.fill(0.0);
-            gemm(
-                mm.as_mut().submatrix_mut(0, 0, m, ra),
-                ws.js.as_ref().submatrix(0, 0, m, k),
-                v_a.subcols(0, ra),
-            );
-            for j in 0..ra {
-                let inv = 1.0 / ws.s_a[j];
-                for i in 0..m {
-                    mm[(i, j)] *= inv;
-                }
-            }
-        }
-        if d > 0 {
-            // Case 3: keep the bounded cross-section P⊥ M, P⊥ = I − U_2 U_2ᵀ.
-            for j in 0..cols {
-                for q in 0..d {
-                    let dot: f64 = (0..m).map(|i| ws.u_t2[(i, q)] * ws.mm[(i, j)]).sum();
-                    for i in 0..m {
-                        ws.mm[(i, j)] -= dot * ws.u_t2[(i, q)];
-                    }
-                }
-            }
-        }
-        ws.ellipsoid_of_m(m, cols, d, self.settings.axes, backend, out)?;
-        for q in 0..d {
-            out.sigma[q] = f64::INFINITY;
-            for i in 0..m {
-                out.axes[q][i] = ws.u_t2[(i, q)];
-            }
-        }
-        Ok(())
+        ws.task_exp = scale::range_exponent(scale::max_abs(ws.jsel.as_ref()));
+        scale::scale_down(ws.jsel.as_mut(), ws.task_exp);
     }
 
     /// Measures and flags from the velocity ellipsoid; force = polar.
@@ -718,7 +524,7 @@ impl Analyzer {
             ev.force[i] = 1.0 / e.sigma[i];
         }
         ev.force_axes = e.axes;
-        let c = self.classify(e.case, e.unbounded, &e.sigma[..m], penalty);
+        let c = self.classify(e.case, e.rank, &e.sigma[..m], penalty);
         ev.rank = c.rank;
         ev.stable = c.stable;
         ev.manipulable = c.manipulable;
@@ -727,18 +533,11 @@ impl Analyzer {
         ev.measures = c.measures;
     }
 
-    /// Rank, flags, singularity type and measures from the velocity semi-axes.
-    fn classify(&self, case: Case, unbounded: usize, sigma: &[f64], penalty: f64) -> Summary {
+    /// Flags, singularity type and measures from a path's case, rank and semi-axes.
+    fn classify(&self, case: Case, rank: usize, sigma: &[f64], penalty: f64) -> Summary {
         let m = sigma.len();
-        let finite = &sigma[unbounded..m];
-        let smax = finite.first().copied().unwrap_or(0.0);
-        let nonzero = finite
-            .iter()
-            .filter(|&&x| x > self.settings.tolerances.singular * smax)
-            .count();
-        let rank = unbounded + nonzero;
         let stable = case != Case::Three;
-        let manipulable = rank == m && (smax > 0.0 || finite.is_empty());
+        let manipulable = rank == m;
         Summary {
             case,
             rank,
@@ -757,7 +556,12 @@ impl Analyzer {
 
     /// Joint-limit penalty of the configuration in `data`.
     pub fn penalty(&self, data: &Data) -> f64 {
-        joint_limit_penalty(&data.joint_positions, &self.limits, self.settings.penalty_k)
+        joint_limit_penalty(
+            &data.joint_positions,
+            &self.limits,
+            self.settings.penalty_k,
+            self.settings.penalty,
+        )
     }
 
     /// Whether the serial fast path may take its singular values from a batched kernel: a
@@ -903,7 +707,12 @@ impl Analyzer {
     /// Joint-limit penalty for the limited joint positions `positions` (as in
     /// [`Data::joint_positions`]).
     pub fn penalty_at(&self, positions: &[f64]) -> f64 {
-        joint_limit_penalty(positions, &self.limits, self.settings.penalty_k)
+        joint_limit_penalty(
+            positions,
+            &self.limits,
+            self.settings.penalty_k,
+            self.settings.penalty,
+        )
     }
 
     /// [`Self::penalty_at`] for up to [`MEASURE_LANES`] configurations whose `joints` limited
@@ -911,43 +720,63 @@ impl Analyzer {
     /// `positions[i·stride + l]`): lanes `0..out.len()`, the same bits.
     pub fn penalty_lanes(&self, positions: &[f64], stride: usize, joints: usize, out: &mut [f64]) {
         let limits = &self.limits[..joints.min(self.limits.len())];
-        joint_limit_penalty_lanes(positions, stride, limits, self.settings.penalty_k, out);
+        joint_limit_penalty_lanes(
+            positions,
+            stride,
+            limits,
+            self.settings.penalty_k,
+            self.settings.penalty,
+            out,
+        );
     }
 
     /// The evaluation of a serial arm from the singular values of its matrix M (descending,
-    /// `task_dim()` of them) and its joint-limit penalty: what `evaluate` gives.
-    pub fn serial_from_sigma(&self, sigma: &[f64], penalty: f64) -> Evaluation {
+    /// `task_dim()` of them, from a batched kernel) and its joint-limit penalty: what
+    /// `evaluate` gives, or `None` where the singular values do not settle it
+    /// ([`Self::serial_decided`]: near a singularity, or out of range) and the configuration
+    /// must be evaluated on its own.
+    pub fn serial_from_sigma(&self, sigma: &[f64], penalty: f64) -> Option<Evaluation> {
         let m = self.task_dim();
+        if !self.serial_decided(&sigma[..m]) {
+            return None;
+        }
         let mut e = Ellipsoid::new(m);
         e.sigma[..m].copy_from_slice(&sigma[..m]);
         e.case = Case::One;
+        e.rank = m;
         e.feasible_dim = self.n;
         let mut ev = Evaluation::empty(m);
         self.finish(&e, penalty, &mut ev);
-        ev
+        Some(ev)
     }
 
     /// [`Self::serial_summary`] for up to [`MEASURE_LANES`] configurations from
     /// structure-of-arrays singular values (`σ_i` of lane `l` at `s[i·stride + l]`): lanes
-    /// `0..penalty.len()` of `out`, the same values (measures vectorised across lanes). A
-    /// serial arm is always case 1, stable; only its rank varies.
-    pub fn serial_lanes(&self, s: &[f64], stride: usize, penalty: &[f64], out: &mut SummaryLanes) {
+    /// `0..penalty.len()` of `out`, the same values (measures vectorised across lanes).
+    /// Returns the lanes (bit l) that the singular values do not settle: their contents in
+    /// `out` are unspecified, and the caller evaluates them one at a time.
+    pub fn serial_lanes(
+        &self,
+        s: &[f64],
+        stride: usize,
+        penalty: &[f64],
+        out: &mut SummaryLanes,
+    ) -> u8 {
         let m = self.task_dim();
         let n = penalty.len();
         Measures::from_sigma_lanes(s, stride, m, n, penalty, &mut out.measures);
-        let tol = self.settings.tolerances.singular;
-        measures::rank_lanes(s, stride, m, n, tol, &mut out.rank);
-        for (l, manipulable) in out.manipulable[..n].iter_mut().enumerate() {
-            let smax = if m > 0 { s[l] } else { 0.0 };
-            // `classify` for case 1 without unbounded directions.
-            *manipulable = out.rank[l] as usize == m && (smax > 0.0 || m == 0);
-        }
+        let undecided = measures::undecided_lanes(s, stride, m, n, self.serial_band);
+        out.rank[..n].fill(m as u8);
+        out.manipulable[..n].fill(true);
+        undecided
     }
 
     /// The scalar part of [`Self::serial_from_sigma`] without building the axes: what the map
     /// engine stores per configuration (a few dozen bytes instead of a kilobyte to fill).
-    pub fn serial_summary(&self, sigma: &[f64], penalty: f64) -> Summary {
-        self.classify(Case::One, 0, &sigma[..self.task_dim()], penalty)
+    pub fn serial_summary(&self, sigma: &[f64], penalty: f64) -> Option<Summary> {
+        let m = self.task_dim();
+        self.serial_decided(&sigma[..m])
+            .then(|| self.classify(Case::One, m, &sigma[..m], penalty))
     }
 }
 
@@ -958,6 +787,8 @@ pub(crate) struct Ellipsoid {
     pub sigma: [f64; MAX_TASK],
     pub axes: [[f64; MAX_TASK]; MAX_TASK],
     pub unbounded: usize,
+    /// Unbounded directions plus nonzero finite semi-axes.
+    pub rank: usize,
     pub passive_motions: usize,
     pub feasible_dim: usize,
 }
@@ -969,6 +800,7 @@ impl Ellipsoid {
             sigma: [0.0; MAX_TASK],
             axes: [[0.0; MAX_TASK]; MAX_TASK],
             unbounded: 0,
+            rank: 0,
             passive_motions: 0,
             feasible_dim: 0,
         }
@@ -1001,14 +833,6 @@ fn identity_axes(m: usize, axes: &mut [[f64; MAX_TASK]; MAX_TASK]) {
     for (i, a) in axes.iter_mut().enumerate().take(m) {
         *a = [0.0; MAX_TASK];
         a[i] = 1.0;
-    }
-}
-
-/// Number of singular values (descending) above `tol · s[0]`.
-fn rank(s: &[f64], tol: f64) -> usize {
-    match s.first() {
-        Some(&s0) if s0 > 0.0 => s.iter().take_while(|&&x| x > tol * s0).count(),
-        _ => 0,
     }
 }
 

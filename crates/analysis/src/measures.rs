@@ -21,6 +21,26 @@ pub struct Measures {
     pub penalized: f64,
 }
 
+/// Π s_i of positive finite values without spurious overflow or underflow: the exponents are
+/// summed apart, so only a product beyond f64's range becomes ∞ (or 0).
+fn product(s: &[f64]) -> f64 {
+    let direct: f64 = s.iter().product();
+    if direct.is_normal() {
+        return direct;
+    }
+    let (mut mant, mut exp) = (1.0f64, 0i32);
+    for &x in s {
+        let e = crate::scale::exponent(x);
+        mant *= crate::scale::ldexp(x, -e);
+        exp += e;
+        // mant stays in [1, 2^6) for m ≤ 6 factors of [1, 2); renormalise anyway.
+        let me = crate::scale::exponent(mant);
+        mant = crate::scale::ldexp(mant, -me);
+        exp += me;
+    }
+    crate::scale::ldexp(mant, exp)
+}
+
 impl Measures {
     pub fn from_sigma(s: &[f64], penalty: f64) -> Self {
         let m = s.len();
@@ -34,8 +54,10 @@ impl Measures {
         let unbounded = smax.is_infinite();
         let yoshikawa = if unbounded {
             f64::INFINITY
+        } else if smin == 0.0 {
+            0.0
         } else {
-            s.iter().product()
+            product(s)
         };
         let inv_condition = if unbounded || smax == 0.0 {
             0.0
@@ -50,7 +72,13 @@ impl Measures {
         let isotropy = if unbounded || smin == 0.0 {
             0.0
         } else {
-            let mean = s.iter().sum::<f64>() / m as f64;
+            let sum = s.iter().sum::<f64>();
+            let mean = if sum.is_finite() {
+                sum / m as f64
+            } else {
+                // The sum overflowed; the mean itself is in range.
+                s.iter().map(|&x| x / m as f64).sum::<f64>()
+            };
             // Π (σ_i/mean) ∈ (0, 1] cannot overflow; its m-th root by sqrt/cbrt is ~10× cheaper
             // than m logarithms. Only a product that underflows takes the logarithms.
             let inv = 1.0 / mean;
@@ -267,7 +295,11 @@ fn from_sigma_lanes_body(
     }
     for l in 0..L {
         out.isotropy[l] = root[l].min(1.0);
-        common[l] = smin[l] > 0.0 && smax[l].is_finite() && p[l] >= f64::MIN_POSITIVE;
+        common[l] = smin[l] > 0.0
+            && smax[l].is_finite()
+            && p[l] >= f64::MIN_POSITIVE
+            && w[l].is_normal()
+            && sum[l].is_finite();
         out.yoshikawa[l] = w[l];
         out.condition[l] = smax[l] / smin[l];
         out.inv_condition[l] = smin[l] / smax[l];
@@ -285,35 +317,36 @@ fn from_sigma_lanes_body(
     }
 }
 
-/// Per lane `l < n`, how many of its `m` singular values (`σ_i` at `s[i·stride + l]`,
-/// descending) exceed `tol · σ_1`.
-pub(crate) fn rank_lanes(s: &[f64], stride: usize, m: usize, n: usize, tol: f64, out: &mut [u8]) {
-    assert!(n <= MEASURE_LANES && out.len() >= n && (m == 0 || s.len() >= (m - 1) * stride + n));
-    with_wide_vectors!(rank_lanes_body(s, stride, m, n, tol, out))
+/// The lanes `l < n` (bit l) whose singular values (`σ_i` at `s[i·stride + l]`, descending) do
+/// not settle a serial classification: σ_1 out of the unscaled range, or σ_m ≤ `band · σ_1`
+/// (see `Analyzer::serial_decided`, which this computes across lanes).
+pub(crate) fn undecided_lanes(s: &[f64], stride: usize, m: usize, n: usize, band: f64) -> u8 {
+    assert!(n <= MEASURE_LANES && (m == 0 || s.len() >= (m - 1) * stride + n));
+    let mut mask = 0;
+    undecided_lanes_into(s, stride, m, n, band, &mut mask);
+    mask
+}
+
+fn undecided_lanes_into(s: &[f64], stride: usize, m: usize, n: usize, band: f64, out: &mut u8) {
+    with_wide_vectors!(undecided_lanes_body(s, stride, m, n, band, out))
 }
 
 #[inline(always)]
-fn rank_lanes_body(s: &[f64], stride: usize, m: usize, n: usize, tol: f64, out: &mut [u8]) {
+fn undecided_lanes_body(s: &[f64], stride: usize, m: usize, n: usize, band: f64, out: &mut u8) {
     const L: usize = MEASURE_LANES;
-    if m == 0 || n < L || s.len() < (m - 1) * stride + L {
-        for (l, o) in out[..n].iter_mut().enumerate() {
-            let smax = if m > 0 { s[l] } else { 0.0 };
-            *o = (0..m).filter(|&i| s[i * stride + l] > tol * smax).count() as u8;
-        }
+    if m == 0 {
+        *out = 0;
         return;
     }
-    let mut bound = [0.0; L];
-    for (b, &x) in bound.iter_mut().zip(&s[..L]) {
-        *b = tol * x;
+    let (mut s1, mut sm) = ([1.0; L], [1.0; L]);
+    s1[..n].copy_from_slice(&s[..n]);
+    sm[..n].copy_from_slice(&s[(m - 1) * stride..(m - 1) * stride + n]);
+    let mut mask = 0u8;
+    for l in 0..L {
+        let ok = crate::serial::in_range(s1[l]) && sm[l] > band * s1[l];
+        mask |= (!ok as u8) << l;
     }
-    let mut count = [0u8; L];
-    for i in 0..m {
-        let row = &s[i * stride..i * stride + L];
-        for l in 0..L {
-            count[l] += (row[l] > bound[l]) as u8;
-        }
-    }
-    out[..L].copy_from_slice(&count);
+    *out = mask & (((1u16 << n) - 1) as u8);
 }
 
 /// Cube root of `x ∈ [f64::MIN_POSITIVE, 1e300]` (the measures call it on (0, 1]): a first guess from the exponent bits (÷ 3), two
@@ -334,16 +367,54 @@ pub(crate) fn cbrt_normal(x: f64) -> f64 {
     y - (y * y2 - x) / (3.0 * y2)
 }
 
-/// Tsai's joint-limit penalty `P = 1 − exp(−k Π_i (q_i − l_i)(u_i − q_i)/(u_i − l_i)²)`, the
-/// factor robotics toolkits use for reachability maps: 1 far from the limits, 0 at (and beyond)
-/// any limit.
-pub fn joint_limit_penalty(q: &[f64], limits: &[PositionLimit], k: f64) -> f64 {
+/// Which joint-limit penalty `penalty` reports (docs/theory.md §4). Both are
+/// `P = 1 − exp(−k Π_i f_i)` over the coordinates with position limits, 0 at and beyond any
+/// limit; they differ in the per-joint factor f_i of `x_i = (q_i − l_i)/(u_i − l_i) ∈ [0, 1]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PenaltyForm {
+    /// `f_i = 4 x_i (1 − x_i)`: each factor is 1 at the centre of its range, so P = 1 − e^(−k)
+    /// there for any number of joints, and P ≥ 0.99 while Π f_i ≥ 4.6/k (k = 100: every joint
+    /// of a six-joint arm farther than ≈ 20% of its range from a limit).
+    #[default]
+    Normalized,
+    /// Tsai's original `f_i = x_i (1 − x_i)` (Tsai, Robot Analysis, Wiley 1999): at most
+    /// `1 − exp(−k/4ⁿ)`, 0.024 for six joints with k = 100.
+    Tsai,
+}
+
+impl PenaltyForm {
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "normalized" => Some(Self::Normalized),
+            "tsai" => Some(Self::Tsai),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Normalized => "normalized",
+            Self::Tsai => "tsai",
+        }
+    }
+
+    /// `c` with `f_i = ((q − l) c) ((u − q) c)`.
+    fn factor(self) -> f64 {
+        match self {
+            Self::Normalized => 2.0,
+            Self::Tsai => 1.0,
+        }
+    }
+}
+
+/// The joint-limit penalty `P = 1 − exp(−k Π_i f_i)` of `form` (see [`PenaltyForm`]).
+pub fn joint_limit_penalty(q: &[f64], limits: &[PositionLimit], k: f64, form: PenaltyForm) -> f64 {
     if limits.is_empty() {
         return 1.0;
     }
     let mut prod = 1.0;
     for (&x, l) in q.iter().zip(limits) {
-        let f = (x - l.lower) * (l.upper - x) * inv_range2(l);
+        let f = JointFactor::new(l, form).at(x);
         if f <= 0.0 {
             return 0.0;
         }
@@ -352,11 +423,44 @@ pub fn joint_limit_penalty(q: &[f64], limits: &[PositionLimit], k: f64) -> f64 {
     neg_expm1(-k * prod)
 }
 
-/// `1/(u − l)²`: one division per joint and batch, not per configuration (a vector division
-/// per joint had been ≈ 40% of the lane-wise penalty).
-#[inline(always)]
-fn inv_range2(l: &PositionLimit) -> f64 {
-    1.0 / ((l.upper - l.lower) * (l.upper - l.lower))
+/// One joint's factor `f = ((q − l) c)((u − q) c)`, `c = factor/(u − l)` computed once per joint
+/// and batch, not per configuration (a vector division per joint had been ≈ 40% of the
+/// lane-wise penalty). A range too wide for f64 (u − l = ∞) is taken in halves, so finite
+/// limits never give NaN.
+#[derive(Clone, Copy)]
+struct JointFactor {
+    lower: f64,
+    upper: f64,
+    c: f64,
+    halves: bool,
+}
+
+impl JointFactor {
+    #[inline(always)]
+    fn new(l: &PositionLimit, form: PenaltyForm) -> Self {
+        let range = l.upper - l.lower;
+        if range.is_finite() {
+            Self {
+                lower: l.lower,
+                upper: l.upper,
+                c: form.factor() / range,
+                halves: false,
+            }
+        } else {
+            Self {
+                lower: 0.5 * l.lower,
+                upper: 0.5 * l.upper,
+                c: form.factor() / (0.5 * l.upper - 0.5 * l.lower),
+                halves: true,
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn at(&self, x: f64) -> f64 {
+        let x = if self.halves { 0.5 * x } else { x };
+        ((x - self.lower) * self.c) * ((self.upper - x) * self.c)
+    }
 }
 
 /// [`joint_limit_penalty`] for up to [`MEASURE_LANES`] configurations: joint `i` of lane `l`
@@ -367,13 +471,21 @@ pub fn joint_limit_penalty_lanes(
     stride: usize,
     limits: &[PositionLimit],
     k: f64,
+    form: PenaltyForm,
     out: &mut [f64],
 ) {
-    with_wide_vectors!(penalty_lanes_body(q, stride, limits, k, out))
+    with_wide_vectors!(penalty_lanes_body(q, stride, limits, k, form, out))
 }
 
 #[inline(always)]
-fn penalty_lanes_body(q: &[f64], stride: usize, limits: &[PositionLimit], k: f64, out: &mut [f64]) {
+fn penalty_lanes_body(
+    q: &[f64],
+    stride: usize,
+    limits: &[PositionLimit],
+    k: f64,
+    form: PenaltyForm,
+    out: &mut [f64],
+) {
     const L: usize = MEASURE_LANES;
     let n = out.len();
     assert!(n <= L && (limits.is_empty() || q.len() >= (limits.len() - 1) * stride + n));
@@ -383,18 +495,27 @@ fn penalty_lanes_body(q: &[f64], stride: usize, limits: &[PositionLimit], k: f64
     }
     let (mut prod, mut dead) = ([1.0; L], [false; L]);
     for (i, l) in limits.iter().enumerate() {
-        let mut x = [0.5 * (l.lower + l.upper); L];
+        let mut x = [0.5 * l.lower + 0.5 * l.upper; L];
         if n == L {
             // Whole rows: a fixed-size copy (a runtime-length one stalls the vector loads).
             x.copy_from_slice(&q[i * stride..i * stride + L]);
         } else {
             x[..n].copy_from_slice(&q[i * stride..i * stride + n]);
         }
-        let inv = inv_range2(l);
-        for j in 0..L {
-            let f = (x[j] - l.lower) * (l.upper - x[j]) * inv;
-            dead[j] |= f <= 0.0;
-            prod[j] *= f;
+        let jf = JointFactor::new(l, form);
+        if jf.halves {
+            for j in 0..L {
+                let f = jf.at(x[j]);
+                dead[j] |= f <= 0.0;
+                prod[j] *= f;
+            }
+        } else {
+            let (lo, hi, c) = (jf.lower, jf.upper, jf.c);
+            for j in 0..L {
+                let f = ((x[j] - lo) * c) * ((hi - x[j]) * c);
+                dead[j] |= f <= 0.0;
+                prod[j] *= f;
+            }
         }
     }
     let mut p = [0.0; L];
@@ -545,10 +666,11 @@ mod tests {
                     *x = l.lower + (l.upper - l.lower) * (1.2 * u - 0.1);
                 }
                 let mut out = [f64::NAN; MEASURE_LANES];
-                joint_limit_penalty_lanes(&q, stride, &limits, 100.0, &mut out[..n]);
+                let form = [PenaltyForm::Normalized, PenaltyForm::Tsai][n % 2];
+                joint_limit_penalty_lanes(&q, stride, &limits, 100.0, form, &mut out[..n]);
                 for l in 0..n {
                     let ql = [q[l], q[stride + l], q[2 * stride + l]];
-                    let want = joint_limit_penalty(&ql, &limits, 100.0);
+                    let want = joint_limit_penalty(&ql, &limits, 100.0, form);
                     assert_eq!(out[l].to_bits(), want.to_bits(), "lane {l} of {n}: {ql:?}");
                 }
             }

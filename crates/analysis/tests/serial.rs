@@ -196,12 +196,13 @@ fn batched_serial_interface_reproduces_evaluate() {
             FaerSvd
                 .singular_values(mat.as_ref(), &mut sigma[..m], sw.stack())
                 .unwrap();
-            let a = an.serial_from_sigma(&sigma[..m], an.penalty(&data));
+            // Random configurations are far from singular: the batched σ settle them.
+            let a = an.serial_from_sigma(&sigma[..m], an.penalty(&data)).unwrap();
             let b = an.evaluate(&data, &mut ws, &FaerSvd).unwrap();
             assert_eq!(a, b, "{task}");
             assert_eq!(
                 an.serial_summary(&sigma[..m], an.penalty(&data)),
-                b.summary()
+                Some(b.summary())
             );
         }
     }
@@ -244,14 +245,19 @@ fn lane_summaries_are_the_one_at_a_time_summaries() {
                     cols.push(c);
                 }
                 let mut out = SummaryLanes::default();
-                an.serial_lanes(&sig, stride, &pen, &mut out);
+                let undecided = an.serial_lanes(&sig, stride, &pen, &mut out);
+                assert_eq!(u32::from(undecided) >> n, 0, "only lanes below {n}");
                 for l in 0..n {
-                    assert_eq!(
-                        out.lane(l),
-                        an.serial_summary(&cols[l], pen[l]),
-                        "{task}, lane {l} of {n}: {:?}",
-                        cols[l]
-                    );
+                    let one = an.serial_summary(&cols[l], pen[l]);
+                    assert_eq!(undecided >> l & 1 == 1, one.is_none(), "{:?}", cols[l]);
+                    if let Some(one) = one {
+                        assert_eq!(out.lane(l), one, "{task}, lane {l} of {n}: {:?}", cols[l]);
+                    }
+                    // Zero and sub-tolerance σ are left to the exact path.
+                    let smin = cols[l][m - 1];
+                    if smin <= cols[l][0] * tol {
+                        assert!(one.is_none(), "{:?}", cols[l]);
+                    }
                 }
             }
         }

@@ -31,12 +31,34 @@ pub struct EvalArgs {
     /// Weight the ellipsoids by joint limits.
     #[arg(long, value_enum, default_value_t = WeightArg::None)]
     pub weight: WeightArg,
-    /// SVD backend.
-    #[arg(long, default_value = "faer")]
+    /// SVD backend (default: the one-sided Jacobi, accurate in relative terms near
+    /// singularities, as for `wsmap run`).
+    #[arg(long, default_value = "jacobi")]
     pub svd: String,
+    /// Joint-limit penalty: `normalized` (1 at the centre of every range) or `tsai`
+    /// (Tsai's original product; docs/theory.md §4).
+    #[arg(long, value_enum, default_value_t = PenaltyArg::Normalized)]
+    pub penalty: PenaltyArg,
     /// Also print the principal axes (u{i}_{row} columns).
     #[arg(long)]
     pub axes: bool,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum PenaltyArg {
+    /// 1 − exp(−k Π 4x(1 − x)): 1 at the centre of every range.
+    Normalized,
+    /// Tsai's 1 − exp(−k Π x(1 − x)).
+    Tsai,
+}
+
+impl PenaltyArg {
+    pub fn form(self) -> wsmap_analysis::PenaltyForm {
+        match self {
+            PenaltyArg::Normalized => wsmap_analysis::PenaltyForm::Normalized,
+            PenaltyArg::Tsai => wsmap_analysis::PenaltyForm::Tsai,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -106,6 +128,7 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
     let task = task_selection(args.task.as_deref(), &loaded, &args.mechanism, args.length)?;
     let mut settings = Settings::new(task);
     settings.weighting = args.weight.weighting();
+    settings.penalty = args.penalty.form();
     let analyzer = Analyzer::new(model, settings)?;
     let svd = backend(&args.svd)?;
     let csv = std::fs::read_to_string(&args.configs).map_err(|e| CliError::Input {

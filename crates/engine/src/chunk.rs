@@ -288,7 +288,12 @@ impl<'a> Worker<'a> {
                         continue;
                     }
                     let penalty = self.analyzer.penalty_at(&pos[..n_pos]);
-                    let sum = self.analyzer.serial_summary(&sigma[..m], penalty);
+                    let Some(sum) = self.analyzer.serial_summary(&sigma[..m], penalty) else {
+                        // Near a singularity (or out of range): the exact path decides.
+                        let parts = (self.model, self.analyzer, self.svd);
+                        evaluate_one(parts, &mut self.data, &mut self.ws, at, start, buf);
+                        continue;
+                    };
                     let position = bd.task_pose[kl].translation.to_array();
                     store(buf, at, &sigma[..m], &sum, position);
                 }
@@ -321,8 +326,9 @@ impl<'a> Worker<'a> {
                         &mut penalty[..n],
                     );
                     let s = b.ws.singular_values();
-                    self.analyzer
-                        .serial_lanes(s, svd_lanes, &penalty[..n], &mut sums);
+                    let undecided =
+                        self.analyzer
+                            .serial_lanes(s, svd_lanes, &penalty[..n], &mut sums);
                     let poses = &bd.task_pose[first..first + n];
                     let slots = &slot[first..first + n];
                     if slots[n - 1] - slots[0] == n - 1 {
@@ -335,6 +341,15 @@ impl<'a> Worker<'a> {
                             let position = pose.translation.to_array();
                             store(buf, at, &sigma[..m], &sums.lane(lane), position);
                         }
+                    }
+                    // Lanes near a singularity (or out of range): the exact path decides
+                    // and overwrites what was stored for them.
+                    let mut rest = undecided;
+                    while rest != 0 {
+                        let lane = rest.trailing_zeros() as usize;
+                        rest &= rest - 1;
+                        let parts = (self.model, self.analyzer, self.svd);
+                        evaluate_one(parts, &mut self.data, &mut self.ws, slots[lane], start, buf);
                     }
                 } else {
                     // A lane that will not converge (or a non-finite Jacobian): one matrix at
@@ -383,8 +398,14 @@ impl<'a> Worker<'a> {
             if b.ws.run(filled).is_ok() {
                 for lane in 0..filled {
                     b.ws.lane_singular_values(lane, &mut sigma[..m]);
-                    let sum = self.analyzer.serial_summary(&sigma[..m], b.penalty[lane]);
-                    store(buf, b.slot[lane], &sigma[..m], &sum, b.position[lane]);
+                    match self.analyzer.serial_summary(&sigma[..m], b.penalty[lane]) {
+                        Some(sum) => store(buf, b.slot[lane], &sigma[..m], &sum, b.position[lane]),
+                        None => {
+                            let parts = (self.model, self.analyzer, self.svd);
+                            let at = b.slot[lane];
+                            evaluate_one(parts, &mut self.data, &mut self.ws, at, start, buf);
+                        }
+                    }
                 }
                 continue;
             }

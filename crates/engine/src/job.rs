@@ -57,6 +57,8 @@ pub struct TaskSpec {
     pub length: Option<f64>,
     /// Joint-limit weighting: `none` (default), `velocity`, `effort` or `both`.
     pub weight: Option<String>,
+    /// Joint-limit penalty: `normalized` (default) or `tsai` (docs/theory.md §4).
+    pub penalty: Option<String>,
 }
 
 /// `[maps]`: what to aggregate.

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use wsmap_analysis::{Analyzer, Settings, TaskSelection, Weighting};
+use wsmap_analysis::{Analyzer, PenaltyForm, Settings, TaskSelection, Weighting};
 use wsmap_mcap::{
     Compression, ConfigurationBatch, ConfigurationLayout, Ellipsoid, GridData, MapWriter,
     PointCloudData, RunInfo, ScalarField, WriterOptions,
@@ -140,6 +140,12 @@ pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared
     }
     let mut settings = Settings::new(task);
     settings.weighting = parse_weight(job_file, job.task.weight.as_deref())?;
+    if let Some(name) = job.task.penalty.as_deref() {
+        settings.penalty = PenaltyForm::parse(name).ok_or_else(|| EngineError::Job {
+            file: job_file.to_path_buf(),
+            message: format!("field `task.penalty`: must be normalized or tsai (got {name:?})"),
+        })?;
+    }
     settings.tolerances = job.tolerances.resolve();
     // Maps need scalar measures only: skip the principal axes in the hot loop.
     settings.axes = false;
