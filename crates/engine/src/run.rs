@@ -266,6 +266,11 @@ pub fn run_job(
     run_info
         .extra
         .insert("threads".into(), prep.threads.to_string());
+    // The penalty's form changes what `penalty`/`penalized` mean: record it beside the job.
+    run_info.extra.insert(
+        "penalty".into(),
+        prep.analyzer.settings().penalty.name().into(),
+    );
     run_info.extra.insert(
         "range".into(),
         format!("{}..{}", prep.range.start, prep.range.end),
