@@ -39,13 +39,28 @@ impl Analyzer {
         )?;
         let sigma = |i: usize| ldexp(ws.s_a[i], e);
         // σ/√(1 + σ²) and 1/√(1 + σ²), without overflow for huge σ.
-        let active = |x: f64| if x.is_infinite() { 1.0 } else { x / x.hypot(1.0) };
+        let active = |x: f64| {
+            if x.is_infinite() {
+                1.0
+            } else {
+                x / x.hypot(1.0)
+            }
+        };
         let task = |x: f64| 1.0 / x.hypot(1.0);
         let r = (0..t)
             .take_while(|&i| active(sigma(i)) > tol.active)
             .count();
         if (r..t).any(|i| task(sigma(i)) <= tol.unstable) {
             return Ok(false);
+        }
+        // With eliminated leg coordinates the general path's orthonormal basis also spans the
+        // legs' angular velocities, so its σ(S_a) differs from σ/√(1 + σ²) by a bounded
+        // factor of the geometry: within 10⁴ of the tolerance, let the general path decide.
+        if self.eliminated {
+            let near = |x: f64| x > tol.active * 1e-4 && x <= tol.active * 1e4;
+            if (0..t).any(|i| near(active(sigma(i)))) {
+                return Ok(false);
+            }
         }
         let d = t - r;
         // Zero semi-axes: the largest σ_i (the task barely moves per unit leg rate).

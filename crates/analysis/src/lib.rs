@@ -298,6 +298,8 @@ pub struct Analyzer {
     limits: Vec<wsmap_mechanism::PositionLimit>,
     /// Whether the inverse-Jacobian fast path applies to this task.
     inverse_fast: bool,
+    /// A parallel mechanism in its leg-coordinate form, fast path by elimination.
+    eliminated: bool,
     /// Serial matrix M is J_T's selected rows as they are (no weights, every coordinate active).
     unit_serial: bool,
     /// Batched serial σ decide a configuration when σ_m > serial_band · σ_1
@@ -369,7 +371,9 @@ impl Analyzer {
         } else {
             settings.tolerances.singular * (wmax / wmin)
         };
+        let eliminated = matches!(structure, Structure::Eliminated { .. });
         Ok(Self {
+            eliminated,
             unit_serial,
             serial_band,
             structure,

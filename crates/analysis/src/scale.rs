@@ -101,7 +101,17 @@ mod tests {
 
     #[test]
     fn exponents_and_scaling_are_exact() {
-        for x in [1.0, 1.5, 2.0, 3.0, 1e-300, 1e300, f64::MAX, f64::MIN_POSITIVE, 5e-324] {
+        for x in [
+            1.0,
+            1.5,
+            2.0,
+            3.0,
+            1e-300,
+            1e300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+        ] {
             let e = exponent(x);
             let y = ldexp(x, -e);
             assert!((1.0..2.0).contains(&y), "{x:e}: e = {e}, {y}");

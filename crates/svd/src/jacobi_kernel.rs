@@ -409,11 +409,15 @@ pub(crate) fn run<V: Lane, D: Dims>(
             continue;
         }
         // H = I − v vᵀ/β with v = x − α e₀, α = −sign(x₀)‖x‖ (no cancellation in v₀), and
-        // β = vᵀv/2 = ‖x‖(‖x‖ + |x₀|). A zero column gets v = 0, β = 1: H = I.
+        // β = vᵀv/2 = ‖x‖(‖x‖ + |x₀|). A zero column gets v = 0, β = 1: H = I. So does a
+        // column whose squared norm is subnormal (entries below 2^-511 of the matrix's
+        // largest, itself in [1, 2)): its β would underflow and 1/β overflow, and what it
+        // holds is far below any singular value the kernel resolves.
         let x0 = buf.b[k * p + k];
         let nrm = buf.colnorm[k].sqrt();
         let alpha = zero - nrm.copysign(x0);
-        let is_zero = nrm.eq(zero);
+        let is_zero = V::splat(f64::MIN_POSITIVE).gt(buf.colnorm[k]);
+        let alpha = V::select(is_zero, x0, alpha);
         let v0 = V::select(is_zero, zero, x0 - alpha);
         let beta = V::select(is_zero, one, nrm * (nrm + x0.abs()));
         let inv_beta = one / beta;

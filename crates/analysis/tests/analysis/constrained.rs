@@ -1,7 +1,6 @@
 //! General constrained mechanisms: Gough–Stewart in both forms, grasps, duality, invariance.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 use faer::Mat;
 use wsmap_analysis::{Analyzer, Case, Settings, Singularity, TaskSelection};

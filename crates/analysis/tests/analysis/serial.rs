@@ -1,7 +1,6 @@
 //! Serial arms: closed-form manipulability, known singularities, fast path = general path.
 
-mod common;
-use common::*;
+use crate::common::*;
 
 use wsmap_analysis::{Case, Singularity};
 
@@ -197,7 +196,9 @@ fn batched_serial_interface_reproduces_evaluate() {
                 .singular_values(mat.as_ref(), &mut sigma[..m], sw.stack())
                 .unwrap();
             // Random configurations are far from singular: the batched σ settle them.
-            let a = an.serial_from_sigma(&sigma[..m], an.penalty(&data)).unwrap();
+            let a = an
+                .serial_from_sigma(&sigma[..m], an.penalty(&data))
+                .unwrap();
             let b = an.evaluate(&data, &mut ws, &FaerSvd).unwrap();
             assert_eq!(a, b, "{task}");
             assert_eq!(
