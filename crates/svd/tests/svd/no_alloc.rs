@@ -1,47 +1,12 @@
-//! `SvdBackend::svd` must not touch the heap once workspace and outputs exist. Own test binary
-//! because it installs a counting global allocator.
+//! `SvdBackend::svd` must not touch the heap once workspace and outputs exist, counted by the
+//! binary's per-thread counting allocator (`alloc_count`).
 
-mod common;
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+use crate::alloc_count::allocations as allocs;
+use crate::common;
 
 use common::{Rng, SIZES};
 use faer::Mat;
 use wsmap_svd::{FaerSvd, SvdBackend, SvdWorkspace, Vectors};
-
-struct Counting;
-
-thread_local! {
-    // Per thread, so the test harness's own threads cannot produce false positives. Const
-    // init without a destructor: accessing it never allocates.
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocs() -> usize {
-    ALLOCS.with(Cell::get)
-}
 
 struct Case {
     a: Mat<f64>,

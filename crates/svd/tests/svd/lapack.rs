@@ -2,7 +2,7 @@
 //! the registry; these cover what is specific to the drivers.
 #![cfg(feature = "lapack")]
 
-mod common;
+use crate::common;
 
 use common::*;
 use faer::Mat;

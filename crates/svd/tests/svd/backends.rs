@@ -2,7 +2,7 @@
 //! (random orthogonal factors around a chosen Σ), reconstruction, orthonormality and the
 //! null-space property of full factors, checked with hand-written arithmetic.
 
-mod common;
+use crate::common;
 
 use common::*;
 use faer::Mat;

@@ -1,6 +1,6 @@
 //! FaerSvd against independently constructed truth.
 
-mod common;
+use crate::common;
 
 use common::*;
 use faer::Mat;

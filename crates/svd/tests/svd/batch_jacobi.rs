@@ -2,7 +2,7 @@
 //! instruction set this CPU has, partially filled batches) and against independent checks of
 //! its U.
 
-mod common;
+use crate::common;
 
 use common::*;
 use faer::Mat;

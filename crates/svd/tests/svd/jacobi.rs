@@ -1,7 +1,7 @@
 //! FaerSvd singular values against a second, unrelated algorithm: one-sided (Hestenes) Jacobi,
 //! which orthogonalises columns by plane rotations and reads σ off the column norms.
 
-mod common;
+use crate::common;
 
 use common::{random_spectrum, with_spectrum, Rng, SIZES};
 use faer::Mat;

@@ -1,6 +1,6 @@
 //! Test helpers shared by the integration-test binaries. Verification arithmetic is written out
 //! by hand (no faer kernels) so that it is independent of the code under test.
-#![allow(dead_code)] // each test binary uses a different subset
+#![allow(dead_code)] // not every helper is used by the current tests
 
 use faer::{Mat, MatRef};
 
