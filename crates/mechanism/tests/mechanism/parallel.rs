@@ -4,44 +4,14 @@
 //! Independent truth only: leg lengths, node velocities, ranks and determinants are computed
 //! in this file from the points and the pose (glam + small dense routines written here).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::f64::consts::FRAC_PI_2;
+
+use crate::alloc_count::allocations;
 
 use glam::{DMat3, DVec3};
 use wsmap_mechanism::error::{Ctx, MechanismError};
 use wsmap_mechanism::parallel::{Form, ParallelMechanism, ParallelSpec};
 use wsmap_mechanism::{ConfigError, CoordKind, Mechanism, Structure, Unit};
-
-// ---------------------------------------------------------------------------------------------
-// Allocation counter (per thread, so concurrently running tests do not disturb each other).
-
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> usize {
-    ALLOCS.with(|c| c.get())
-}
 
 // ---------------------------------------------------------------------------------------------
 // Small deterministic RNG (SplitMix64).

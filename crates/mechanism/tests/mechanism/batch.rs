@@ -4,9 +4,9 @@
 //! both Jacobian frames, for every batch size and every instruction set this CPU runs; and no
 //! allocation.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::PathBuf;
+
+use crate::alloc_count::allocations;
 
 use glam::{DAffine3, DVec3};
 use wsmap_mechanism::batch::Isa;
@@ -17,34 +17,6 @@ use wsmap_mechanism::serial::{
 };
 use wsmap_mechanism::spatial::pose;
 use wsmap_mechanism::{load_mechanism, BatchData, Mechanism, Model, BATCH_LANES};
-
-// Allocation counter (per thread, so concurrently running tests do not disturb each other).
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> usize {
-    ALLOCS.with(|c| c.get())
-}
 
 /// xorshift64, uniform in [-1, 1).
 struct Rng(u64);
