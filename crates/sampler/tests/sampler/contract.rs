@@ -1,7 +1,7 @@
 //! The index → configuration contract: fill_chunk == fill, shards and chunks reproduce the full
 //! run, seeds are deterministic.
 
-mod common;
+use crate::common;
 
 use common::{all_kinds, all_rows, bits, Rng};
 use wsmap_sampler::{chunks, shard, Axis, Halton, Sampler, Sobol, UniformRandom};

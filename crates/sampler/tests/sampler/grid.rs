@@ -1,6 +1,6 @@
 //! Full grid: Cartesian product in row-major order, endpoints, counts, overflow.
 
-mod common;
+use crate::common;
 
 use wsmap_sampler::{count_for_step, Axis, Grid, GridAxis, Sampler, SamplerError};
 

@@ -1,6 +1,6 @@
 //! The `[sampler]` job table: TOML parsing, defaults, validation messages, size limits.
 
-mod common;
+use crate::common;
 
 use serde::Deserialize;
 use wsmap_sampler::{Axis, Limit, Sampler, SamplerError, SamplerKind, SamplerSpec};

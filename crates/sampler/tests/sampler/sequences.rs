@@ -1,6 +1,6 @@
 //! Published values and distribution properties of the Sobol', Halton and random samplers.
 
-mod common;
+use crate::common;
 
 use common::{all_rows, unit_axes};
 use wsmap_sampler::{Axis, Halton, Sampler, Sobol, UniformRandom, SOBOL_MAX_DIM};

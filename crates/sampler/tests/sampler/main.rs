@@ -1,0 +1,17 @@
+//! The integration tests of wsmap-sampler, one module per topic, linked into one test binary: one
+//! link and one instantiation of the generic code instead of one per file. Add new tests as
+//! modules here (`tests/sampler/NAME.rs` and a `mod` line), not as `tests/*.rs`, which cargo
+//! builds into a binary of its own.
+//!
+//! `alloc_count` installs the binary's global allocator, which counts allocations per thread
+//! for the no-allocation checks; tests running concurrently on other threads do not disturb it.
+
+mod alloc_count;
+mod common;
+
+mod contract;
+mod csv;
+mod grid;
+mod no_alloc;
+mod sequences;
+mod spec;
