@@ -1,33 +1,21 @@
-//! The per-configuration hot loop does not allocate: a counting global allocator sees no
-//! allocation while a warmed-up worker evaluates chunks, for serial, parallel and grasp models.
+//! The per-configuration hot loop does not allocate: the binary's counting global allocator
+//! (`alloc_count`) sees no allocation while a warmed-up worker evaluates chunks, for serial,
+//! parallel and grasp models.
+//!
+//! The count is per thread, so the pipeline tests running beside this one cannot disturb it. It
+//! still sees the whole hot loop: a `Worker` runs its chunks on the calling thread (the pipeline
+//! gives each thread its own worker) and faer runs sequentially (`Par::Seq`), so no part of a
+//! chunk runs on another thread.
 
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
+
+use crate::alloc_count::allocations;
 
 use wsmap_analysis::{Analyzer, Settings, TaskSelection};
 use wsmap_engine::{ChunkBuf, Worker};
 use wsmap_mechanism::{load_mechanism, Mechanism};
 use wsmap_sampler::{Axis, Sampler, UniformRandom};
 use wsmap_svd::FaerSvd;
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-#[global_allocator]
-static A: Counting = Counting;
 
 /// Every path of the hot loop: per configuration with axes, scalar measures (lockstep
 /// kinematics with faer per matrix, for serial arms), and the batched kernel.
@@ -67,11 +55,11 @@ fn check_with(
     let mut w = Worker::with_batch(m, &an, &FaerSvd, batch);
     let mut buf = ChunkBuf::new(512, s.dim(), an.task_dim());
     w.run_chunk(&s, 0, 0, 512, &mut buf); // warm-up: faer sizes its thread-local caches once
-    let before = ALLOCS.load(Ordering::Relaxed);
+    let before = allocations();
     for k in 1..6 {
         w.run_chunk(&s, k, k * 512, 512, &mut buf);
     }
-    let after = ALLOCS.load(Ordering::Relaxed);
+    let after = allocations();
     assert_eq!(buf.errors, 0, "{file}: {:?}", buf.first_error);
     assert_eq!(
         after - before,
@@ -83,6 +71,11 @@ fn check_with(
 
 #[test]
 fn hot_loop_does_not_allocate() {
+    // The counter sees allocations on this thread.
+    let before = allocations();
+    drop(std::hint::black_box(vec![1u8; 16]));
+    assert!(allocations() > before);
+
     check("ur5.toml", "all", vec![(-3.0, 3.0); 6]);
     check("panda.toml", "trans", vec![(-1.0, 1.0); 7]);
     let pose = vec![
