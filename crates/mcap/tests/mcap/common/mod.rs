@@ -1,5 +1,5 @@
 //! Sample data and a writer used by several test files.
-#![allow(dead_code)] // each test binary uses a different subset
+#![allow(dead_code)] // not every helper is used by the current tests
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -1,6 +1,6 @@
 //! Temp-file-and-rename behaviour and error reporting.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

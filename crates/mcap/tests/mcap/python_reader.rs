@@ -1,6 +1,6 @@
 //! Runs `scripts/read_wsmap.py` on a written file, when python3 has mcap, protobuf and numpy.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -1,6 +1,6 @@
 //! Write every channel kind, read it back with the mcap crate, decode with prost.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 
