@@ -1,7 +1,7 @@
 //! `wsmap bench svd --accuracy`: the harness report shows which backends keep relative accuracy
 //! near a singularity.
 
-mod common;
+use crate::common;
 
 use common::{tmpdir, wsmap};
 

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-mod common;
+use crate::common;
 use common::{root, tmpdir, wsmap};
 
 fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<String>>) {

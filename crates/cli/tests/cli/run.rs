@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-mod common;
+use crate::common;
 use common::{root, tmpdir, wsmap};
 
 fn s(p: &Path) -> &str {
