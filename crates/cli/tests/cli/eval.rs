@@ -100,14 +100,14 @@ fn eval_matches_the_library_and_round_trips_floats() {
         Settings::new(TaskSelection::parse("trans").unwrap()),
     )
     .unwrap();
-    let mut ws = an.workspace(&wsmap_svd::FaerSvd);
+    let mut ws = an.workspace(&wsmap_svd::JacobiSvd);
     let mut data = model.new_data();
     for (r, q) in rows.iter().zip([
         [0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
         [-1.0, 2.0, -0.5, 1.5, -2.0, 0.25],
     ]) {
         model.compute(&q, &mut data).unwrap();
-        let ev = an.evaluate(&data, &mut ws, &wsmap_svd::FaerSvd).unwrap();
+        let ev = an.evaluate(&data, &mut ws, &wsmap_svd::JacobiSvd).unwrap();
         for k in 0..3 {
             let i = header
                 .iter()

@@ -53,7 +53,7 @@ fn python_reader_sees_exactly_what_eval_computes() {
     std::fs::write(
         &job,
         format!(
-            "mechanism = {:?}\nsvd = \"faer\"\nchunk_size = 16\n[sampler]\nkind = \"list\"\nfile = \"q.csv\"\n[output]\nraw = true\n",
+            "mechanism = {:?}\nsvd = \"jacobi\"\nchunk_size = 16\n[sampler]\nkind = \"list\"\nfile = \"q.csv\"\n[output]\nraw = true\n",
             s(&root().join("data/robots/ur5.toml"))
         ),
     )
