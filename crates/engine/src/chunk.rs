@@ -1,5 +1,5 @@
 //! Evaluation of one chunk of configurations into a reusable structure-of-arrays buffer.
-//! This is the hot loop: it must not allocate (see tests/no_alloc.rs).
+//! This is the hot loop: it must not allocate (see tests/engine/no_alloc.rs).
 
 use wsmap_analysis::{Analyzer, Summary, SummaryLanes, Workspace, MEASURE_LANES};
 use wsmap_mechanism::{BatchData, BatchKinematics, Data, Mechanism, BATCH_LANES};
