@@ -16,6 +16,15 @@ As a script::
     python3 scripts/read_wsmap.py run.mcap                 # short summary
     python3 scripts/read_wsmap.py run.mcap --json          # summary as JSON
     python3 scripts/read_wsmap.py run.mcap --json --full   # ... plus every array (small files)
+
+Install what it needs with ``python3 -m pip install -r scripts/requirements.txt``.
+
+JSON output: numbers are JSON numbers. JSON has no infinities or NaN, so a non-finite value is
+the string ``"inf"``, ``"-inf"`` or ``"nan"`` (``float(x)`` reads each back); ``null`` means
+"no value" (e.g. the minimum of an array without finite entries). ``metadata`` holds the file's
+metadata records verbatim (MCAP metadata values are strings); ``run`` and ``summary`` are the
+``wsmap`` and ``wsmap_summary`` records with numbers as numbers and ``true``/``false`` as
+booleans.
 """
 
 from __future__ import annotations
@@ -24,14 +33,34 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 from typing import Dict, Iterable, List, Optional
 
-import numpy as np
-from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-from google.protobuf.message import DecodeError
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
+REQUIREMENTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "requirements.txt")
+
+try:
+    import numpy as np
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+    from google.protobuf.message import DecodeError
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+except ImportError as _missing:
+    # The PyPI package that provides each top-level module.
+    _package = {"google": "protobuf", "numpy": "numpy", "mcap": "mcap"}.get(
+        (_missing.name or "").split(".")[0], _missing.name or "?"
+    )
+    _where = os.path.relpath(REQUIREMENTS)
+    if _where.startswith(".."):
+        _where = REQUIREMENTS
+    _message = (
+        f"read_wsmap: needs the Python package `{_package}` ({_missing}); install what it "
+        f"needs with: python3 -m pip install -r {_where}"
+    )
+    if __name__ == "__main__":
+        print(_message, file=sys.stderr)
+        sys.exit(2)
+    raise ImportError(_message) from _missing
 
 CONFIG_SCHEMA = "wsmap.ConfigurationBatch"
 CONFIG_TOPIC = "/wsmap/configurations"
@@ -220,9 +249,32 @@ def read_channels(path: str) -> List[dict]:
 
 
 def _finite(x: float):
-    """JSON has no NaN/inf: map them to null."""
+    """A float for JSON, which has no NaN or infinities: those become "nan", "inf", "-inf"."""
     x = float(x)
-    return x if math.isfinite(x) else None
+    if math.isfinite(x):
+        return x
+    return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
+
+
+_INT = re.compile(r"[+-]?[0-9]+")
+_FLOAT = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?|[+-]?(inf|infinity|nan)", re.I)
+
+
+def _typed(value: str):
+    """A metadata value as JSON would have it: integers, floats (non-finite as in _finite),
+    true/false as booleans, anything else the string itself."""
+    if value in ("true", "false"):
+        return value == "true"
+    if _INT.fullmatch(value):
+        return int(value)
+    if _FLOAT.fullmatch(value):
+        return _finite(float(value))
+    return value
+
+
+# Fields of the `wsmap` record that hold numbers or booleans; the others (the job file, the
+# version, the host name, ...) stay strings whatever they look like.
+_RUN_TYPED = ("threads", "complete", "start_time_unix_ns")
 
 
 def _stats(a: np.ndarray) -> dict:
@@ -230,7 +282,7 @@ def _stats(a: np.ndarray) -> dict:
     finite = a[np.isfinite(a)]
     if finite.size == 0:
         return {"count": int(a.size), "finite": 0, "min": None, "max": None, "mean": None, "sum": None}
-    # Sums of huge finite values may overflow to inf; report those as null, quietly.
+    # Sums of huge finite values may overflow: they are reported as "inf", quietly.
     with np.errstate(over="ignore", invalid="ignore"):
         return {
             "count": int(a.size),
@@ -252,11 +304,20 @@ def _to_json(a: np.ndarray):
 
 def summarize(path: str, full: bool = False) -> dict:
     """Everything the CLI prints, as a JSON-ready dict (arrays only when ``full``)."""
+    metadata = read_metadata(path)
     out: dict = {
         "file": path,
-        "metadata": read_metadata(path),
+        "metadata": metadata,
         "channels": read_channels(path),
     }
+    if "wsmap" in metadata:
+        run = metadata["wsmap"]
+        out["run"] = {k: _typed(v) if k in _RUN_TYPED else v for k, v in run.items()}
+    if "wsmap_summary" in metadata:
+        out["summary"] = {
+            k: v if k == "first_error" else _typed(v)
+            for k, v in metadata["wsmap_summary"].items()
+        }
     cfg = read_configurations(path)
     if cfg:
         fixed = {"index", "q", "sigma", *FIXED_U32}
@@ -321,7 +382,13 @@ def _print_summary(s: dict, out=sys.stdout) -> None:
 def main(argv: Optional[Iterable[str]] = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("file", help="wsmap MCAP file")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help='print the summary as JSON: numbers as JSON numbers, non-finite values as the '
+        'strings "inf", "-inf", "nan", null for no value; `metadata` verbatim (strings), '
+        "`run` and `summary` typed",
+    )
     p.add_argument("--full", action="store_true", help="with --json: include all arrays")
     args = p.parse_args(None if argv is None else list(argv))
     try:
