@@ -10,8 +10,8 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use faer::Mat;
 use wsmap_benches::short_config;
-use wsmap_svd::harness::Rng;
 use wsmap_svd::{backend_by_name, backend_names, BatchJacobi, SvdWorkspace, Vectors};
+use wsmap_svd_bench::harness::Rng;
 
 const SHAPES: &[(usize, usize)] = &[(6, 6), (6, 7)];
 const POOL: usize = 64;

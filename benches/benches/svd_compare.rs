@@ -1,4 +1,4 @@
-//! Side-by-side SVD backend comparison through `wsmap_svd::bench` (the runner behind
+//! Side-by-side SVD backend comparison through `wsmap_svd_bench` (the runner behind
 //! `wsmap bench svd`), as a plain binary:
 //!
 //! ```text
@@ -9,9 +9,9 @@
 //! Defaults: sizes 3x3, 6x6, 6x7, 6x12; every backend plus `jacobi-batch`; 0.2 s per cell.
 //! `--accuracy` also prints the full harness table (all matrix families).
 
-use wsmap_svd::bench::{self, BenchOptions};
-use wsmap_svd::harness::{self, Family, Suite};
 use wsmap_svd::Vectors;
+use wsmap_svd_bench::harness::{self, Family, Suite};
+use wsmap_svd_bench::{self as bench, BenchOptions};
 
 fn parse_sizes(s: &str) -> Vec<(usize, usize)> {
     s.split(',')
@@ -24,7 +24,10 @@ fn parse_sizes(s: &str) -> Vec<(usize, usize)> {
 
 fn main() {
     let mut sizes = vec![(3, 3), (6, 6), (6, 7), (6, 12)];
-    let mut backends: Vec<String> = bench::known_names().iter().map(|s| s.to_string()).collect();
+    let mut backends: Vec<String> = bench::default_backends()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     let mut opts = BenchOptions::default();
     let mut format = "table";
     let mut accuracy = false;

@@ -8,8 +8,8 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use wsmap_benches::{configuration_pool, robot};
-use wsmap_svd::harness::Rng;
 use wsmap_svd::{backend_by_name, BatchIsa, BatchJacobi, SvdWorkspace, Vectors};
+use wsmap_svd_bench::harness::Rng;
 
 const BATCHES: usize = 64;
 

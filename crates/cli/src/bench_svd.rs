@@ -6,8 +6,8 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use wsmap_svd::bench::{known_names, BenchOptions};
-use wsmap_svd::harness::{self, Family, Suite};
+use wsmap_svd_bench::harness::{self, Family, Suite};
+use wsmap_svd_bench::{default_backends, BenchOptions};
 
 use crate::CliError;
 
@@ -16,7 +16,11 @@ pub struct SvdBenchArgs {
     /// Matrix sizes, `MxN` separated by commas.
     #[arg(long, default_value = "3x3,6x6,6x7,36x42", value_delimiter = ',', value_parser = parse_size)]
     pub sizes: Vec<(usize, usize)>,
-    /// Backends to compare (default: all compiled in).
+    /// Backends to compare, by name (default: every one compiled in): faer, jacobi, nalgebra,
+    /// gram, lapack-dgesdd and lapack-dgesvd (only in a build with `--features
+    /// wsmap-svd/lapack`), jacobi-batch (the batched Jacobi on this CPU's widest SIMD);
+    /// also jacobi-batch-avx512, jacobi-batch-avx2 and jacobi-batch-portable (the batch forced
+    /// onto one instruction set, not run by default; on a CPU without it the rows get a note).
     #[arg(long, value_delimiter = ',')]
     pub backends: Vec<String>,
     /// Longer measurements (about 2 s per cell instead of 0.2 s).
@@ -26,10 +30,11 @@ pub struct SvdBenchArgs {
     /// also `<out>-accuracy.csv`, `<out>-accuracy.json`).
     #[arg(long, default_value = "wsmap-out/bench-svd")]
     pub out: PathBuf,
-    /// Also run the accuracy harness: per backend, every matrix family at each size (graded,
-    /// clustered, rank-deficient, row-, column- and two-sided-scaled, …) and the task
-    /// Jacobians of the UR5, Puma 560 and planar arms at 1e-2 … 1e-8 rad from a singularity;
-    /// max relative error of every σ and of σ_min against double-double references.
+    /// Also run the accuracy harness: per backend, every matrix family at each size (random,
+    /// graded, clustered, rank-deficient, row-, column- and two-sided-scaled) and the task
+    /// Jacobians of the UR5, Puma 560, planar 2R, planar 3R, Panda and iiwa 14 arms at
+    /// 1e-2 … 1e-8 rad from a singularity; max relative error of every σ and of σ_min
+    /// against double-double references.
     #[arg(long)]
     pub accuracy: bool,
 }
@@ -54,7 +59,7 @@ fn parse_size(s: &str) -> Result<(usize, usize), String> {
 
 pub fn run(args: &SvdBenchArgs) -> Result<(), CliError> {
     let names: Vec<&str> = if args.backends.is_empty() {
-        known_names()
+        default_backends()
     } else {
         args.backends.iter().map(String::as_str).collect()
     };
@@ -63,7 +68,7 @@ pub fn run(args: &SvdBenchArgs) -> Result<(), CliError> {
     } else {
         BenchOptions::default()
     };
-    let report = wsmap_svd::bench::run(&args.sizes, &names, &opts)
+    let report = wsmap_svd_bench::run(&args.sizes, &names, &opts)
         .map_err(|e| CliError::Usage(format!("wsmap bench svd: {e}")))?;
     print!("{}", report.to_table());
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -102,4 +107,38 @@ pub fn run(args: &SvdBenchArgs) -> Result<(), CliError> {
         eprintln!("wsmap: wrote {}", path.display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The help as `wsmap bench svd --help` prints it.
+    fn help() -> String {
+        let mut cmd = SvdBenchArgs::augment_args(clap::Command::new("svd"));
+        cmd.render_long_help().to_string()
+    }
+
+    #[test]
+    fn help_lists_every_arm_and_backend_it_runs() {
+        // Words wrap: compare with whitespace collapsed.
+        let help = help().split_whitespace().collect::<Vec<_>>().join(" ");
+        for arm in crate::near_singular::arm_names() {
+            assert!(help.contains(arm), "arm {arm} missing from\n{help}");
+        }
+        for family in Family::GENERATED {
+            let word = family.name().split('-').next().unwrap();
+            assert!(
+                help.contains(word),
+                "family {} missing from\n{help}",
+                family.name()
+            );
+        }
+        let mut names = wsmap_svd::names();
+        names.extend(wsmap_svd::BatchJacobi::ISA_NAMES);
+        names.extend(["lapack-dgesdd", "lapack-dgesvd"]);
+        for name in names {
+            assert!(help.contains(name), "backend {name} missing from\n{help}");
+        }
+    }
 }

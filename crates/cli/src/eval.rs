@@ -91,14 +91,9 @@ impl WeightArg {
 /// Pick an SVD backend by name (a batched kernel's name selects its scalar counterpart: eval
 /// decomposes one configuration at a time).
 pub fn backend(name: &str) -> Result<&'static dyn SvdBackend, CliError> {
-    wsmap_engine::run::svd_backend(name)
-        .map(|(b, _)| b)
-        .ok_or_else(|| {
-            CliError::Usage(format!(
-                "--svd {name}: unknown SVD backend (available: {})",
-                wsmap_engine::run::svd_names().join(", ")
-            ))
-        })
+    wsmap_svd::resolve(name)
+        .map(|b| b.per_matrix())
+        .map_err(|e| CliError::Usage(format!("--svd {name}: {e}")))
 }
 
 /// Build the task selection from the flag, else the mechanism's default (the file's `task`,

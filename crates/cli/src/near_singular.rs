@@ -11,27 +11,49 @@
 //! them): Gauss–Newton on `Jᵀ(q)u = 0`, kept if inside the limits, and a random `d`. Nothing
 //! here is specific to a robot.
 
-use faer::Mat;
+use faer::linalg::solvers::Solve;
+use faer::{Col, Mat};
 use wsmap_analysis::TaskSelection;
 use wsmap_mechanism::{load_mechanism_str, Mechanism};
-use wsmap_svd::harness::{Rng, Suite};
 use wsmap_svd::{backend_by_name, SvdWorkspace, Vectors};
+use wsmap_svd_bench::harness::{Rng, Suite};
 
-/// The arms (name, mechanism file), embedded so the harness runs from any directory.
-const ROBOTS: [(&str, &str); 6] = [
-    ("ur5", include_str!("../../../data/robots/ur5.toml")),
-    ("puma560", include_str!("../../../data/robots/puma560.toml")),
+/// The arms (name in labels, name in `--help`, mechanism file), embedded so the harness runs
+/// from any directory.
+const ROBOTS: [(&str, &str, &str); 6] = [
+    ("ur5", "UR5", include_str!("../../../data/robots/ur5.toml")),
+    (
+        "puma560",
+        "Puma 560",
+        include_str!("../../../data/robots/puma560.toml"),
+    ),
     (
         "planar_2r",
+        "planar 2R",
         include_str!("../../../data/robots/planar_2r.toml"),
     ),
     (
         "planar_3r",
+        "planar 3R",
         include_str!("../../../data/robots/planar_3r.toml"),
     ),
-    ("panda", include_str!("../../../data/robots/panda.toml")),
-    ("iiwa14", include_str!("../../../data/robots/iiwa14.toml")),
+    (
+        "panda",
+        "Panda",
+        include_str!("../../../data/robots/panda.toml"),
+    ),
+    (
+        "iiwa14",
+        "iiwa 14",
+        include_str!("../../../data/robots/iiwa14.toml"),
+    ),
 ];
+
+/// The arms' names as `wsmap bench svd --help` gives them (its test checks it lists them all).
+#[cfg(test)]
+pub fn arm_names() -> impl Iterator<Item = &'static str> {
+    ROBOTS.iter().map(|r| r.1)
+}
 
 /// Joint-space distances from the crossing, in radians.
 pub const DISTANCES: [f64; 4] = [1e-2, 1e-4, 1e-6, 1e-8];
@@ -41,62 +63,15 @@ pub fn label(robot: &str, d: f64) -> String {
     format!("{robot}, {d:.0e} rad from a singularity")
 }
 
-/// Determinant of a square matrix by Gaussian elimination with partial pivoting (only its sign
-/// matters here).
-fn det(a: &Mat<f64>) -> f64 {
-    let n = a.nrows();
-    let mut m: Vec<f64> = (0..n * n).map(|k| a[(k / n, k % n)]).collect();
-    let mut d = 1.0;
-    for k in 0..n {
-        let p = (k..n)
-            .max_by(|&i, &j| m[i * n + k].abs().total_cmp(&m[j * n + k].abs()))
-            .expect("k < n");
-        if m[p * n + k] == 0.0 {
-            return 0.0;
-        }
-        if p != k {
-            for c in 0..n {
-                m.swap(k * n + c, p * n + c);
-            }
-            d = -d;
-        }
-        d *= m[k * n + k];
-        for r in k + 1..n {
-            let f = m[r * n + k] / m[k * n + k];
-            for c in k..n {
-                m[r * n + c] -= f * m[k * n + c];
-            }
-        }
+/// `a⁻¹ b` through faer's partially pivoted LU; `None` if a pivot is exactly zero.
+fn solve(a: &Mat<f64>, b: &[f64]) -> Option<Vec<f64>> {
+    let lu = a.as_ref().partial_piv_lu();
+    let pivots = lu.U().diagonal().column_vector();
+    if pivots.iter().any(|&p| p == 0.0) {
+        return None;
     }
-    d
-}
-
-/// Solves the square system `a x = b` (row-major `n × n`) by Gaussian elimination with
-/// partial pivoting; `None` if singular.
-fn solve(mut a: Vec<f64>, mut b: Vec<f64>) -> Option<Vec<f64>> {
-    let n = b.len();
-    for k in 0..n {
-        let p = (k..n).max_by(|&i, &j| a[i * n + k].abs().total_cmp(&a[j * n + k].abs()))?;
-        if a[p * n + k] == 0.0 {
-            return None;
-        }
-        for c in 0..n {
-            a.swap(k * n + c, p * n + c);
-        }
-        b.swap(k, p);
-        for r in k + 1..n {
-            let f = a[r * n + k] / a[k * n + k];
-            for c in k..n {
-                a[r * n + c] -= f * a[k * n + c];
-            }
-            b[r] -= f * b[k];
-        }
-    }
-    for k in (0..n).rev() {
-        let t: f64 = (k + 1..n).map(|c| a[k * n + c] * b[c]).sum();
-        b[k] = (b[k] - t) / a[k * n + k];
-    }
-    Some(b)
+    let x = lu.solve(Col::from_fn(b.len(), |i| b[i]));
+    Some(x.iter().copied().collect())
 }
 
 /// A singular configuration of a redundant arm (more joints than task rows) near `q`:
@@ -109,12 +84,10 @@ fn singular_redundant(
 ) -> Option<Vec<f64>> {
     let j = jacobian(&q)?;
     let (m, n) = (j.nrows(), j.ncols());
-    let gram: Vec<f64> = (0..m * m)
-        .map(|k| (0..n).map(|c| j[(k / m, c)] * j[(k % m, c)]).sum())
-        .collect();
+    let gram = Mat::from_fn(m, m, |x, y| (0..n).map(|c| j[(x, c)] * j[(y, c)]).sum());
     let mut u = vec![1.0; m];
     for _ in 0..8 {
-        let x = solve(gram.clone(), u.clone())?;
+        let x = solve(&gram, &u)?;
         let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
         u = x.iter().map(|v| v / norm).collect();
     }
@@ -153,13 +126,10 @@ fn singular_redundant(
         }
         // Minimum-norm step: Δ = −Aᵀ (A Aᵀ)⁻¹ r.
         let rows = n + 1;
-        let aat: Vec<f64> = (0..rows * rows)
-            .map(|k| {
-                let (x, y) = (k / rows, k % rows);
-                (0..cols).map(|c| a[x * cols + c] * a[y * cols + c]).sum()
-            })
-            .collect();
-        let y = solve(aat, r)?;
+        let aat = Mat::from_fn(rows, rows, |x, y| {
+            (0..cols).map(|c| a[x * cols + c] * a[y * cols + c]).sum()
+        });
+        let y = solve(&aat, &r)?;
         for c in 0..cols {
             let step: f64 = (0..rows).map(|x| a[x * cols + c] * y[x]).sum();
             if c < n {
@@ -175,7 +145,7 @@ fn singular_redundant(
 /// Adds, for each arm and each of [`DISTANCES`], `per_robot` task Jacobians (one per singular
 /// configuration found), reproducible from `seed`.
 pub fn push_robot_cases(suite: &mut Suite, per_robot: usize, seed: u64) -> Result<(), String> {
-    for (k, (name, text)) in ROBOTS.iter().enumerate() {
+    for (k, (name, _, text)) in ROBOTS.iter().enumerate() {
         let loaded = load_mechanism_str(text, format!("data/robots/{name}.toml"))
             .map_err(|e| e.to_string())?;
         let model: &dyn Mechanism = &*loaded.model;
@@ -284,7 +254,7 @@ fn crossing(
     q1: &[f64],
 ) -> Option<Vec<f64>> {
     let at = |t: f64| -> Vec<f64> { q0.iter().zip(q1).map(|(a, b)| a + t * (b - a)).collect() };
-    let mut sign = |t: f64| jacobian(&at(t)).map(|j| det(&j).signum());
+    let mut sign = |t: f64| jacobian(&at(t)).map(|j| j.as_ref().determinant().signum());
     const SCAN: usize = 256;
     let mut prev = sign(0.0)?;
     let mut bracket = None;
@@ -327,7 +297,7 @@ mod tests {
             let r = &suite.cases[k].reference;
             r[r.len() - 1].to_f64() / r[0].to_f64()
         };
-        for (r, (robot, _)) in ROBOTS.iter().enumerate() {
+        for (r, (robot, _, _)) in ROBOTS.iter().enumerate() {
             for (i, &d) in DISTANCES.iter().enumerate() {
                 for c in 0..PER {
                     let k = (r * DISTANCES.len() + i) * PER + c;
@@ -346,12 +316,19 @@ mod tests {
     }
 
     #[test]
-    fn determinant_by_elimination() {
+    fn lu_solves_and_reports_exactly_singular_systems() {
         let a = Mat::from_fn(3, 3, |i, j| {
             [[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]][i][j]
         });
-        assert!((det(&a) - 18.0).abs() < 1e-12);
+        assert!((a.as_ref().determinant() - 18.0).abs() < 1e-12);
+        // A row swap flips the sign (all the crossing scan looks at).
         let swap = Mat::from_fn(2, 2, |i, j| if i != j { 1.0 } else { 0.0 });
-        assert_eq!(det(&swap), -1.0);
+        assert_eq!(swap.as_ref().determinant(), -1.0);
+        let x = solve(&a, &[3.0, 5.0, 5.0]).unwrap();
+        for (got, want) in x.iter().zip([1.0, 1.0, 1.0]) {
+            assert!((got - want).abs() < 1e-14, "{x:?}");
+        }
+        let singular = Mat::from_fn(2, 2, |i, _| i as f64 + 1.0);
+        assert_eq!(solve(&singular, &[1.0, 2.0]), None);
     }
 }

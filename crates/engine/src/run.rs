@@ -68,27 +68,18 @@ pub struct Prepared {
     pub range: std::ops::Range<u64>,
 }
 
-/// Look up an SVD backend by name.
-/// Look up an SVD backend by name: a per-matrix backend from the registry, or a batched
-/// kernel (`jacobi-batch…`) with the scalar Jacobi for the paths it does not cover.
+/// The SVD backend called `name`: the per-matrix backend (for the batch, the scalar Jacobi for
+/// the paths the batch does not cover) and the batched kernel if any. `None` where
+/// [`wsmap_svd::resolve`] rejects the name; its error says why (a feature to enable, a CPU
+/// without that instruction set) and lists the names.
 pub fn svd_backend(name: &str) -> Option<(&'static dyn SvdBackend, Option<BatchJacobi>)> {
-    match BatchJacobi::by_name(name) {
-        Some(Ok(b)) => Some((wsmap_svd::backend_by_name("jacobi")?, Some(b))),
-        Some(Err(_)) => None,
-        None => wsmap_svd::backend_by_name(name).map(|b| (b, None)),
-    }
+    let b = wsmap_svd::resolve(name).ok()?;
+    Some((b.per_matrix(), b.batch()))
 }
 
-/// Every name `--svd` accepts.
+/// Every name `--svd` accepts ([`wsmap_svd::names`]).
 pub fn svd_names() -> Vec<&'static str> {
-    let mut v = wsmap_svd::backend_names().to_vec();
-    v.push(BatchJacobi::NAME);
-    v.extend(
-        BatchJacobi::ISA_NAMES
-            .iter()
-            .filter(|n| matches!(BatchJacobi::by_name(n), Some(Ok(_)))),
-    );
-    v
+    wsmap_svd::names()
 }
 
 fn parse_weight(job_file: &Path, w: Option<&str>) -> Result<Weighting, EngineError> {
@@ -153,13 +144,11 @@ pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared
     let analyzer = Analyzer::new(model, settings).map_err(analysis_err)?;
 
     let svd_name = opts.svd.clone().unwrap_or_else(|| job.svd.clone());
-    let (svd, batch) = svd_backend(&svd_name).ok_or_else(|| EngineError::Job {
+    let backend = wsmap_svd::resolve(&svd_name).map_err(|e| EngineError::Job {
         file: job_file.to_path_buf(),
-        message: format!(
-            "field `svd`: unknown SVD backend {svd_name:?} (available: {})",
-            svd_names().join(", ")
-        ),
+        message: format!("field `svd`: {e}"),
     })?;
+    let (svd, batch) = (backend.per_matrix(), backend.batch());
 
     let defaults = default_axes(model);
     let limit = if opts.yes_large {

@@ -12,10 +12,13 @@ use std::sync::Barrier;
 use std::time::{Duration, Instant};
 
 use faer::Mat;
+use wsmap_svd::{
+    resolve, Backend, BatchJacobi, BatchWorkspace, SvdBackend, SvdError, SvdWorkspace,
+    UnknownBackend, Vectors,
+};
 
-use crate::batch::BatchJacobi;
+use crate::align;
 use crate::harness::{self, Family, Rng, Suite};
-use crate::{backend_by_name, SvdBackend, SvdError, SvdWorkspace, Vectors};
 
 /// What to measure and for how long.
 #[derive(Clone, Debug)]
@@ -68,18 +71,39 @@ impl BenchOptions {
 /// Errors of [`run`].
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum BenchError {
-    /// A name that is neither in [`crate::backend_names`] nor a batch name
-    /// ([`BatchJacobi::NAME`], [`BatchJacobi::ISA_NAMES`]).
-    #[error("unknown SVD backend `{0}` (known: {known})", known = known_names().join(", "))]
-    UnknownBackend(String),
+    /// A name [`resolve`] rejects, except a batch variant for an instruction set this CPU
+    /// lacks: that one gets rows with a note, so one list of names runs on every machine.
+    #[error(transparent)]
+    UnknownBackend(UnknownBackend),
 }
 
-/// The default comparison: the registry plus the batched Jacobi (detected ISA). [`run`] also
-/// accepts [`BatchJacobi::ISA_NAMES`].
-pub fn known_names() -> Vec<&'static str> {
-    let mut v = crate::backend_names().to_vec();
+/// The default comparison: every per-matrix backend of this build
+/// ([`wsmap_svd::backend_names`]) and [`BatchJacobi::NAME`] (the CPU's widest instruction
+/// set). [`run`] also takes [`BatchJacobi::ISA_NAMES`].
+pub fn default_backends() -> Vec<&'static str> {
+    let mut v = wsmap_svd::backend_names().to_vec();
     v.push(BatchJacobi::NAME);
     v
+}
+
+/// [`resolve`] for a name [`run`] or [`harness::evaluate`] has accepted: `Err` (a per-row
+/// note) only for a batch variant this CPU cannot run.
+pub(crate) fn resolve_checked(name: &str) -> Result<Backend, UnknownBackend> {
+    match resolve(name) {
+        Err(e @ UnknownBackend::MissingIsa { .. }) => Err(e),
+        r => Ok(r.expect("names are checked up front")),
+    }
+}
+
+/// Rejects the names [`resolve_checked`] may not see.
+pub(crate) fn check_names(names: &[&str]) -> Result<(), UnknownBackend> {
+    for &name in names {
+        match resolve(name) {
+            Ok(_) | Err(UnknownBackend::MissingIsa { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
 }
 
 /// One (backend, size) cell.
@@ -163,7 +187,7 @@ impl Kernel for Single<'_> {
 
 struct Batched {
     pool: Vec<Mat<f64>>,
-    ws: crate::BatchWorkspace,
+    ws: BatchWorkspace,
     s: Vec<f64>,
 }
 
@@ -185,7 +209,7 @@ impl Kernel for Batched {
 }
 
 fn make_kernel(
-    name: &str,
+    backend: Backend,
     m: usize,
     n: usize,
     opts: &BenchOptions,
@@ -194,15 +218,17 @@ fn make_kernel(
     let mut rng = Rng::new(seed);
     let pool: Vec<Mat<f64>> = (0..opts.pool.max(1)).map(|_| rng.gaussian(m, n)).collect();
     let k = m.min(n);
-    if let Some(bj) = BatchJacobi::by_name(name) {
-        let ws = bj?.workspace(m, n, opts.vectors != Vectors::None)?;
-        return Ok(Box::new(Batched {
-            pool,
-            ws,
-            s: vec![0.0; k],
-        }));
-    }
-    let b = backend_by_name(name).expect("names are checked up front");
+    let b = match backend {
+        Backend::Batched(bj) => {
+            let ws = bj.workspace(m, n, opts.vectors != Vectors::None)?;
+            return Ok(Box::new(Batched {
+                pool,
+                ws,
+                s: vec![0.0; k],
+            }));
+        }
+        Backend::PerMatrix(b) => b,
+    };
     let uc = match opts.vectors {
         Vectors::None => 0,
         Vectors::Thin => k,
@@ -249,7 +275,7 @@ fn time_kernel(kernel: &mut dyn Kernel, dur: Duration, slices: usize) -> Result<
 /// Parallel throughput: `threads` threads, each with its own kernel, started together.
 /// Returns wall-clock ns per matrix over all threads (the best slice).
 fn time_parallel(
-    name: &str,
+    backend: Backend,
     m: usize,
     n: usize,
     opts: &BenchOptions,
@@ -264,7 +290,7 @@ fn time_parallel(
                 let start = &start;
                 sc.spawn(move || {
                     let seed = opts.seed ^ ((t as u64 + 1) << 20);
-                    let mut kernel = make_kernel(name, m, n, opts, seed);
+                    let mut kernel = make_kernel(backend, m, n, opts, seed);
                     let mut out = Vec::with_capacity(slices);
                     let mut idx = 0;
                     // Every thread reaches every barrier, also after an error, so that none
@@ -308,18 +334,15 @@ fn time_parallel(
     Ok(best)
 }
 
-/// Benchmarks `backends` (names from [`known_names`]) at `sizes`. Cells a backend cannot run
-/// (the batch beyond 6 × 12) get a `note` instead of numbers.
+/// Benchmarks `backends` (names [`resolve`] takes, e.g. [`default_backends`]) at `sizes`.
+/// Cells a backend cannot run (the batch beyond 6 × 12, or on an instruction set this CPU
+/// lacks) get a `note` instead of numbers.
 pub fn run(
     sizes: &[(usize, usize)],
     backends: &[&str],
     opts: &BenchOptions,
 ) -> Result<Report, BenchError> {
-    for &b in backends {
-        if BatchJacobi::by_name(b).is_none() && backend_by_name(b).is_none() {
-            return Err(BenchError::UnknownBackend(b.to_string()));
-        }
-    }
+    check_names(backends).map_err(BenchError::UnknownBackend)?;
     let threads = if opts.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     } else {
@@ -357,15 +380,25 @@ pub fn run(
                 err_graded: err_of(Family::Graded),
                 note: None,
             };
-            let is_batch = BatchJacobi::by_name(name).is_some();
+            // Only batch variants are ever `Err` here.
+            let backend = resolve_checked(name);
+            let is_batch = !matches!(backend, Ok(Backend::PerMatrix(_)));
             if is_batch && (m > BatchJacobi::MAX_ROWS || n > BatchJacobi::MAX_COLS) {
                 row.note = Some("batch takes m ≤ 6, n ≤ 12".to_string());
                 rows.push(row);
                 continue;
             }
-            let single = make_kernel(name, m, n, opts, opts.seed)
+            let backend = match backend {
+                Ok(b) => b,
+                Err(e) => {
+                    row.note = Some(e.to_string());
+                    rows.push(row);
+                    continue;
+                }
+            };
+            let single = make_kernel(backend, m, n, opts, opts.seed)
                 .and_then(|mut k| time_kernel(&mut *k, opts.cell_time / 2, opts.slices));
-            match single.and_then(|ns| Ok((ns, time_parallel(name, m, n, opts, threads)?))) {
+            match single.and_then(|ns| Ok((ns, time_parallel(backend, m, n, opts, threads)?))) {
                 Ok((ns1, nsn)) => {
                     row.ns_1t = ns1;
                     row.ns_nt = nsn;
@@ -382,42 +415,6 @@ pub fn run(
         vectors: opts.vectors,
         batch_isa: BatchJacobi::new().isa().name(),
     })
-}
-
-/// Left-aligned first column, right-aligned numbers, two spaces between columns.
-pub(crate) fn align(header: &[&str], body: &[Vec<String>]) -> String {
-    let cols = header.len();
-    let mut width: Vec<usize> = header.iter().map(|h| h.chars().count()).collect();
-    for r in body {
-        for (w, c) in width.iter_mut().zip(r) {
-            *w = (*w).max(c.chars().count());
-        }
-    }
-    let mut out = String::new();
-    let line = |out: &mut String, cells: &mut dyn Iterator<Item = &str>| {
-        for (i, c) in cells.enumerate() {
-            let pad = width[i] - c.chars().count();
-            if i == 0 {
-                out.push_str(c);
-                out.push_str(&" ".repeat(pad));
-            } else {
-                out.push_str("  ");
-                out.push_str(&" ".repeat(pad));
-                out.push_str(c);
-            }
-            if i + 1 == cols {
-                out.push('\n');
-            }
-        }
-    };
-    line(&mut out, &mut header.iter().copied());
-    let total: usize = width.iter().sum::<usize>() + 2 * (cols - 1);
-    out.push_str(&"-".repeat(total));
-    out.push('\n');
-    for r in body {
-        line(&mut out, &mut r.iter().map(String::as_str));
-    }
-    out
 }
 
 fn fmt_opt(x: Option<f64>) -> String {

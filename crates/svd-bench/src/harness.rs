@@ -12,10 +12,10 @@
 //! `|σ̂ᵢ| / σ_max` instead, since no f64 method can do better than that.
 
 use faer::Mat;
+use wsmap_svd::{Backend, SvdError, SvdWorkspace, UnknownBackend, Vectors};
 
-use crate::batch::BatchJacobi;
+use crate::bench::{check_names, resolve_checked};
 pub use crate::dd::{reference_singular_values, DoubleDouble};
-use crate::{backend_by_name, SvdBackend, SvdError, SvdWorkspace, Vectors};
 
 /// Reference values at or below this fraction of σ_max are treated as exact zeros.
 pub const ZERO_THRESHOLD: f64 = 1e-28;
@@ -340,7 +340,7 @@ impl Suite {
 /// Aggregated accuracy of one backend on one family and size.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AccuracyRow {
-    /// Backend name (or [`BatchJacobi::NAME`]).
+    /// Backend name, as given to [`evaluate`].
     pub backend: String,
     /// Matrix family.
     pub family: Family,
@@ -376,12 +376,11 @@ fn dup(e: &SvdError) -> SvdError {
     }
 }
 
-/// Computes `backend`'s singular values for every case with the given shape (batched for
-/// [`BatchJacobi::NAME`]); `Err` per case on failure.
-fn run_cases(backend: &str, cases: &[&Case]) -> Result<Vec<Result<Vec<f64>, SvdError>>, String> {
-    if let Some(bj) = BatchJacobi::by_name(backend) {
+/// Computes `backend`'s singular values for every case with the given shape (in batches for
+/// the batched Jacobi); `Err` per case on failure.
+fn run_cases(backend: Backend, cases: &[&Case]) -> Result<Vec<Result<Vec<f64>, SvdError>>, String> {
+    if let Backend::Batched(bj) = backend {
         let (m, n) = cases[0].a.shape();
-        let bj = bj.map_err(|e| e.to_string())?;
         let mut ws = bj.workspace(m, n, false).map_err(|e| e.to_string())?;
         let mut out = Vec::with_capacity(cases.len());
         for chunk in cases.chunks(ws.lanes()) {
@@ -401,8 +400,7 @@ fn run_cases(backend: &str, cases: &[&Case]) -> Result<Vec<Result<Vec<f64>, SvdE
         }
         return Ok(out);
     }
-    let b: &dyn SvdBackend =
-        backend_by_name(backend).ok_or_else(|| format!("unknown SVD backend `{backend}`"))?;
+    let b = backend.per_matrix();
     let mut out = Vec::with_capacity(cases.len());
     for c in cases {
         let (m, n) = c.a.shape();
@@ -416,17 +414,12 @@ fn run_cases(backend: &str, cases: &[&Case]) -> Result<Vec<Result<Vec<f64>, SvdE
     Ok(out)
 }
 
-/// Evaluates `backends` (registry names, plus [`BatchJacobi::NAME`] and
-/// [`BatchJacobi::ISA_NAMES`]) on `suite`: one row per
-/// backend, family and size, in first-appearance order. Unknown names are an error; shapes a
-/// backend cannot take (the batch beyond 6 × 12) produce rows with `failures` set.
-pub fn evaluate(suite: &Suite, backends: &[&str]) -> Result<Vec<AccuracyRow>, String> {
-    if let Some(b) = backends
-        .iter()
-        .find(|b| backend_by_name(b).is_none() && BatchJacobi::by_name(b).is_none())
-    {
-        return Err(format!("unknown SVD backend `{b}`"));
-    }
+/// Evaluates `backends` (names [`wsmap_svd::resolve`] takes) on `suite`: one row per backend,
+/// family and size, in first-appearance order. Unknown names are an error; shapes a backend
+/// cannot take (the batch beyond 6 × 12) and batch variants for an instruction set this CPU
+/// lacks produce rows with `failures` set.
+pub fn evaluate(suite: &Suite, backends: &[&str]) -> Result<Vec<AccuracyRow>, UnknownBackend> {
+    check_names(backends)?;
     // Group cases by (family, shape, group), keeping first-appearance order.
     type Group<'a> = ((Family, usize, usize, String), Vec<&'a Case>);
     let mut groups: Vec<Group> = Vec::new();
@@ -463,13 +456,10 @@ pub fn evaluate(suite: &Suite, backends: &[&str]) -> Result<Vec<AccuracyRow>, St
                 failures: 0,
                 error: None,
             };
-            match run_cases(backend, cases) {
-                Err(msg)
-                    if backend_by_name(backend).is_none()
-                        && BatchJacobi::by_name(backend).is_none() =>
-                {
-                    return Err(msg);
-                }
+            let results = resolve_checked(backend)
+                .map_err(|e| e.to_string())
+                .and_then(|b| run_cases(b, cases));
+            match results {
                 Err(msg) => {
                     row.failures = cases.len();
                     row.error = Some(msg);
@@ -531,7 +521,7 @@ pub fn accuracy_table(rows: &[AccuracyRow]) -> String {
             ]
         })
         .collect();
-    crate::bench::align(&header, &body)
+    crate::align(&header, &body)
 }
 
 /// Accuracy rows as CSV (one line per backend, group and size).

@@ -126,25 +126,14 @@ impl BatchJacobi {
     /// Name of the batched rows in benchmark and accuracy reports.
     pub const NAME: &'static str = "jacobi-batch";
 
-    /// Report names for a specific instruction set, accepted by [`BatchJacobi::by_name`] (and
-    /// so by the benchmark and the accuracy harness) besides [`BatchJacobi::NAME`].
+    /// Names of [`BatchJacobi::with_isa`] for each of [`BatchIsa::ALL`], in that order, accepted
+    /// by [`crate::resolve`] besides [`BatchJacobi::NAME`]: to compare the instruction sets on
+    /// one machine.
     pub const ISA_NAMES: [&'static str; 3] = [
         "jacobi-batch-avx512",
         "jacobi-batch-avx2",
         "jacobi-batch-portable",
     ];
-
-    /// `None` if `name` is not a batch name; `Some(Err)` if it names an instruction set this
-    /// CPU lacks.
-    pub fn by_name(name: &str) -> Option<Result<Self, SvdError>> {
-        if name == Self::NAME {
-            return Some(Ok(Self::new()));
-        }
-        let i = Self::ISA_NAMES.iter().position(|&n| n == name)?;
-        Some(Self::with_isa(BatchIsa::ALL[i]).ok_or(SvdError::Shape(
-            "this CPU lacks the instruction set of that batch variant",
-        )))
-    }
 
     /// Uses [`BatchIsa::detect`].
     pub fn new() -> Self {

@@ -875,8 +875,10 @@ fn complete_basis<V: Lane>(u: &mut [V], s: &[V], tmp: &mut [V], q: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::harness::{Family, Rng};
     use crate::Vectors;
+    // A dev-dependency on the harness crate, which depends on this one: its test matrices
+    // are plain faer matrices, so the two builds of wsmap-svd never meet.
+    use wsmap_svd_bench::harness::{Family, Rng};
 
     /// Singular values from the `f64` kernel with or without the quadratic stop, and sweeps.
     fn kernel_sigma(a: &faer::Mat<f64>, quadratic_stop: bool) -> (Vec<u64>, usize) {

@@ -4,6 +4,21 @@
 //! caller-provided [`MemStack`] sized by [`SvdBackend::scratch_req`], so the caller decides when
 //! memory is allocated (faer's `StackReq` style). The per-configuration hot loop owns one
 //! [`SvdWorkspace`] per thread and never allocates.
+//!
+//! # Backend names
+//!
+//! [`resolve`] turns a name (`--svd NAME`, a job's `svd` field, `wsmap bench svd --backends`)
+//! into a [`Backend`]; [`names`] lists every name it accepts in this build on this CPU.
+//!
+//! | name | what |
+//! |---|---|
+//! | `faer` | faer's SVD |
+//! | `jacobi` | one-sided Jacobi, preconditioned by QR ([`JacobiSvd`]) |
+//! | `nalgebra` | nalgebra's SVD |
+//! | `gram` | eigenvalues of the Gram matrix (fast, loses small σ) |
+//! | `lapack-dgesdd`, `lapack-dgesvd` | LAPACK through system OpenBLAS; only with the `lapack` feature (`--features wsmap-svd/lapack`) |
+//! | `jacobi-batch` | the batched Jacobi ([`BatchJacobi`]): 4 or 8 matrices per call on the CPU's widest SIMD, `jacobi`'s results |
+//! | `jacobi-batch-avx512`, `jacobi-batch-avx2`, `jacobi-batch-portable` | `jacobi-batch` forced onto one instruction set (AVX-512F; AVX2 with FMA; no SIMD intrinsics), to compare them on one machine |
 
 pub use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::{Mat, MatMut, MatRef};
@@ -35,10 +50,8 @@ mod lapack_backend;
 #[cfg(feature = "lapack")]
 pub use lapack_backend::{LapackDriver, LapackSvd};
 
-mod dd;
-pub mod harness;
-
-pub mod bench;
+mod resolve;
+pub use resolve::{names, resolve, Backend, UnknownBackend};
 
 /// Names accepted by [`backend_by_name`], in a stable order (the default comparison order).
 #[cfg(not(feature = "lapack"))]
@@ -60,12 +73,13 @@ const BACKEND_NAMES: &[&str] = &[
 
 /// Names of every [`SvdBackend`] compiled into this build (`lapack-dgesdd` and `lapack-dgesvd`
 /// only with the `lapack` feature). The batched Jacobi is not an `SvdBackend` (it decomposes
-/// several matrices per call): see [`BatchJacobi`], reported as [`BatchJacobi::NAME`].
+/// several matrices per call): [`names`] lists its names too.
 pub fn backend_names() -> &'static [&'static str] {
     BACKEND_NAMES
 }
 
-/// The backend called `name` (as in `--svd NAME`), or `None` if unknown or not compiled in.
+/// The per-matrix backend called `name`, or `None` if unknown or not compiled in. [`resolve`]
+/// also takes the batch names and says why a name is rejected.
 pub fn backend_by_name(name: &str) -> Option<&'static dyn SvdBackend> {
     static FAER: FaerSvd = FaerSvd;
     static JACOBI: JacobiSvd = JacobiSvd;
@@ -95,7 +109,7 @@ pub enum Vectors {
     Full,
 }
 
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Clone, Copy, Debug, thiserror::Error, PartialEq)]
 pub enum SvdError {
     #[error("SVD did not converge for a {m}x{n} matrix")]
     NoConvergence { m: usize, n: usize },

@@ -4,9 +4,9 @@
 use std::time::Duration;
 
 use faer::Mat;
-use wsmap_svd::bench::{self, BenchError, BenchOptions};
-use wsmap_svd::harness::{self, case_error, DoubleDouble, Family, Suite};
-use wsmap_svd::BatchJacobi;
+use wsmap_svd::{BatchJacobi, UnknownBackend};
+use wsmap_svd_bench::harness::{self, case_error, DoubleDouble, Family, Suite};
+use wsmap_svd_bench::{self as bench, BenchError, BenchOptions};
 
 fn quick() -> BenchOptions {
     BenchOptions {
@@ -22,7 +22,7 @@ fn quick() -> BenchOptions {
 #[test]
 fn report_has_every_cell_in_every_format() {
     let sizes = [(3, 3), (6, 7), (7, 13)];
-    let names = bench::known_names();
+    let names = bench::default_backends();
     let report = bench::run(&sizes, &names, &quick()).unwrap();
     assert_eq!(report.rows.len(), sizes.len() * names.len());
     assert_eq!(report.threads, 2);
@@ -58,11 +58,17 @@ fn report_has_every_cell_in_every_format() {
 fn batch_isa_variants_and_unknown_names() {
     let r = bench::run(&[(6, 6)], &["jacobi-batch-portable"], &quick()).unwrap();
     assert!(r.rows[0].note.is_none() && r.rows[0].ns_1t > 0.0);
+    let unknown = UnknownBackend::Unknown {
+        name: "svd-by-hand".into(),
+    };
     assert_eq!(
         bench::run(&[(6, 6)], &["svd-by-hand"], &quick()),
-        Err(BenchError::UnknownBackend("svd-by-hand".into()))
+        Err(BenchError::UnknownBackend(unknown.clone()))
     );
-    assert!(harness::evaluate(&Suite::new(), &["svd-by-hand"]).is_err());
+    assert_eq!(
+        harness::evaluate(&Suite::new(), &["svd-by-hand"]).unwrap_err(),
+        unknown
+    );
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! diagonal matrices and products of exactly orthogonal dyadic matrices.
 
 use faer::Mat;
-use wsmap_svd::harness::{reference_singular_values, DoubleDouble, Rng};
+use wsmap_svd_bench::harness::{reference_singular_values, DoubleDouble, Rng};
 
 /// Relative error of a double-double value against an exact f64 value, in double-double.
 fn rel(got: DoubleDouble, want: f64) -> f64 {
@@ -165,7 +165,7 @@ fn agrees_with_f64_jacobi_on_random_matrices() {
     for &(m, n) in &[(6, 6), (6, 7), (36, 42)] {
         let k = m.min(n);
         let s: Vec<f64> = (0..k).map(|i| 4.0 - 3.0 * i as f64 / k as f64).collect();
-        let a = wsmap_svd::harness::with_spectrum(&mut rng, m, n, &s);
+        let a = wsmap_svd_bench::harness::with_spectrum(&mut rng, m, n, &s);
         let r = reference_singular_values(a.as_ref());
         for (g, w) in r.iter().zip(&s) {
             assert!((g.to_f64() - w).abs() <= 1e-13, "{m}x{n}: {g:?} vs {w}");

@@ -115,6 +115,52 @@ fn registry_lists_every_backend_once() {
 }
 
 #[test]
+fn resolve_takes_every_name_and_explains_the_rest() {
+    use wsmap_svd::{names, resolve, Backend, BatchJacobi, UnknownBackend};
+    let all = names();
+    for (i, n) in all.iter().enumerate() {
+        assert!(!all[i + 1..].contains(n), "{n} listed twice");
+        match resolve(n).unwrap() {
+            Backend::PerMatrix(b) => assert_eq!(b.name(), *n),
+            // The batch falls back to the scalar Jacobi, which it matches bitwise.
+            b @ Backend::Batched(_) => assert_eq!(b.per_matrix().name(), "jacobi"),
+        }
+    }
+    assert!(backend_names().iter().all(|n| all.contains(n)));
+    assert!(all.contains(&BatchJacobi::NAME) && all.contains(&"jacobi-batch-portable"));
+    for (isa, n) in wsmap_svd::BatchIsa::ALL
+        .into_iter()
+        .zip(BatchJacobi::ISA_NAMES)
+    {
+        if !isa.is_available() {
+            assert!(!all.contains(&n));
+            let e = resolve(n).unwrap_err();
+            assert!(matches!(e, UnknownBackend::MissingIsa { .. }), "{e}");
+            assert!(e.to_string().contains(isa.name()), "{e}");
+        }
+    }
+    let e = resolve("svd-by-hand").unwrap_err();
+    let msg = e.to_string();
+    for n in &all {
+        assert!(msg.contains(n), "{n} missing from: {msg}");
+    }
+    // The batch variants' names say what they are where they are listed.
+    assert!(msg.contains("instruction set"), "{msg}");
+    #[cfg(not(feature = "lapack"))]
+    for n in ["lapack-dgesdd", "lapack-dgesvd"] {
+        let e = resolve(n).unwrap_err();
+        assert_eq!(
+            e,
+            UnknownBackend::NeedsFeature {
+                name: n.into(),
+                feature: "lapack"
+            }
+        );
+        assert!(e.to_string().contains("--features wsmap-svd/lapack"), "{e}");
+    }
+}
+
+#[test]
 fn prescribed_spectrum_all_vectors() {
     let mut rng = Rng::new(101);
     for b in backends() {

@@ -226,16 +226,17 @@ fn names_and_detection() {
     let detected = BatchJacobi::new();
     assert!(detected.isa().is_available());
     assert_eq!(detected.lanes(), detected.isa().lanes());
-    assert!(BatchJacobi::by_name("jacobi-batch").unwrap().is_ok());
-    assert!(BatchJacobi::by_name("jacobi-batch-portable")
-        .unwrap()
-        .is_ok());
-    assert!(BatchJacobi::by_name("jacobi").is_none());
+    let batch = |name| wsmap_svd::resolve(name).ok().and_then(|b| b.batch());
+    assert_eq!(batch("jacobi-batch"), Some(detected));
+    assert_eq!(
+        batch("jacobi-batch-portable").map(|b| b.isa()),
+        Some(BatchIsa::Portable)
+    );
+    assert_eq!(batch("jacobi"), None);
     for (isa, name) in BatchIsa::ALL.into_iter().zip(BatchJacobi::ISA_NAMES) {
         assert_eq!(
-            BatchJacobi::by_name(name).unwrap().is_ok(),
-            isa.is_available(),
-            "{name}"
+            batch(name).map(|b| b.isa()),
+            isa.is_available().then_some(isa)
         );
     }
 }

@@ -11,11 +11,9 @@ mod common;
 
 mod backends;
 mod batch_jacobi;
-mod bench_harness;
 mod faer_svd;
 mod jacobi;
 mod lapack;
 mod no_alloc;
 mod no_alloc_backends;
-mod reference;
 mod relative_accuracy;

@@ -8,8 +8,10 @@
 //! the small ones entirely. That contrast is the point of these tests.
 
 use faer::Mat;
-use wsmap_svd::harness::{case_error, reference_singular_values, with_spectrum, CaseError, Rng};
 use wsmap_svd::{svd_owned, BatchJacobi, GramSvd, JacobiSvd, SvdBackend, Vectors};
+use wsmap_svd_bench::harness::{
+    case_error, reference_singular_values, with_spectrum, CaseError, Rng,
+};
 
 /// `B` with singular values in [1, 10]: "well conditioned" (κ ≤ 10) before scaling.
 fn well_conditioned(rng: &mut Rng, m: usize, n: usize) -> Mat<f64> {
