@@ -317,18 +317,18 @@ mod tests {
 
     #[test]
     fn lu_solves_and_reports_exactly_singular_systems() {
-        let a = Mat::from_fn(3, 3, |i, j| {
+        let a = Mat::<f64>::from_fn(3, 3, |i, j| {
             [[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]][i][j]
         });
         assert!((a.as_ref().determinant() - 18.0).abs() < 1e-12);
         // A row swap flips the sign (all the crossing scan looks at).
-        let swap = Mat::from_fn(2, 2, |i, j| if i != j { 1.0 } else { 0.0 });
+        let swap = Mat::<f64>::from_fn(2, 2, |i, j| if i != j { 1.0 } else { 0.0 });
         assert_eq!(swap.as_ref().determinant(), -1.0);
         let x = solve(&a, &[3.0, 5.0, 5.0]).unwrap();
         for (got, want) in x.iter().zip([1.0, 1.0, 1.0]) {
             assert!((got - want).abs() < 1e-14, "{x:?}");
         }
-        let singular = Mat::from_fn(2, 2, |i, _| i as f64 + 1.0);
+        let singular = Mat::<f64>::from_fn(2, 2, |i, _| i as f64 + 1.0);
         assert_eq!(solve(&singular, &[1.0, 2.0]), None);
     }
 }
