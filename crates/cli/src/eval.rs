@@ -162,8 +162,8 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
     out.commit()?;
     if let Some(p) = &args.out {
         eprintln!(
-            "wsmap: wrote {} configurations to {}",
-            rows.len(),
+            "wsmap: wrote {} to {}",
+            crate::output::counted(rows.len(), "configuration", "configurations"),
             p.display()
         );
     }

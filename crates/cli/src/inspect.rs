@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+use crate::output::{program, shell_word};
 use crate::CliError;
 
 #[derive(Args, Debug)]
@@ -54,7 +55,11 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
             println!("job:\n{j}");
         }
     } else if run.is_some_and(|r| r.contains_key("job")) {
-        println!("(the job file is stored in the metadata: --job prints it)");
+        println!(
+            "(the job file is stored in the metadata: `{} inspect {} --job` prints it)",
+            program(),
+            shell_word(&args.file.to_string_lossy())
+        );
     }
     Ok(())
 }

@@ -97,3 +97,56 @@ impl Drop for AtomicFile {
 pub fn fmt_f64(x: f64) -> String {
     format!("{x:?}")
 }
+
+/// The program as it was invoked (`argv[0]` as given: `wsmap` when installed on PATH,
+/// `target/release/wsmap` or an absolute path otherwise), for hints that print a command to
+/// run next: `wsmap` itself need not be on PATH.
+pub fn program() -> String {
+    match std::env::args_os().next() {
+        Some(a) if !a.is_empty() => shell_word(&a.to_string_lossy()),
+        _ => "wsmap".into(),
+    }
+}
+
+/// `s` as one POSIX shell word: unchanged when it has only characters no shell treats
+/// specially, single-quoted otherwise.
+pub fn shell_word(s: &str) -> String {
+    let plain = |c: char| c.is_ascii_alphanumeric() || "/._-+:=,@%".contains(c);
+    if !s.is_empty() && s.chars().all(plain) {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', r"'\''"))
+    }
+}
+
+/// `n` with its noun, singular for exactly one: `1 thread`, `2 threads`, `0 configurations`.
+pub fn counted(n: impl std::fmt::Display, one: &str, many: &str) -> String {
+    let text = n.to_string();
+    let noun = if text == "1" { one } else { many };
+    format!("{text} {noun}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shell_words_are_quoted_only_when_needed() {
+        assert_eq!(shell_word("target/release/wsmap"), "target/release/wsmap");
+        assert_eq!(shell_word("wsmap-out/ur5.mcap"), "wsmap-out/ur5.mcap");
+        assert_eq!(shell_word("my runs/a.mcap"), "'my runs/a.mcap'");
+        assert_eq!(shell_word("it's"), r"'it'\''s'");
+        assert_eq!(shell_word(""), "''");
+    }
+
+    #[test]
+    fn one_is_singular() {
+        assert_eq!(counted(1, "thread", "threads"), "1 thread");
+        assert_eq!(counted("1", "thread", "threads"), "1 thread");
+        assert_eq!(counted(2, "thread", "threads"), "2 threads");
+        assert_eq!(
+            counted(0u64, "configuration", "configurations"),
+            "0 configurations"
+        );
+    }
+}

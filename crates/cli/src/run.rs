@@ -9,6 +9,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use wsmap_engine::{run_job, EngineError, Job, RunOptions};
 
+use crate::output::{counted, program, shell_word};
 use crate::CliError;
 
 /// The built-in example: `data/jobs/ur5.toml` with the UR5 model, compiled in.
@@ -76,6 +77,11 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             )
         }
     };
+    // A backend named on the command line is checked here, so that the error names the flag
+    // (the engine's own check reports the job file's `svd` field).
+    if let Some(name) = &args.svd {
+        wsmap_svd::resolve(name).map_err(|e| CliError::Usage(format!("--svd {name}: {e}")))?;
+    }
     let opts = RunOptions {
         output: args.out.clone(),
         raw: args.raw,
@@ -114,11 +120,11 @@ fn print_report(r: &wsmap_engine::RunReport) {
     let get = |k: &str| s.get(k).map(String::as_str).unwrap_or("-");
     let _ = writeln!(
         out,
-        "wsmap: {} configurations in {:.2} s ({:.0} configurations/s, {} threads)",
-        r.evaluated,
+        "wsmap: {} in {:.2} s ({:.0} configurations/s, {})",
+        counted(r.evaluated, "configuration", "configurations"),
         r.seconds,
         r.rate(),
-        get("threads")
+        counted(get("threads"), "thread", "threads")
     );
     let _ = writeln!(out, "  fraction singular   {}", get("fraction_singular"));
     let _ = writeln!(out, "  fraction unstable   {}", get("fraction_unstable"));
@@ -153,8 +159,8 @@ fn print_report(r: &wsmap_engine::RunReport) {
     if let Some(e) = s.get("first_error") {
         let _ = writeln!(
             out,
-            "  skipped             {} configurations (first: {e})",
-            get("invalid")
+            "  skipped             {} (first: {e})",
+            counted(get("invalid"), "configuration", "configurations")
         );
     }
     let _ = writeln!(
@@ -163,11 +169,12 @@ fn print_report(r: &wsmap_engine::RunReport) {
         r.path.display(),
         if r.complete { "" } else { " (incomplete)" }
     );
+    // The commands as this program was invoked: `wsmap` need not be on PATH.
+    let path = shell_word(&r.path.to_string_lossy());
     let _ = writeln!(
         out,
-        "  open it in Foxglove, `wsmap inspect {}`, or `python3 scripts/read_wsmap.py {}`",
-        r.path.display(),
-        r.path.display()
+        "  open it in Foxglove, `{} inspect {path}`, or `python3 scripts/read_wsmap.py {path}`",
+        program()
     );
 }
 

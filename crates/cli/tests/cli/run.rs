@@ -91,6 +91,12 @@ fn python_reader_sees_exactly_what_eval_computes() {
         String::from_utf8_lossy(&py.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
+    // Numbers are JSON numbers, booleans booleans; the raw metadata stays verbatim.
+    assert_eq!(v["summary"]["configurations"], 60);
+    assert_eq!(v["summary"]["complete"], true);
+    assert!(v["summary"]["gci"].is_f64(), "{}", v["summary"]);
+    assert_eq!(v["run"]["threads"].as_u64(), Some(available_threads()));
+    assert_eq!(v["metadata"]["wsmap_summary"]["configurations"], "60");
     let arrays = &v["configurations"]["arrays"];
     assert_eq!(v["configurations"]["count"], 60);
     for (i, r) in rows.iter().enumerate() {
@@ -109,6 +115,13 @@ fn python_reader_sees_exactly_what_eval_computes() {
             assert_eq!(arrays[m][i].as_f64().unwrap(), want, "row {i} {m}");
         }
         let singular = r[col("singular")] == "1";
+        // Non-finite values are the strings "inf", "-inf", "nan" (JSON has no infinities).
+        if r[col("condition")] == "inf" {
+            assert_eq!(arrays["condition"][i], "inf", "row {i} condition");
+        } else {
+            let want: f64 = r[col("condition")].parse().unwrap();
+            assert_eq!(arrays["condition"][i].as_f64(), Some(want), "row {i}");
+        }
         let flags = arrays["flags"][i].as_u64().unwrap();
         assert_eq!(flags & 8 != 0, singular, "row {i} singular flag");
         assert_eq!(
@@ -132,6 +145,73 @@ fn python_reader_sees_exactly_what_eval_computes() {
     ] {
         assert!(out.contains(needle), "inspect output lacks {needle}: {out}");
     }
+}
+
+fn available_threads() -> u64 {
+    std::thread::available_parallelism().map_or(1, |n| n.get() as u64)
+}
+
+#[test]
+fn hints_name_the_command_as_invoked_and_count_in_the_singular() {
+    let dir = tmpdir("hints");
+    let job = dir.join("job.toml");
+    std::fs::write(
+        &job,
+        format!(
+            "mechanism = {:?}\n[sampler]\nkind = \"sobol\"\ncount = 1\n",
+            s(&root().join("data/robots/ur5.toml"))
+        ),
+    )
+    .unwrap();
+    let mcap = dir.join("one.mcap");
+    let o = wsmap(&["run", s(&job), "-o", s(&mcap), "--threads", "1", "--quiet"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        out.contains("wsmap: 1 configuration in ") && out.contains(", 1 thread)"),
+        "{out}"
+    );
+    // `wsmap` need not be on PATH: the hint is the binary as it was started.
+    let bin = env!("CARGO_BIN_EXE_wsmap");
+    assert!(
+        out.contains(&format!("`{bin} inspect {}`", s(&mcap))),
+        "{out}"
+    );
+    let ins = wsmap(&["inspect", s(&mcap)]);
+    let text = String::from_utf8_lossy(&ins.stdout);
+    assert!(
+        text.contains(&format!("`{bin} inspect {} --job`", s(&mcap))),
+        "{text}"
+    );
+}
+
+#[test]
+fn an_unknown_command_line_backend_is_reported_as_the_flag() {
+    let o = wsmap(&["run", "data/jobs/grasp.toml", "--svd", "magic", "--quiet"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--svd magic: unknown SVD backend"), "{err}");
+    assert!(err.contains("jacobi-batch"), "lists the backends: {err}");
+    assert!(
+        !err.contains("field `svd`"),
+        "not the job file's field: {err}"
+    );
+    // A backend behind a feature says which (unless this build has it).
+    let o = wsmap(&[
+        "run",
+        "data/jobs/grasp.toml",
+        "--svd",
+        "lapack-dgesdd",
+        "-o",
+        s(&tmpdir("lapack").join("out.mcap")),
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.success()
+            || err.contains("--svd lapack-dgesdd: ") && err.contains("wsmap-svd/lapack"),
+        "{err}"
+    );
 }
 
 #[test]
