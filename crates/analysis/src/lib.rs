@@ -24,7 +24,7 @@ mod task;
 mod workspace;
 
 pub use measures::{
-    joint_limit_penalty, joint_limit_penalty_lanes, MeasureLanes, Measures, PenaltyForm,
+    joint_limit_penalty, joint_limit_penalty_lanes, Measure, MeasureLanes, Measures, PenaltyForm,
     MEASURE_LANES,
 };
 pub use task::{TaskSelection, ROW_NAMES};
@@ -37,7 +37,7 @@ use wsmap_svd::{SvdBackend, SvdError};
 /// Largest task dimension.
 pub const MAX_TASK: usize = 6;
 
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
 pub enum AnalysisError {
     #[error("task `{value}`: {message}")]
     Task { value: String, message: String },

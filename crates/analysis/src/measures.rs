@@ -2,23 +2,112 @@
 
 use wsmap_mechanism::PositionLimit;
 
-/// Measures from σ_1 ≥ … ≥ σ_m (`inf` first for unbounded directions).
+/// The per-configuration scalar measures, in the one order every output uses: a chunk's
+/// measure columns, `wsmap eval`'s columns and the MCAP configuration messages' fields.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Measure {
+    /// Yoshikawa's w = Π σ_i.
+    Yoshikawa,
+    /// 1/κ = σ_m/σ_1.
+    InvCondition,
+    /// σ_m.
+    SigmaMin,
+    /// σ_1.
+    SigmaMax,
+    /// κ = σ_1/σ_m.
+    Condition,
+    /// Geometric over arithmetic mean of the σ_i.
+    Isotropy,
+    /// Joint-limit penalty P.
+    Penalty,
+    /// P · w.
+    Penalized,
+}
+
+impl Measure {
+    /// Number of measures.
+    pub const COUNT: usize = 8;
+    /// Every measure, in output order (`m as usize` is its position).
+    pub const ALL: [Measure; Self::COUNT] = [
+        Self::Yoshikawa,
+        Self::InvCondition,
+        Self::SigmaMin,
+        Self::SigmaMax,
+        Self::Condition,
+        Self::Isotropy,
+        Self::Penalty,
+        Self::Penalized,
+    ];
+    /// The names of [`Measure::ALL`], in the same order.
+    pub const NAMES: [&'static str; Self::COUNT] = {
+        let mut names = [""; Self::COUNT];
+        let mut i = 0;
+        while i < Self::COUNT {
+            names[i] = Self::ALL[i].name();
+            i += 1;
+        }
+        names
+    };
+
+    /// Column / field name (snake case, as in CSV headers and MCAP schemas).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Yoshikawa => "yoshikawa",
+            Self::InvCondition => "inv_condition",
+            Self::SigmaMin => "sigma_min",
+            Self::SigmaMax => "sigma_max",
+            Self::Condition => "condition",
+            Self::Isotropy => "isotropy",
+            Self::Penalty => "penalty",
+            Self::Penalized => "penalized",
+        }
+    }
+
+    /// The measure called `name`, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
+/// Measures from σ_1 ≥ … ≥ σ_m (`inf` first for unbounded directions); fields in
+/// [`Measure::ALL`] order.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Measures {
     /// Yoshikawa's w = Π σ_i (∞ when unbounded).
     pub yoshikawa: f64,
-    /// κ = σ_1/σ_m.
-    pub condition: f64,
     /// 1/κ (0 at singular and unstable configurations).
     pub inv_condition: f64,
     pub sigma_min: f64,
     pub sigma_max: f64,
+    /// κ = σ_1/σ_m.
+    pub condition: f64,
     /// Geometric mean over arithmetic mean of the σ_i: 1 iff isotropic, 0 when degenerate.
     pub isotropy: f64,
     /// Joint-limit penalty P ∈ [0, 1] (1 without limits).
     pub penalty: f64,
     /// P · w.
     pub penalized: f64,
+}
+
+impl Measures {
+    /// The value of measure `m`.
+    pub fn get(&self, m: Measure) -> f64 {
+        match m {
+            Measure::Yoshikawa => self.yoshikawa,
+            Measure::InvCondition => self.inv_condition,
+            Measure::SigmaMin => self.sigma_min,
+            Measure::SigmaMax => self.sigma_max,
+            Measure::Condition => self.condition,
+            Measure::Isotropy => self.isotropy,
+            Measure::Penalty => self.penalty,
+            Measure::Penalized => self.penalized,
+        }
+    }
+
+    /// All values, in [`Measure::ALL`] order.
+    pub fn values(&self) -> [f64; Measure::COUNT] {
+        Measure::ALL.map(|m| self.get(m))
+    }
 }
 
 /// Π s_i of positive finite values without spurious overflow or underflow: the exponents are
@@ -162,16 +251,30 @@ pub const MEASURE_LANES: usize = 8;
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct MeasureLanes {
     pub yoshikawa: [f64; MEASURE_LANES],
-    pub condition: [f64; MEASURE_LANES],
     pub inv_condition: [f64; MEASURE_LANES],
     pub sigma_min: [f64; MEASURE_LANES],
     pub sigma_max: [f64; MEASURE_LANES],
+    pub condition: [f64; MEASURE_LANES],
     pub isotropy: [f64; MEASURE_LANES],
     pub penalty: [f64; MEASURE_LANES],
     pub penalized: [f64; MEASURE_LANES],
 }
 
 impl MeasureLanes {
+    /// Measure `m` of every lane.
+    pub fn column(&self, m: Measure) -> &[f64; MEASURE_LANES] {
+        match m {
+            Measure::Yoshikawa => &self.yoshikawa,
+            Measure::InvCondition => &self.inv_condition,
+            Measure::SigmaMin => &self.sigma_min,
+            Measure::SigmaMax => &self.sigma_max,
+            Measure::Condition => &self.condition,
+            Measure::Isotropy => &self.isotropy,
+            Measure::Penalty => &self.penalty,
+            Measure::Penalized => &self.penalized,
+        }
+    }
+
     /// Lane `l` as one [`Measures`].
     pub fn lane(&self, l: usize) -> Measures {
         Measures {
@@ -743,19 +846,7 @@ mod tests {
                     Measures::from_sigma_lanes(&s, stride, m, n, &pen, &mut out);
                     for l in 0..n {
                         let want = Measures::from_sigma(&cols[l], pen[l]);
-                        let bits = |v: &Measures| {
-                            [
-                                v.yoshikawa,
-                                v.condition,
-                                v.inv_condition,
-                                v.sigma_min,
-                                v.sigma_max,
-                                v.isotropy,
-                                v.penalty,
-                                v.penalized,
-                            ]
-                            .map(f64::to_bits)
-                        };
+                        let bits = |v: &Measures| v.values().map(f64::to_bits);
                         assert_eq!(
                             bits(&out.lane(l)),
                             bits(&want),

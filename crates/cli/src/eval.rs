@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
-use wsmap_analysis::{Analyzer, Evaluation, Settings, TaskSelection, Weighting};
+use wsmap_analysis::{Analyzer, Evaluation, Measure, Settings, TaskSelection, Weighting};
 use wsmap_mechanism::{load_mechanism, Mechanism};
 use wsmap_svd::SvdBackend;
 
@@ -147,7 +147,7 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
         };
         model
             .compute(q, &mut data)
-            .map_err(|e| fail(e.to_string()))?;
+            .map_err(|e| fail(e.named(model.config_columns())))?;
         let ev = analyzer
             .evaluate(&data, &mut ws, svd)
             .map_err(|e| fail(e.to_string()))?;
@@ -176,7 +176,10 @@ pub fn header(m: usize, rows: &[&str], axes: bool) -> String {
     for i in 1..=m {
         h.push_str(&format!(",sigma_{i}"));
     }
-    h.push_str(",yoshikawa,inv_condition,sigma_min,sigma_max,condition,isotropy,penalty,penalized");
+    for name in Measure::NAMES {
+        h.push(',');
+        h.push_str(name);
+    }
     for i in 1..=m {
         h.push_str(&format!(",force_{i}"));
     }
@@ -207,17 +210,7 @@ pub fn format_row(out: &mut String, index: usize, ev: &Evaluation, axes: bool) {
     for s in ev.sigma() {
         let _ = write!(out, ",{}", fmt_f64(*s));
     }
-    let me = &ev.measures;
-    for x in [
-        me.yoshikawa,
-        me.inv_condition,
-        me.sigma_min,
-        me.sigma_max,
-        me.condition,
-        me.isotropy,
-        me.penalty,
-        me.penalized,
-    ] {
+    for x in ev.measures.values() {
         let _ = write!(out, ",{}", fmt_f64(x));
     }
     for f in &ev.force[..ev.m] {

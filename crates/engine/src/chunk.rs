@@ -1,22 +1,16 @@
 //! Evaluation of one chunk of configurations into a reusable structure-of-arrays buffer.
 //! This is the hot loop: it must not allocate (see tests/engine/no_alloc.rs).
 
-use wsmap_analysis::{Analyzer, Summary, SummaryLanes, Workspace, MEASURE_LANES};
-use wsmap_mechanism::{BatchData, BatchKinematics, Data, Mechanism, BATCH_LANES};
+use wsmap_analysis::{
+    AnalysisError, Analyzer, Measure, Summary, SummaryLanes, Workspace, MEASURE_LANES,
+};
+use wsmap_mechanism::{BatchData, BatchKinematics, ConfigError, Data, Mechanism, BATCH_LANES};
 use wsmap_sampler::Sampler;
 use wsmap_svd::{BatchJacobi, BatchWorkspace, SvdBackend};
 
-/// Per-configuration scalar measures stored in a chunk, in this order.
-pub const MEASURES: [&str; 8] = [
-    "yoshikawa",
-    "inv_condition",
-    "sigma_min",
-    "sigma_max",
-    "condition",
-    "isotropy",
-    "penalty",
-    "penalized",
-];
+/// Names of the per-configuration scalar measures stored in a chunk, in storage order
+/// (the registry [`Measure`]).
+pub const MEASURES: [&str; Measure::COUNT] = Measure::NAMES;
 
 /// Bits of [`ChunkBuf::flags`].
 pub mod flag {
@@ -24,6 +18,26 @@ pub mod flag {
     pub const STABLE: u8 = 2;
     pub const MANIPULABLE: u8 = 4;
     pub const SINGULAR: u8 = 8;
+}
+
+/// Why a configuration could not be evaluated. Recorded without allocating (the hot loop
+/// must not); [`EvalError::describe`] formats it with the model's column names.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum EvalError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Analysis(#[from] AnalysisError),
+}
+
+impl EvalError {
+    /// The message, naming configuration columns as `model` does.
+    pub fn describe(&self, model: &dyn Mechanism) -> String {
+        match self {
+            Self::Config(e) => e.named(model.config_columns()),
+            Self::Analysis(e) => e.to_string(),
+        }
+    }
 }
 
 /// Results of one chunk (sized once for `cap` configurations, reused).
@@ -44,9 +58,8 @@ pub struct ChunkBuf {
     pub singularity: Vec<u8>,
     /// Task-frame position (tool point, platform or object origin).
     pub position: Vec<[f64; 3]>,
-    /// First configuration error in the chunk, if any: (index, message). Set rarely (the
-    /// message allocates; infeasible configurations are not the hot path).
-    pub first_error: Option<(u64, String)>,
+    /// First configuration error in the chunk, if any: (index, why).
+    pub first_error: Option<(u64, EvalError)>,
     pub errors: u64,
 }
 
@@ -80,13 +93,14 @@ impl ChunkBuf {
     pub fn sigma(&self, i: usize) -> &[f64] {
         &self.sigma[i * self.m..(i + 1) * self.m]
     }
-    pub fn measure(&self, i: usize, k: usize) -> f64 {
-        self.measures[k * self.capacity() + i]
+    /// Measure `m` of configuration `i`.
+    pub fn measure(&self, i: usize, m: Measure) -> f64 {
+        self.measures[m as usize * self.capacity() + i]
     }
 
-    /// Measure k of the chunk's configurations.
-    pub fn measure_column(&self, k: usize) -> &[f64] {
-        let cap = self.capacity();
+    /// Measure `m` of the chunk's configurations.
+    pub fn measure_column(&self, m: Measure) -> &[f64] {
+        let (cap, k) = (self.capacity(), m as usize);
         &self.measures[k * cap..k * cap + self.count]
     }
 }
@@ -205,8 +219,8 @@ impl<'a> Worker<'a> {
                 Ok(()) => self
                     .analyzer
                     .evaluate(&self.data, &mut self.ws, self.svd)
-                    .map_err(|e| e.to_string()),
-                Err(e) => Err(e.to_string()),
+                    .map_err(EvalError::from),
+                Err(e) => Err(EvalError::from(e)),
             };
             match result {
                 Ok(ev) => store(
@@ -216,7 +230,7 @@ impl<'a> Worker<'a> {
                     &ev.summary(),
                     self.data.task_pose.translation.to_array(),
                 ),
-                Err(msg) => invalid(buf, i, start, msg),
+                Err(e) => invalid(buf, i, start, e),
             }
         }
     }
@@ -257,7 +271,7 @@ impl<'a> Worker<'a> {
                         slot[filled] = i;
                         filled += 1;
                     }
-                    Err(e) => invalid(buf, i, start, e.to_string()),
+                    Err(e) => invalid(buf, i, start, e.into()),
                 }
                 i += 1;
             }
@@ -388,7 +402,7 @@ impl<'a> Worker<'a> {
                         b.slot[filled] = i;
                         filled += 1;
                     }
-                    Err(e) => invalid(buf, i, start, e.to_string()),
+                    Err(e) => invalid(buf, i, start, e.into()),
                 }
                 i += 1;
             }
@@ -439,8 +453,8 @@ fn evaluate_one(
     let q = &buf.q[i * dq..(i + 1) * dq];
     let r = model
         .compute(q, data)
-        .map_err(|e| e.to_string())
-        .and_then(|()| analyzer.evaluate(data, ws, svd).map_err(|e| e.to_string()));
+        .map_err(EvalError::from)
+        .and_then(|()| analyzer.evaluate(data, ws, svd).map_err(EvalError::from));
     match r {
         Ok(ev) => store(
             buf,
@@ -449,24 +463,24 @@ fn evaluate_one(
             &ev.summary(),
             data.task_pose.translation.to_array(),
         ),
-        Err(msg) => invalid(buf, i, start, msg),
+        Err(e) => invalid(buf, i, start, e),
     }
 }
 
-/// Mark configuration `i` as not evaluable; keep the first message.
-fn invalid(buf: &mut ChunkBuf, i: usize, start: u64, msg: String) {
+/// Mark configuration `i` as not evaluable; keep the first error.
+fn invalid(buf: &mut ChunkBuf, i: usize, start: u64, err: EvalError) {
     buf.flags[i] = 0;
     buf.case[i] = 0;
     buf.singularity[i] = 0;
     buf.sigma[i * buf.m..(i + 1) * buf.m].fill(f64::NAN);
     let cap = buf.capacity();
-    for k in 0..MEASURES.len() {
+    for k in 0..Measure::COUNT {
         buf.measures[k * cap + i] = f64::NAN;
     }
     buf.position[i] = [f64::NAN; 3];
     buf.errors += 1;
     if buf.first_error.is_none() {
-        buf.first_error = Some((start + i as u64, msg));
+        buf.first_error = Some((start + i as u64, err));
     }
 }
 
@@ -497,18 +511,8 @@ fn store_lanes(
             }
         }
     }
-    let me = &sums.measures;
-    let cols = [
-        &me.yoshikawa,
-        &me.inv_condition,
-        &me.sigma_min,
-        &me.sigma_max,
-        &me.condition,
-        &me.isotropy,
-        &me.penalty,
-        &me.penalized,
-    ];
-    for (k, col) in cols.into_iter().enumerate() {
+    for (k, m) in Measure::ALL.into_iter().enumerate() {
+        let col = sums.measures.column(m);
         let dst = &mut buf.measures[k * cap + i0..k * cap + i0 + n];
         if n == MEASURE_LANES {
             // The common full batch: a fixed-size copy, not a memmove call.
@@ -542,19 +546,8 @@ fn transpose_6x8(src: &[f64; 48], dst: &mut [f64; 48]) {
 fn store(buf: &mut ChunkBuf, i: usize, sigma: &[f64], ev: &Summary, position: [f64; 3]) {
     let m = buf.m;
     buf.sigma[i * m..(i + 1) * m].copy_from_slice(sigma);
-    let me = &ev.measures;
-    let vals = [
-        me.yoshikawa,
-        me.inv_condition,
-        me.sigma_min,
-        me.sigma_max,
-        me.condition,
-        me.isotropy,
-        me.penalty,
-        me.penalized,
-    ];
     let cap = buf.capacity();
-    for (k, v) in vals.into_iter().enumerate() {
+    for (k, v) in ev.measures.values().into_iter().enumerate() {
         buf.measures[k * cap + i] = v;
     }
     buf.case[i] = ev.case as u8;

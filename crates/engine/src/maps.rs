@@ -1,8 +1,9 @@
 //! Map aggregation, done by one consumer in configuration-index order so that floating sums
 //! (and so every number written) are the same for any thread count.
 
-use crate::chunk::{flag, ChunkBuf};
+use crate::chunk::{flag, ChunkBuf, EvalError};
 pub use crate::voxels::{Sample, VoxelStats, VoxelTable};
+use wsmap_analysis::Measure;
 
 /// Cartesian voxel map of the task-frame position.
 #[derive(Clone, Debug)]
@@ -155,7 +156,7 @@ pub struct Aggregate {
     pub ellipsoid_stride: u64,
     pub max_ellipsoids: usize,
     pub totals: Totals,
-    pub first_error: Option<(u64, String)>,
+    pub first_error: Option<(u64, EvalError)>,
 }
 
 impl Aggregate {
@@ -178,9 +179,6 @@ impl Aggregate {
     }
 
     pub fn add_chunk(&mut self, c: &ChunkBuf) {
-        use crate::chunk::MEASURES as M;
-        let (iw, ik) = (0, 1);
-        debug_assert_eq!((M[iw], M[ik]), ("yoshikawa", "inv_condition"));
         let t = &mut self.totals;
         t.evaluated += c.count as u64;
         t.invalid += c.errors;
@@ -204,7 +202,10 @@ impl Aggregate {
             if f & flag::VALID == 0 {
                 continue;
             }
-            let (w, inv_k) = (c.measure(i, iw), c.measure(i, ik));
+            let (w, inv_k) = (
+                c.measure(i, Measure::Yoshikawa),
+                c.measure(i, Measure::InvCondition),
+            );
             let singular = f & flag::SINGULAR != 0;
             let unstable = f & flag::STABLE == 0;
             t.singular += singular as u64;

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use wsmap_analysis::{Analyzer, PenaltyForm, Settings, TaskSelection, Weighting};
+use wsmap_analysis::{Analyzer, Measure, PenaltyForm, Settings, TaskSelection, Weighting};
 use wsmap_mcap::{
     Compression, ConfigurationBatch, ConfigurationLayout, Ellipsoid, GridData, MapWriter,
     PointCloudData, RunInfo, ScalarField, WriterOptions,
@@ -331,7 +331,7 @@ pub fn run_job(
                 case.extend(c.case[..c.count].iter().map(|&x| x as u32));
                 kind.clear();
                 kind.extend(c.singularity[..c.count].iter().map(|&x| x as u32));
-                let cols: Vec<&[f64]> = (0..MEASURES.len()).map(|k| c.measure_column(k)).collect();
+                let cols: Vec<&[f64]> = Measure::ALL.map(|m| c.measure_column(m)).into();
                 writer.write_configurations(
                     ch,
                     &ConfigurationBatch {
@@ -381,7 +381,7 @@ pub fn run_job(
         }
     }
 
-    let summary = summarize(&agg, progress.complete, eval_seconds, prep.threads);
+    let summary = summarize(model, &agg, progress.complete, eval_seconds, prep.threads);
     writer.set_summary(summary.clone());
     let path = writer.finish(progress.complete)?;
     Ok(RunReport {
@@ -581,8 +581,8 @@ fn write_slice(
                     (idx % na, idx / na)
                 };
                 let cell = ib * na + ia;
-                w[cell] = c.measure(j, 0) as f32;
-                k[cell] = c.measure(j, 1) as f32;
+                w[cell] = c.measure(j, Measure::Yoshikawa) as f32;
+                k[cell] = c.measure(j, Measure::InvCondition) as f32;
                 sing[cell] = if c.flags[j] & flag::VALID == 0 {
                     255
                 } else {
@@ -616,6 +616,7 @@ fn write_slice(
 }
 
 fn summarize(
+    model: &dyn Mechanism,
     agg: &Aggregate,
     complete: bool,
     seconds: f64,
@@ -660,8 +661,11 @@ fn summarize(
         "configurations_per_second",
         format!("{:.0}", t.evaluated as f64 / seconds.max(1e-9)),
     );
-    if let Some((i, msg)) = &agg.first_error {
-        put("first_error", format!("configuration {i}: {msg}"));
+    if let Some((i, e)) = &agg.first_error {
+        put(
+            "first_error",
+            format!("configuration {i}: {}", e.describe(model)),
+        );
     }
     s
 }

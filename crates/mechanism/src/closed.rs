@@ -348,9 +348,9 @@ impl Mechanism for ClosedMechanism {
                 None if a.attachment.needs_normal() => {
                     let d = o - p;
                     if d.length() < 1e-12 {
-                        return Err(ConfigError::Infeasible(format!(
-                            "contact point of chain at {p} coincides with the task point: give `normal`"
-                        )));
+                        return Err(ConfigError::ContactAtTaskPoint {
+                            point: p.to_array(),
+                        });
                     }
                     d.normalize()
                 }

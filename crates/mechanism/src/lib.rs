@@ -173,14 +173,43 @@ pub trait Mechanism: Send + Sync {
 }
 
 /// A configuration the model cannot evaluate (e.g. a pose whose legs have zero length).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+///
+/// Plain data (`Copy`, no heap): the batch engine meets these in its hot loop and must not
+/// allocate there. `Display` names a column by its 1-based position;
+/// [`ConfigError::named`] names it as the model does.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum ConfigError {
     #[error("expected {expected} configuration values, got {got}")]
     Arity { expected: usize, got: usize },
-    #[error("configuration value {column} = {value} is not finite")]
-    NonFinite { column: String, value: f64 },
-    #[error("{0}")]
-    Infeasible(String),
+    /// `column` is the 0-based index into [`Mechanism::config_columns`].
+    #[error("configuration value {} = {value} is not finite", column + 1)]
+    NonFinite { column: usize, value: f64 },
+    /// Leg `leg` (1-based) of a parallel mechanism has a non-finite length.
+    #[error("leg {leg} length is not finite ({length})")]
+    LegNotFinite { leg: usize, length: f64 },
+    /// Platform point `leg` (1-based) meets base point `leg`.
+    #[error("leg {leg} has zero length: platform point {leg} meets base point {leg}")]
+    LegZeroLength { leg: usize },
+    /// A contact without `normal` whose point coincides with the task point.
+    #[error(
+        "contact point of chain at [{}, {}, {}] coincides with the task point: give `normal`",
+        point[0], point[1], point[2]
+    )]
+    ContactAtTaskPoint { point: [f64; 3] },
+}
+
+impl ConfigError {
+    /// The message with a non-finite value's column named as in `columns` (the model's
+    /// [`Mechanism::config_columns`]); formatting allocates, so callers do it off the hot path.
+    pub fn named(&self, columns: &[ConfigColumn]) -> String {
+        match *self {
+            Self::NonFinite { column, value } if column < columns.len() => format!(
+                "configuration value {} = {value} is not finite",
+                columns[column].name
+            ),
+            _ => self.to_string(),
+        }
+    }
 }
 
 /// Shared check used by every model's `compute`.
@@ -191,12 +220,9 @@ pub(crate) fn check_config(q: &[f64], cols: &[ConfigColumn]) -> Result<(), Confi
             got: q.len(),
         });
     }
-    for (v, c) in q.iter().zip(cols) {
-        if !v.is_finite() {
-            return Err(ConfigError::NonFinite {
-                column: c.name.clone(),
-                value: *v,
-            });
+    for (column, &value) in q.iter().enumerate() {
+        if !value.is_finite() {
+            return Err(ConfigError::NonFinite { column, value });
         }
     }
     Ok(())

@@ -19,7 +19,7 @@
 //!
 //! [`Data::joint_positions`] receives the `L` leg lengths `d_i`; [`Mechanism::position_limits`]
 //! returns `[leg_min, leg_max]` per leg when the file gives them. Legs outside their limits still
-//! evaluate (the analysis penalises them); a zero-length leg is [`ConfigError::Infeasible`].
+//! evaluate (the analysis penalises them); a zero-length leg is [`ConfigError::LegZeroLength`].
 //!
 //! # Form `inverse` (the classic inverse Jacobian)
 //!
@@ -291,8 +291,8 @@ impl ParallelSpec {
             }
             let (rot, t) = mech.pose_of(home);
             for i in 0..mech.leg_count() {
-                if let Err(msg) = mech.leg(i, rot, t) {
-                    return Err(ctx.field("parallel.home", home, msg));
+                if let Err(e) = mech.leg(i, rot, t) {
+                    return Err(ctx.field("parallel.home", home, e.to_string()));
                 }
             }
             mech.home = Some(home.clone());
@@ -577,20 +577,18 @@ impl ParallelMechanism {
     }
 
     /// `(R p_i, d_i, e_i)` for leg `i`, or why the leg cannot be evaluated.
-    fn leg(&self, i: usize, rot: DMat3, t: DVec3) -> Result<(DVec3, f64, DVec3), String> {
+    fn leg(&self, i: usize, rot: DMat3, t: DVec3) -> Result<(DVec3, f64, DVec3), ConfigError> {
         let r = rot * self.platform[i];
         let v = t + r - self.base[i];
         let d = v.length();
         if !d.is_finite() {
-            return Err(format!("leg {} length is not finite ({d})", i + 1));
+            return Err(ConfigError::LegNotFinite {
+                leg: i + 1,
+                length: d,
+            });
         }
         if d <= self.length_tol {
-            return Err(format!(
-                "leg {} has zero length: platform point {} meets base point {}",
-                i + 1,
-                i + 1,
-                i + 1
-            ));
+            return Err(ConfigError::LegZeroLength { leg: i + 1 });
         }
         Ok((r, d, v / d))
     }
@@ -765,7 +763,7 @@ impl Mechanism for ParallelMechanism {
         match self.form {
             Form::Inverse => {
                 for i in 0..l {
-                    let (r, d, e) = self.leg(i, rot, t).map_err(ConfigError::Infeasible)?;
+                    let (r, d, e) = self.leg(i, rot, t)?;
                     data.joint_positions[i] = d;
                     fill_eliminated(data, i, r, e, self.planar);
                     data.jc[(i, i)] = 1.0;
@@ -783,7 +781,7 @@ impl Mechanism for ParallelMechanism {
                 let mut g = [[0.0f64; 7]; 6];
                 let mut cols = [0usize; 7];
                 for i in 0..l {
-                    let (r, d, e) = self.leg(i, rot, t).map_err(ConfigError::Infeasible)?;
+                    let (r, d, e) = self.leg(i, rot, t)?;
                     data.joint_positions[i] = d;
                     let s = r - d * e; // = b_i − t
                     let kc = if self.planar {

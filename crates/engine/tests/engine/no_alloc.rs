@@ -1,6 +1,6 @@
 //! The per-configuration hot loop does not allocate: the binary's counting global allocator
 //! (`alloc_count`) sees no allocation while a warmed-up worker evaluates chunks, for serial,
-//! parallel and grasp models.
+//! parallel and grasp models, and while it records configurations it cannot evaluate.
 //!
 //! The count is per thread, so the pipeline tests running beside this one cannot disturb it. It
 //! still sees the whole hot loop: a `Worker` runs its chunks on the calling thread (the pipeline
@@ -13,8 +13,8 @@ use crate::alloc_count::allocations;
 
 use wsmap_analysis::{Analyzer, Settings, TaskSelection};
 use wsmap_engine::{ChunkBuf, Worker};
-use wsmap_mechanism::{load_mechanism, Mechanism};
-use wsmap_sampler::{Axis, Sampler, UniformRandom};
+use wsmap_mechanism::{load_mechanism, load_mechanism_str, ConfigError, Mechanism};
+use wsmap_sampler::{Axis, ExplicitList, Sampler, UniformRandom};
 use wsmap_svd::FaerSvd;
 
 /// Every path of the hot loop: per configuration with axes, scalar measures (lockstep
@@ -94,4 +94,44 @@ fn hot_loop_does_not_allocate() {
             .map(|i| [(-0.2, 0.2), (0.6, 1.0), (-1.6, -1.2)][i % 3])
             .collect(),
     );
+}
+
+/// Chunks in which every other configuration is infeasible (a zero-length leg): recording the
+/// error, counting it and keeping the first must not allocate either.
+#[test]
+fn invalid_configurations_do_not_allocate() {
+    // Leg 1 joins (1, 0, 0) to platform point (0.3, 0, 0): at x = 0.7 it has zero length.
+    let toml = "name = \"zero leg\"\n[parallel]\n\
+        base_points = [[1,0,0],[0,1,0],[-1,0,0],[0,-1,0],[0.7,0.7,0],[-0.7,-0.7,0]]\n\
+        platform_points = [[0.3,0,0],[0,0.3,0],[-0.3,0,0],[0,-0.3,0],[0.2,-0.2,0],[-0.2,0.2,0]]\n\
+        leg_min = 0.5\nleg_max = 0.9\n";
+    let model = load_mechanism_str(toml, "zero_leg.toml").unwrap().model;
+    let m: &dyn Mechanism = &*model;
+    let mut csv = String::from("x,y,z,roll,pitch,yaw\n");
+    for i in 0..512 {
+        let (x, z) = if i % 2 == 0 {
+            (0.7, 0.0)
+        } else {
+            (0.01 * (i % 7) as f64, 0.1)
+        };
+        csv.push_str(&format!("{x},0,{z},0,0,0\n"));
+    }
+    let s = Sampler::List(ExplicitList::from_csv_str(&csv, "rows.csv", 6).unwrap());
+    for axes in [true, false] {
+        let mut settings = Settings::new(TaskSelection::parse("all").unwrap());
+        settings.axes = axes;
+        let an = Analyzer::new(m, settings).unwrap();
+        let mut w = Worker::new(m, &an, &FaerSvd);
+        let mut buf = ChunkBuf::new(256, s.dim(), an.task_dim());
+        w.run_chunk(&s, 0, 0, 256, &mut buf);
+        let before = allocations();
+        w.run_chunk(&s, 1, 256, 256, &mut buf);
+        let after = allocations();
+        assert_eq!(buf.errors, 128);
+        let (at, err) = buf.first_error.clone().expect("an error is recorded");
+        assert_eq!(at, 256);
+        assert_eq!(err, ConfigError::LegZeroLength { leg: 1 }.into());
+        assert_eq!(after - before, 0, "{} allocations", after - before);
+        assert_eq!(buf.flags[1] & wsmap_engine::chunk::flag::VALID, 1);
+    }
 }

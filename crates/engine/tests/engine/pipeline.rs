@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
-use wsmap_analysis::{Analyzer, Settings, TaskSelection};
+use wsmap_analysis::{Analyzer, Measure, Settings, TaskSelection};
 use wsmap_engine::chunk::flag;
 use wsmap_engine::maps::Aggregate;
 use wsmap_engine::{pipeline, ChunkBuf, Plan};
@@ -44,7 +44,7 @@ fn run(model: &dyn Mechanism, sampler: &Sampler, plan: &Plan) -> (Vec<u64>, Aggr
             for i in 0..c.count {
                 bits.push(c.start + i as u64);
                 bits.extend(c.sigma(i).iter().map(|x| x.to_bits()));
-                bits.extend((0..8).map(|k| c.measure(i, k).to_bits()));
+                bits.extend(Measure::ALL.map(|m| c.measure(i, m).to_bits()));
                 bits.push(c.flags[i] as u64);
             }
             agg.add_chunk(c);
@@ -193,11 +193,11 @@ fn batched_kernel_matches_per_matrix_evaluation() {
                 assert_eq!(c.flags[i], d.flags[i]);
                 assert_eq!(c.position[i], d.position[i]);
                 assert_eq!(c.sigma(i), d.sigma(i), "{task}: faer, configuration {i}");
-                for m in 0..8 {
+                for m in Measure::ALL {
                     let (x, y) = (c.measure(i, m), d.measure(i, m));
                     assert!(
                         x.to_bits() == y.to_bits(),
-                        "{task}: faer measure {m}: {x} vs {y}"
+                        "{task}: faer measure {m:?}: {x} vs {y}"
                     );
                 }
                 assert_eq!(a.flags[i], b.flags[i]);
@@ -206,11 +206,11 @@ fn batched_kernel_matches_per_matrix_evaluation() {
                 for (x, y) in a.sigma(i).iter().zip(b.sigma(i)) {
                     assert!((x - y).abs() <= 1e-13 * a.sigma(i)[0], "{task}: {x} vs {y}");
                 }
-                for m in 0..8 {
+                for m in Measure::ALL {
                     let (x, y) = (a.measure(i, m), b.measure(i, m));
                     assert!(
                         x == y || (x - y).abs() <= 1e-11 * x.abs().max(y.abs()),
-                        "{task}: measure {m}: {x} vs {y}"
+                        "{task}: measure {m:?}: {x} vs {y}"
                     );
                 }
             }
@@ -254,11 +254,11 @@ fn batched_kernel_classifies_singular_configurations_like_the_reference() {
         assert_eq!(a.singularity[i], b.singularity[i], "configuration {i}");
         assert_eq!(a.case[i], b.case[i], "configuration {i}");
         assert_eq!(a.position[i], b.position[i], "configuration {i}");
-        for k in 0..8 {
+        for k in Measure::ALL {
             let (x, y) = (a.measure(i, k), b.measure(i, k));
             assert!(
                 x == y || (x - y).abs() <= 1e-11 * x.abs().max(y.abs()).max(1e-300),
-                "configuration {i}, measure {k}: {x} vs {y}"
+                "configuration {i}, measure {k:?}: {x} vs {y}"
             );
         }
     }

@@ -753,13 +753,12 @@ fn zero_length_leg_is_infeasible_and_limits_do_not_block() {
         let err = m
             .compute(&[0.7, 0.0, 0.0, 0.0, 0.0, 0.0], &mut data)
             .unwrap_err();
-        match err {
-            ConfigError::Infeasible(msg) => assert!(
-                msg.contains("leg 1") && msg.contains("zero length"),
-                "{msg}"
-            ),
-            e => panic!("unexpected {e:?}"),
-        }
+        assert_eq!(err, ConfigError::LegZeroLength { leg: 1 });
+        let msg = err.to_string();
+        assert!(
+            msg.contains("leg 1") && msg.contains("zero length"),
+            "{msg}"
+        );
         // Far outside the leg limits: still evaluates.
         m.compute(&[0.0, 0.0, 3.0, 0.1, 0.0, 0.0], &mut data)
             .unwrap();
@@ -771,10 +770,17 @@ fn zero_length_leg_is_infeasible_and_limits_do_not_block() {
                 got: 5
             })
         ));
-        assert!(matches!(
-            m.compute(&[0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0], &mut data),
-            Err(ConfigError::NonFinite { .. })
-        ));
+        let err = m
+            .compute(&[0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0], &mut data)
+            .unwrap_err();
+        assert!(
+            matches!(err, ConfigError::NonFinite { column: 2, .. }),
+            "{err:?}"
+        );
+        assert_eq!(
+            err.named(m.config_columns()),
+            "configuration value z = NaN is not finite"
+        );
     }
 }
 
