@@ -68,20 +68,6 @@ pub struct Prepared {
     pub range: std::ops::Range<u64>,
 }
 
-/// The SVD backend called `name`: the per-matrix backend (for the batch, the scalar Jacobi for
-/// the paths the batch does not cover) and the batched kernel if any. `None` where
-/// [`wsmap_svd::resolve`] rejects the name; its error says why (a feature to enable, a CPU
-/// without that instruction set) and lists the names.
-pub fn svd_backend(name: &str) -> Option<(&'static dyn SvdBackend, Option<BatchJacobi>)> {
-    let b = wsmap_svd::resolve(name).ok()?;
-    Some((b.per_matrix(), b.batch()))
-}
-
-/// Every name `--svd` accepts ([`wsmap_svd::names`]).
-pub fn svd_names() -> Vec<&'static str> {
-    wsmap_svd::names()
-}
-
 fn parse_weight(job_file: &Path, w: Option<&str>) -> Result<Weighting, EngineError> {
     let (v, e) = match w.unwrap_or("none") {
         "none" => (false, false),
