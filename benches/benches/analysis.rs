@@ -5,7 +5,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use wsmap_analysis::{Analyzer, Settings, TaskSelection};
 use wsmap_benches::robot;
-use wsmap_engine::{ChunkBuf, Worker};
+use wsmap_engine::{ChunkBuf, Evaluator, Worker};
 use wsmap_mechanism::parallel::Form;
 use wsmap_mechanism::{Mechanism, Model};
 use wsmap_sampler::{Axis, Sampler, Sobol};
@@ -68,7 +68,7 @@ fn map_chunk(c: &mut Criterion) {
         .map(|c| Axis::new(c.name.clone(), -3.1, 3.1))
         .collect();
     let sampler = Sampler::Sobol(Sobol::new(axes, 1 << 20, Some(1)).unwrap());
-    let mut w = Worker::new(&*ur5, &an, &FaerSvd);
+    let mut w = Worker::new(Evaluator::new(&*ur5, &an, &FaerSvd));
     let mut buf = ChunkBuf::new(1024, 6, 6);
     let mut g = c.benchmark_group("map");
     g.sample_size(10)

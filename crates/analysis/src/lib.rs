@@ -17,12 +17,14 @@
 
 mod general;
 mod inverse;
+mod lanes;
 mod measures;
 mod scale;
 mod serial;
 mod task;
 mod workspace;
 
+pub use lanes::LaneBatch;
 pub use measures::{
     joint_limit_penalty, joint_limit_penalty_lanes, Measure, MeasureLanes, Measures, PenaltyForm,
     MEASURE_LANES,

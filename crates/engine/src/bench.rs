@@ -96,7 +96,7 @@ pub fn svd_share(
     let n = n.min(prep.sampler.len() as usize).max(1);
     let m = prep.analyzer.task_dim();
     let dq = prep.sampler.dim();
-    let mut worker = Worker::with_batch(model, &prep.analyzer, prep.svd, prep.batch.as_ref());
+    let mut worker = Worker::new(prep.evaluator());
     let mut buf = ChunkBuf::new(n, dq, m);
     worker.run_chunk(&prep.sampler, 0, 0, n, &mut buf); // warm-up
 

@@ -2,11 +2,11 @@
 //! This is the hot loop: it must not allocate (see tests/engine/no_alloc.rs).
 
 use wsmap_analysis::{
-    AnalysisError, Analyzer, Measure, Summary, SummaryLanes, Workspace, MEASURE_LANES,
+    AnalysisError, Analyzer, LaneBatch, Measure, Summary, SummaryLanes, Workspace, MEASURE_LANES,
 };
 use wsmap_mechanism::{BatchData, BatchKinematics, ConfigError, Data, Mechanism, BATCH_LANES};
 use wsmap_sampler::Sampler;
-use wsmap_svd::{BatchJacobi, BatchWorkspace, SvdBackend};
+use wsmap_svd::{BatchJacobi, SvdBackend};
 
 /// Names of the per-configuration scalar measures stored in a chunk, in storage order
 /// (the registry [`Measure`]).
@@ -105,87 +105,109 @@ impl ChunkBuf {
     }
 }
 
-/// Most joints with position limits the lockstep path takes (larger arms go one at a time).
-const LOCKSTEP_MAX_LIMITS: usize = 64;
-
-/// One worker's state: model data and analysis workspace, created once per thread.
-pub struct Worker<'a> {
+/// What evaluates configurations: the model, its analysis and the SVD backends, shared by every
+/// worker (references only, so `Copy` and `Sync`).
+#[derive(Clone, Copy)]
+pub struct Evaluator<'a> {
     pub model: &'a dyn Mechanism,
     pub analyzer: &'a Analyzer,
+    /// Per-matrix SVD backend: the general path, and the serial fast path without `kernel`.
     pub svd: &'a dyn SvdBackend,
-    pub data: Data,
-    pub ws: Workspace,
-    /// Lockstep SIMD singular values for serial arms (a chunk's matrices share one shape).
-    batch: Option<Batch>,
-    /// Lockstep kinematics for the serial fast path, where the model has them.
-    kin: Option<(&'a dyn BatchKinematics, BatchData)>,
+    /// Lockstep SVD kernel for the serial fast path (singular values across configurations).
+    pub kernel: Option<&'a BatchJacobi>,
 }
 
-struct Batch {
-    ws: BatchWorkspace,
-    penalty: [f64; BatchJacobi::MAX_LANES],
-    position: [[f64; 3]; BatchJacobi::MAX_LANES],
-    /// Chunk slot of each filled lane.
-    slot: [usize; BatchJacobi::MAX_LANES],
-}
-
-impl<'a> Worker<'a> {
+impl<'a> Evaluator<'a> {
     pub fn new(model: &'a dyn Mechanism, analyzer: &'a Analyzer, svd: &'a dyn SvdBackend) -> Self {
-        Self::with_batch(model, analyzer, svd, None)
-    }
-
-    /// A worker that, where the analysis allows it (serial arms, scalar measures), computes the
-    /// singular values with `batch` across configurations instead of one matrix at a time.
-    pub fn with_batch(
-        model: &'a dyn Mechanism,
-        analyzer: &'a Analyzer,
-        svd: &'a dyn SvdBackend,
-        batch: Option<&BatchJacobi>,
-    ) -> Self {
-        let batch = batch.filter(|_| analyzer.serial_batchable()).and_then(|b| {
-            let ws = b
-                .workspace(analyzer.task_dim(), analyzer.serial_matrix_cols(), false)
-                .ok()?;
-            Some(Batch {
-                ws,
-                penalty: [0.0; BatchJacobi::MAX_LANES],
-                position: [[0.0; 3]; BatchJacobi::MAX_LANES],
-                slot: [0; BatchJacobi::MAX_LANES],
-            })
-        });
-        let kin = model
-            .batch_kinematics()
-            .filter(|_| analyzer.serial_batchable())
-            .map(|k| (k, k.new_batch_data()))
-            // The lockstep loop gathers a lane's limited joints on the stack.
-            .filter(|(_, bd)| bd.joint_positions.len() <= BATCH_LANES * LOCKSTEP_MAX_LIMITS);
         Self {
             model,
             analyzer,
             svd,
-            data: model.new_data(),
-            ws: analyzer.workspace(svd),
-            batch,
-            kin,
+            kernel: None,
+        }
+    }
+
+    /// The same with a lockstep SVD kernel for the serial fast path.
+    pub fn with_kernel(self, kernel: Option<&'a BatchJacobi>) -> Self {
+        Self { kernel, ..self }
+    }
+
+    /// Configuration `i` of `buf` alone, through the general path, into `buf`.
+    fn evaluate_one(&self, data: &mut Data, ws: &mut Workspace, i: usize, buf: &mut ChunkBuf) {
+        let dq = buf.dim_q;
+        let q = &buf.q[i * dq..(i + 1) * dq];
+        let r = self
+            .model
+            .compute(q, data)
+            .map_err(EvalError::from)
+            .and_then(|()| {
+                let ev = self.analyzer.evaluate(data, ws, self.svd)?;
+                Ok(ev)
+            });
+        match r {
+            Ok(ev) => store(
+                buf,
+                i,
+                ev.sigma(),
+                &ev.summary(),
+                data.task_pose.translation.to_array(),
+            ),
+            Err(e) => invalid(buf, i, e),
+        }
+    }
+}
+
+/// One worker's state: model data and analysis workspace, created once per thread.
+pub struct Worker<'a> {
+    ev: Evaluator<'a>,
+    data: Data,
+    ws: Workspace,
+    /// The serial fast path, where the analysis allows it.
+    lockstep: Option<Lockstep<'a>>,
+}
+
+/// The serial fast path's state: configurations go through the kinematics in lane batches
+/// (the model's lockstep kinematics, or its `compute` lane by lane) and the analysis
+/// evaluates each batch in one call.
+struct Lockstep<'a> {
+    kin: Option<&'a dyn BatchKinematics>,
+    bd: BatchData,
+    lanes: LaneBatch,
+}
+
+impl<'a> Worker<'a> {
+    pub fn new(ev: Evaluator<'a>) -> Self {
+        let lockstep = ev.analyzer.lane_batch(ev.kernel).map(|lanes| {
+            let kin = ev.model.batch_kinematics();
+            let bd = match kin {
+                Some(k) => k.new_batch_data(),
+                None => {
+                    let d = ev.model.new_data();
+                    BatchData::new(d.jt.ncols(), d.joint_positions.len())
+                }
+            };
+            Lockstep { kin, bd, lanes }
+        });
+        Self {
+            ev,
+            data: ev.model.new_data(),
+            ws: ev.analyzer.workspace(ev.svd),
+            lockstep,
         }
     }
 
     /// The reference path: every configuration through `Mechanism::compute` and
-    /// `Analyzer::evaluate`, one at a time (no lockstep kinematics, no batched kernel).
-    pub fn per_configuration(
-        model: &'a dyn Mechanism,
-        analyzer: &'a Analyzer,
-        svd: &'a dyn SvdBackend,
-    ) -> Self {
+    /// `Analyzer::evaluate`, one at a time (no lane batches).
+    pub fn per_configuration(ev: Evaluator<'a>) -> Self {
         Self {
-            kin: None,
-            ..Self::new(model, analyzer, svd)
+            lockstep: None,
+            ..Self::new(ev)
         }
     }
 
-    /// Whether chunks go through the batched kernel.
+    /// Whether chunks take their singular values from a lockstep kernel.
     pub fn is_batched(&self) -> bool {
-        self.batch.is_some()
+        self.lockstep.as_ref().is_some_and(|l| l.lanes.is_batched())
     }
 
     /// Evaluate configurations `[start, start + count)` of `sampler` into `buf`.
@@ -205,270 +227,118 @@ impl<'a> Worker<'a> {
         buf.errors = 0;
         let dq = buf.dim_q;
         sampler.fill_chunk(start, count, &mut buf.q[..count * dq]);
-        if self.kin.is_some() {
-            self.run_lockstep(start, count, buf);
-            return;
-        }
-        if self.batch.is_some() {
-            self.run_batched(start, count, buf);
+        if self.lockstep.is_some() {
+            self.run_lockstep(count, buf);
             return;
         }
         for i in 0..count {
-            let q = &buf.q[i * dq..(i + 1) * dq];
-            let result = match self.model.compute(q, &mut self.data) {
-                Ok(()) => self
-                    .analyzer
-                    .evaluate(&self.data, &mut self.ws, self.svd)
-                    .map_err(EvalError::from),
-                Err(e) => Err(EvalError::from(e)),
-            };
-            match result {
-                Ok(ev) => store(
-                    buf,
-                    i,
-                    ev.sigma(),
-                    &ev.summary(),
-                    self.data.task_pose.translation.to_array(),
-                ),
-                Err(e) => invalid(buf, i, start, e),
-            }
+            self.ev.evaluate_one(&mut self.data, &mut self.ws, i, buf);
         }
     }
 
-    /// The serial fast path with lockstep kinematics: groups of [`BATCH_LANES`] valid
-    /// configurations go through the model's batch kinematics, their matrices M = J_T W_v
-    /// straight into the SVD kernel's lanes (or, without a batched kernel, one by one into the
-    /// backend).
-    fn run_lockstep(&mut self, start: u64, count: usize, buf: &mut ChunkBuf) {
-        let Some((kin, bd)) = self.kin.as_mut() else {
-            unreachable!("run_lockstep needs batch kinematics")
+    /// The serial fast path: groups of [`BATCH_LANES`] valid configurations through the
+    /// kinematics into one [`BatchData`], evaluated by the analysis in one call; lanes it does
+    /// not settle (near a singularity) go through the general path.
+    fn run_lockstep(&mut self, count: usize, buf: &mut ChunkBuf) {
+        let Some(ls) = self.lockstep.as_mut() else {
+            unreachable!("run_lockstep needs the lockstep state")
         };
-        let kin: &dyn BatchKinematics = *kin;
-        let m = self.analyzer.task_dim();
+        let ev = self.ev;
+        let m = ev.analyzer.task_dim();
         let dq = buf.dim_q;
-        let n_pos = bd.joint_positions.len() / BATCH_LANES;
         let mut slot = [0usize; BATCH_LANES];
         let mut sigma = [0.0; 6];
-        let mut penalty = [0.0; BatchJacobi::MAX_LANES];
-        let mut sums = SummaryLanes::default();
-        let mut pos = [0.0; LOCKSTEP_MAX_LIMITS];
-        let jt_in_place = self.analyzer.serial_matrix_is_jt()
-            && bd.jt.len() == m * BATCH_LANES * self.analyzer.serial_matrix_cols();
         // Usually every configuration is valid; then one pass checks the whole chunk.
-        let all_valid = kin.check_all(&buf.q[..count * dq], dq);
+        let all_valid = ls
+            .kin
+            .is_some_and(|k| k.check_all(&buf.q[..count * dq], dq));
         let mut i = 0;
         while i < count {
             // Gather up to BATCH_LANES valid configurations.
             let mut filled = 0;
             while filled < BATCH_LANES && i < count {
-                let valid = if all_valid {
-                    Ok(())
-                } else {
-                    kin.check(&buf.q[i * dq..(i + 1) * dq])
+                let q = &buf.q[i * dq..(i + 1) * dq];
+                let valid = match ls.kin {
+                    _ if all_valid => Ok(()),
+                    Some(k) => k.check(q),
+                    // No lockstep kinematics: `compute` one lane at a time into the batch.
+                    None => ev
+                        .model
+                        .compute(q, &mut self.data)
+                        .map(|()| scatter_lane(&self.data, filled, &mut ls.bd)),
                 };
                 match valid {
                     Ok(()) => {
                         slot[filled] = i;
                         filled += 1;
                     }
-                    Err(e) => invalid(buf, i, start, e.into()),
+                    Err(e) => invalid(buf, i, e.into()),
                 }
                 i += 1;
             }
             if filled == 0 {
                 continue;
             }
-            let mut qs: [&[f64]; BATCH_LANES] = [&[]; BATCH_LANES];
-            for (q, &s) in qs.iter_mut().zip(&slot[..filled]) {
-                *q = &buf.q[s * dq..(s + 1) * dq];
-            }
-            kin.compute_batch(&qs[..filled], bd);
-            let Some(b) = self.batch.as_mut() else {
-                for (kl, &at) in slot[..filled].iter().enumerate() {
-                    for (k, p) in pos[..n_pos].iter_mut().enumerate() {
-                        *p = bd.joint_positions[k * BATCH_LANES + kl];
-                    }
-                    let r = self.analyzer.serial_sigma_lane(
-                        &bd.jt,
-                        BATCH_LANES,
-                        kl,
-                        &mut self.ws,
-                        self.svd,
-                        &mut sigma[..m],
-                    );
-                    if r.is_err() {
-                        let parts = (self.model, self.analyzer, self.svd);
-                        evaluate_one(parts, &mut self.data, &mut self.ws, at, start, buf);
-                        continue;
-                    }
-                    let penalty = self.analyzer.penalty_at(&pos[..n_pos]);
-                    let Some(sum) = self.analyzer.serial_summary(&sigma[..m], penalty) else {
-                        // Near a singularity (or out of range): the exact path decides.
-                        let parts = (self.model, self.analyzer, self.svd);
-                        evaluate_one(parts, &mut self.data, &mut self.ws, at, start, buf);
-                        continue;
-                    };
-                    let position = bd.task_pose[kl].translation.to_array();
-                    store(buf, at, &sigma[..m], &sum, position);
+            if let Some(k) = ls.kin {
+                let mut qs: [&[f64]; BATCH_LANES] = [&[]; BATCH_LANES];
+                for (q, &s) in qs.iter_mut().zip(&slot[..filled]) {
+                    *q = &buf.q[s * dq..(s + 1) * dq];
                 }
-                continue;
-            };
-            // The SVD kernel may be narrower than the kinematics (AVX2: 4 lanes).
-            let svd_lanes = b.ws.lanes();
-            let mut first = 0;
-            while first < filled {
-                let n = svd_lanes.min(filled - first);
-                // A full batch whose M is J_T in the kernel's own layout: decomposed in place.
-                let ran = if n == BATCH_LANES && svd_lanes == BATCH_LANES && jt_in_place {
-                    b.ws.run_from(&bd.jt)
-                } else {
-                    self.analyzer.write_serial_matrix_lanes(
-                        &bd.jt,
-                        BATCH_LANES,
-                        first,
-                        n,
-                        b.ws.input_mut(),
-                        svd_lanes,
-                    );
-                    b.ws.run(n)
-                };
-                if ran.is_ok() {
-                    self.analyzer.penalty_lanes(
-                        &bd.joint_positions[first..],
-                        BATCH_LANES,
-                        n_pos,
-                        &mut penalty[..n],
-                    );
-                    let s = b.ws.singular_values();
-                    let undecided =
-                        self.analyzer
-                            .serial_lanes(s, svd_lanes, &penalty[..n], &mut sums);
-                    let poses = &bd.task_pose[first..first + n];
-                    let slots = &slot[first..first + n];
-                    if slots[n - 1] - slots[0] == n - 1 {
-                        // Consecutive slots (every configuration valid): whole-array copies
-                        // into the chunk's columns.
-                        store_lanes(buf, slots[0], s, svd_lanes, &sums, poses);
-                    } else {
-                        for (lane, (&at, pose)) in slots.iter().zip(poses).enumerate() {
-                            b.ws.lane_singular_values(lane, &mut sigma[..m]);
-                            let position = pose.translation.to_array();
-                            store(buf, at, &sigma[..m], &sums.lane(lane), position);
-                        }
+                k.compute_batch(&qs[..filled], &mut ls.bd);
+            }
+            let undecided = ev.analyzer.evaluate_lanes(
+                &ls.bd.jt,
+                &ls.bd.joint_positions,
+                filled,
+                &mut ls.lanes,
+                &mut self.ws,
+                ev.svd,
+            );
+            let (s, stride) = ls.lanes.sigma();
+            let sums = &ls.lanes.summary;
+            let poses = &ls.bd.task_pose[..filled];
+            let slots = &slot[..filled];
+            if slots[filled - 1] - slots[0] == filled - 1 {
+                // Consecutive slots (every configuration valid): whole-array copies into the
+                // chunk's columns.
+                store_lanes(buf, slots[0], s, stride, sums, poses);
+            } else {
+                for (lane, (&at, pose)) in slots.iter().zip(poses).enumerate() {
+                    for (r, x) in sigma[..m].iter_mut().enumerate() {
+                        *x = s[r * stride + lane];
                     }
-                    // Lanes near a singularity (or out of range): the exact path decides
-                    // and overwrites what was stored for them.
-                    let mut rest = undecided;
-                    while rest != 0 {
-                        let lane = rest.trailing_zeros() as usize;
-                        rest &= rest - 1;
-                        let parts = (self.model, self.analyzer, self.svd);
-                        evaluate_one(parts, &mut self.data, &mut self.ws, slots[lane], start, buf);
-                    }
-                } else {
-                    // A lane that will not converge (or a non-finite Jacobian): one matrix at
-                    // a time, so the others still count.
-                    for &s in &slot[first..first + n] {
-                        let parts = (self.model, self.analyzer, self.svd);
-                        evaluate_one(parts, &mut self.data, &mut self.ws, s, start, buf);
-                    }
+                    let position = pose.translation.to_array();
+                    store(buf, at, &sigma[..m], &sums.lane(lane), position);
                 }
-                first += n;
             }
-        }
-    }
-
-    /// The serial fast path with singular values from the lockstep kernel: lanes are filled
-    /// with M = J_T W_v of consecutive configurations, then decomposed together.
-    fn run_batched(&mut self, start: u64, count: usize, buf: &mut ChunkBuf) {
-        let b = self.batch.as_mut().expect("batched worker");
-        let lanes = b.ws.lanes();
-        let (m, cols) = b.ws.shape();
-        let dq = buf.dim_q;
-        let mut i = 0;
-        let mut sigma = [0.0; 6];
-        while i < count {
-            let mut filled = 0;
-            while filled < lanes && i < count {
-                let q = &buf.q[i * dq..(i + 1) * dq];
-                match self.model.compute(q, &mut self.data) {
-                    Ok(()) => {
-                        let input = b.ws.input_mut();
-                        self.analyzer.write_serial_matrix(&self.data, |r, c, v| {
-                            input[(r * cols + c) * lanes + filled] = v
-                        });
-                        b.penalty[filled] = self.analyzer.penalty(&self.data);
-                        b.position[filled] = self.data.task_pose.translation.to_array();
-                        b.slot[filled] = i;
-                        filled += 1;
-                    }
-                    Err(e) => invalid(buf, i, start, e.into()),
-                }
-                i += 1;
-            }
-            if filled == 0 {
-                continue;
-            }
-            if b.ws.run(filled).is_ok() {
-                for lane in 0..filled {
-                    b.ws.lane_singular_values(lane, &mut sigma[..m]);
-                    match self.analyzer.serial_summary(&sigma[..m], b.penalty[lane]) {
-                        Some(sum) => store(buf, b.slot[lane], &sigma[..m], &sum, b.position[lane]),
-                        None => {
-                            let parts = (self.model, self.analyzer, self.svd);
-                            let at = b.slot[lane];
-                            evaluate_one(parts, &mut self.data, &mut self.ws, at, start, buf);
-                        }
-                    }
-                }
-                continue;
-            }
-            // A lane that will not converge (or a non-finite Jacobian): evaluate these
-            // configurations one matrix at a time so the others still count.
-            for lane in 0..filled {
-                let parts = (self.model, self.analyzer, self.svd);
-                evaluate_one(
-                    parts,
-                    &mut self.data,
-                    &mut self.ws,
-                    b.slot[lane],
-                    start,
-                    buf,
-                );
+            // The exact path decides these lanes and overwrites what was stored for them.
+            let mut rest = undecided;
+            while rest != 0 {
+                let lane = rest.trailing_zeros() as usize;
+                rest &= rest - 1;
+                ev.evaluate_one(&mut self.data, &mut self.ws, slots[lane], buf);
             }
         }
     }
 }
 
-/// Evaluate configuration `i` of the chunk alone, through the general path.
-fn evaluate_one(
-    (model, analyzer, svd): (&dyn Mechanism, &Analyzer, &dyn SvdBackend),
-    data: &mut Data,
-    ws: &mut Workspace,
-    i: usize,
-    start: u64,
-    buf: &mut ChunkBuf,
-) {
-    let dq = buf.dim_q;
-    let q = &buf.q[i * dq..(i + 1) * dq];
-    let r = model
-        .compute(q, data)
-        .map_err(EvalError::from)
-        .and_then(|()| analyzer.evaluate(data, ws, svd).map_err(EvalError::from));
-    match r {
-        Ok(ev) => store(
-            buf,
-            i,
-            ev.sigma(),
-            &ev.summary(),
-            data.task_pose.translation.to_array(),
-        ),
-        Err(e) => invalid(buf, i, start, e),
+/// Lane `lane` of `bd` from one configuration's `data` (for models without lockstep
+/// kinematics): the same values, in [`BatchData`]'s structure-of-arrays layout.
+fn scatter_lane(data: &Data, lane: usize, bd: &mut BatchData) {
+    let n = data.jt.ncols();
+    for r in 0..data.jt.nrows() {
+        for c in 0..n {
+            bd.jt[(r * n + c) * BATCH_LANES + lane] = data.jt[(r, c)];
+        }
     }
+    for (k, &p) in data.joint_positions.iter().enumerate() {
+        bd.joint_positions[k * BATCH_LANES + lane] = p;
+    }
+    bd.task_pose[lane] = data.task_pose;
 }
 
 /// Mark configuration `i` as not evaluable; keep the first error.
-fn invalid(buf: &mut ChunkBuf, i: usize, start: u64, err: EvalError) {
+fn invalid(buf: &mut ChunkBuf, i: usize, err: EvalError) {
     buf.flags[i] = 0;
     buf.case[i] = 0;
     buf.singularity[i] = 0;
@@ -480,7 +350,7 @@ fn invalid(buf: &mut ChunkBuf, i: usize, start: u64, err: EvalError) {
     buf.position[i] = [f64::NAN; 3];
     buf.errors += 1;
     if buf.first_error.is_none() {
-        buf.first_error = Some((start + i as u64, err));
+        buf.first_error = Some((buf.start + i as u64, err));
     }
 }
 

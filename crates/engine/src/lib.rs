@@ -15,7 +15,7 @@ pub mod pipeline;
 pub mod run;
 mod voxels;
 
-pub use chunk::{ChunkBuf, EvalError, Worker, MEASURES};
+pub use chunk::{ChunkBuf, EvalError, Evaluator, Worker, MEASURES};
 pub use error::EngineError;
 pub use job::Job;
 pub use pipeline::{Plan, Progress};

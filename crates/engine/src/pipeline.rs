@@ -12,12 +12,9 @@ use std::ops::Range;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{mpsc, Mutex};
 
-use wsmap_analysis::Analyzer;
-use wsmap_mechanism::Mechanism;
 use wsmap_sampler::Sampler;
-use wsmap_svd::{BatchJacobi, SvdBackend};
 
-use crate::chunk::{ChunkBuf, Worker};
+use crate::chunk::{ChunkBuf, Evaluator, Worker};
 
 /// How a run is cut up.
 #[derive(Clone, Debug)]
@@ -66,12 +63,8 @@ pub struct Progress {
 /// Evaluate `plan.range` of `sampler`, calling `consume` for each chunk in index order.
 /// Setting `stop` ends the run after the chunks already claimed; `consume`'s first error ends
 /// it too and is returned.
-#[allow(clippy::too_many_arguments)]
 pub fn run<E>(
-    model: &dyn Mechanism,
-    analyzer: &Analyzer,
-    svd: &dyn SvdBackend,
-    batch: Option<&BatchJacobi>,
+    ev: Evaluator,
     sampler: &Sampler,
     plan: &Plan,
     stop: &AtomicBool,
@@ -79,7 +72,7 @@ pub fn run<E>(
 ) -> Result<Progress, E> {
     let n_chunks = plan.chunks();
     let dim_q = sampler.dim();
-    let m = analyzer.task_dim();
+    let m = ev.analyzer.task_dim();
     let (free_tx, free_rx) = mpsc::channel::<ChunkBuf>();
     for _ in 0..plan.buffers.max(plan.threads + 1) {
         free_tx
@@ -116,7 +109,7 @@ pub fn run<E>(
                     for _ in 0..helpers {
                         let done_tx = done_tx_helpers.clone();
                         ps.spawn(move |_| {
-                            let mut worker = Worker::with_batch(model, analyzer, svd, batch);
+                            let mut worker = Worker::new(ev);
                             loop {
                                 if stop.load(Ordering::Relaxed) {
                                     break;
@@ -140,7 +133,7 @@ pub fn run<E>(
         }
         drop(done_tx);
 
-        let mut own = Worker::with_batch(model, analyzer, svd, batch);
+        let mut own = Worker::new(ev);
         let mut pending: BTreeMap<u64, ChunkBuf> = BTreeMap::new();
         let mut expected = 0u64;
         let mut claiming = true;

@@ -14,7 +14,7 @@ use wsmap_mechanism::{load_mechanism, Loaded, Mechanism, MechanismError};
 use wsmap_sampler::{Axis, Grid, GridAxis, Limit, Sampler};
 use wsmap_svd::{BatchJacobi, SvdBackend};
 
-use crate::chunk::{flag, ChunkBuf, MEASURES};
+use crate::chunk::{flag, ChunkBuf, Evaluator, MEASURES};
 use crate::job::{Job, SliceSpec};
 use crate::maps::{Aggregate, VoxelMap};
 use crate::pipeline::{self, Plan};
@@ -66,6 +66,14 @@ pub struct Prepared {
     pub svd_name: String,
     pub threads: usize,
     pub range: std::ops::Range<u64>,
+}
+
+impl Prepared {
+    /// The job's model, analysis and SVD backends, as the workers take them.
+    pub fn evaluator(&self) -> Evaluator<'_> {
+        Evaluator::new(&*self.loaded.model, &self.analyzer, self.svd)
+            .with_kernel(self.batch.as_ref())
+    }
 }
 
 fn parse_weight(job_file: &Path, w: Option<&str>) -> Result<Weighting, EngineError> {
@@ -299,10 +307,7 @@ pub fn run_job(
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut done = 0u64;
     let progress = pipeline::run(
-        model,
-        &prep.analyzer,
-        prep.svd,
-        prep.batch.as_ref(),
+        prep.evaluator(),
         &prep.sampler,
         &plan,
         stop,
@@ -550,10 +555,7 @@ fn write_slice(
     let plan = Plan::new(0..n, 4096, prep.threads);
     let (mut w, mut k, mut sing) = (vec![0f32; na * nb], vec![0f32; na * nb], vec![0u8; na * nb]);
     pipeline::run(
-        model,
-        &prep.analyzer,
-        prep.svd,
-        prep.batch.as_ref(),
+        prep.evaluator(),
         &sampler,
         &plan,
         stop,

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use crate::alloc_count::allocations;
 
 use wsmap_analysis::{Analyzer, Settings, TaskSelection};
-use wsmap_engine::{ChunkBuf, Worker};
+use wsmap_engine::{ChunkBuf, Evaluator, Worker};
 use wsmap_mechanism::{load_mechanism, load_mechanism_str, ConfigError, Mechanism};
 use wsmap_sampler::{Axis, ExplicitList, Sampler, UniformRandom};
 use wsmap_svd::FaerSvd;
@@ -52,7 +52,7 @@ fn check_with(
         .map(|(c, (lo, hi))| Axis::new(c.name.clone(), lo, hi))
         .collect();
     let s = Sampler::Random(UniformRandom::new(axes, 100_000, 3).unwrap());
-    let mut w = Worker::with_batch(m, &an, &FaerSvd, batch);
+    let mut w = Worker::new(Evaluator::new(m, &an, &FaerSvd).with_kernel(batch));
     let mut buf = ChunkBuf::new(512, s.dim(), an.task_dim());
     w.run_chunk(&s, 0, 0, 512, &mut buf); // warm-up: faer sizes its thread-local caches once
     let before = allocations();
@@ -121,7 +121,7 @@ fn invalid_configurations_do_not_allocate() {
         let mut settings = Settings::new(TaskSelection::parse("all").unwrap());
         settings.axes = axes;
         let an = Analyzer::new(m, settings).unwrap();
-        let mut w = Worker::new(m, &an, &FaerSvd);
+        let mut w = Worker::new(Evaluator::new(m, &an, &FaerSvd));
         let mut buf = ChunkBuf::new(256, s.dim(), an.task_dim());
         w.run_chunk(&s, 0, 0, 256, &mut buf);
         let before = allocations();

@@ -6,7 +6,7 @@ use std::sync::atomic::AtomicBool;
 use wsmap_analysis::{Analyzer, Measure, Settings, TaskSelection};
 use wsmap_engine::chunk::flag;
 use wsmap_engine::maps::Aggregate;
-use wsmap_engine::{pipeline, ChunkBuf, Plan};
+use wsmap_engine::{pipeline, ChunkBuf, Evaluator, Plan, Worker};
 use wsmap_mechanism::{load_mechanism, Mechanism};
 use wsmap_sampler::{Axis, Grid, GridAxis, Sampler, Sobol};
 use wsmap_svd::FaerSvd;
@@ -33,10 +33,7 @@ fn run(model: &dyn Mechanism, sampler: &Sampler, plan: &Plan) -> (Vec<u64>, Aggr
     let mut bits = Vec::new();
     let mut agg = Aggregate::new(Some(0.1), 1000, 97, 50);
     let progress = pipeline::run(
-        model,
-        &an,
-        &FaerSvd,
-        None,
+        Evaluator::new(model, &an, &FaerSvd),
         sampler,
         plan,
         &stop,
@@ -104,10 +101,7 @@ fn stopping_early_gives_a_contiguous_prefix() {
     let stop = AtomicBool::new(false);
     let mut seen = Vec::new();
     let progress = pipeline::run(
-        &*model,
-        &an,
-        &FaerSvd,
-        None,
+        Evaluator::new(&*model, &an, &FaerSvd),
         &s,
         &Plan::new(0..n, 100, 2),
         &stop,
@@ -136,10 +130,7 @@ fn a_consumer_error_stops_the_run_and_is_returned() {
     let stop = AtomicBool::new(false);
     let mut calls = 0;
     let r = pipeline::run(
-        &*model,
-        &an,
-        &FaerSvd,
-        None,
+        Evaluator::new(&*model, &an, &FaerSvd),
         &s,
         &Plan::new(0..2000, 100, 2),
         &stop,
@@ -173,10 +164,10 @@ fn batched_kernel_matches_per_matrix_evaluation() {
         // Reference workers (one configuration at a time through `evaluate`) against the
         // lockstep ones: kinematics in lockstep with the batched kernel, and with per-matrix
         // faer.
-        let mut plain = wsmap_engine::Worker::per_configuration(&*model, &an, jacobi);
-        let mut fast = wsmap_engine::Worker::with_batch(&*model, &an, jacobi, Some(&batch));
-        let mut plain_faer = wsmap_engine::Worker::per_configuration(&*model, &an, faer);
-        let mut lockstep_faer = wsmap_engine::Worker::new(&*model, &an, faer);
+        let mut plain = Worker::per_configuration(Evaluator::new(&*model, &an, jacobi));
+        let mut fast = Worker::new(Evaluator::new(&*model, &an, jacobi).with_kernel(Some(&batch)));
+        let mut plain_faer = Worker::per_configuration(Evaluator::new(&*model, &an, faer));
+        let mut lockstep_faer = Worker::new(Evaluator::new(&*model, &an, faer));
         assert!(fast.is_batched() && !lockstep_faer.is_batched());
         let (mut a, mut b) = (ChunkBuf::new(512, 6, m), ChunkBuf::new(512, 6, m));
         let (mut c, mut d) = (ChunkBuf::new(512, 6, m), ChunkBuf::new(512, 6, m));
@@ -239,8 +230,8 @@ fn batched_kernel_classifies_singular_configurations_like_the_reference() {
     let an = Analyzer::new(&*model, settings).unwrap();
     let jacobi = wsmap_svd::backend_by_name("jacobi").unwrap();
     let batch = wsmap_svd::BatchJacobi::new();
-    let mut plain = wsmap_engine::Worker::per_configuration(&*model, &an, jacobi);
-    let mut fast = wsmap_engine::Worker::with_batch(&*model, &an, jacobi, Some(&batch));
+    let mut plain = Worker::per_configuration(Evaluator::new(&*model, &an, jacobi));
+    let mut fast = Worker::new(Evaluator::new(&*model, &an, jacobi).with_kernel(Some(&batch)));
     let (mut a, mut b) = (ChunkBuf::new(n, 6, 6), ChunkBuf::new(n, 6, 6));
     plain.run_chunk(&s, 0, 0, n, &mut a);
     fast.run_chunk(&s, 0, 0, n, &mut b);
@@ -260,6 +251,86 @@ fn batched_kernel_classifies_singular_configurations_like_the_reference() {
                 x == y || (x - y).abs() <= 1e-11 * x.abs().max(y.abs()).max(1e-300),
                 "configuration {i}, measure {k:?}: {x} vs {y}"
             );
+        }
+    }
+}
+
+/// A serial model without lockstep kinematics (`[direct]`: the configuration is J_T itself)
+/// takes the lane-batch path through `compute` lane by lane: the same numbers as one
+/// configuration at a time, including rank-deficient, zero and tiny Jacobians.
+#[test]
+fn lane_batches_without_lockstep_kinematics_match_per_configuration() {
+    let toml = "name = \"3 x 4 Jacobian\"\n[direct]\n\
+        coordinates = [\"a\", \"b\", \"c\", \"d\"]\nactive = [true, true, true, true]\n\
+        task_rows = 3\n";
+    let model = wsmap_mechanism::load_mechanism_str(toml, "direct.toml")
+        .unwrap()
+        .model;
+    assert!(model.batch_kinematics().is_none());
+    // Rows of 12 values (J_T row-major): generic, zero, with two equal rows (rank 2), scaled
+    // to 1e-200, and with one tiny row (σ_min near the decision band).
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let mut csv = String::new();
+    for i in 0..3000 {
+        let mut j: Vec<f64> = (0..12).map(|_| next()).collect();
+        match i % 10 {
+            3 => j.fill(0.0),
+            5 => j.copy_within(0..4, 4),
+            7 => j.iter_mut().for_each(|x| *x *= 1e-200),
+            9 => j[8..].iter_mut().for_each(|x| *x *= 1e-9),
+            _ => {}
+        }
+        let row: Vec<String> = j.iter().map(|x| format!("{x:e}")).collect();
+        csv.push_str(&row.join(","));
+        csv.push('\n');
+    }
+    let s = Sampler::List(wsmap_sampler::ExplicitList::from_csv_str(&csv, "j.csv", 12).unwrap());
+    let mut settings = Settings::new(TaskSelection::parse("vx,vy,vz").unwrap());
+    settings.axes = false;
+    settings.force_ellipsoid = false;
+    let an = Analyzer::new(&*model, settings).unwrap();
+    let faer = wsmap_svd::backend_by_name("faer").unwrap();
+    let jacobi = wsmap_svd::backend_by_name("jacobi").unwrap();
+    let batch = wsmap_svd::BatchJacobi::new();
+    let dq = s.dim();
+    let n = 997;
+    for (svd, kernel) in [(faer, None), (jacobi, Some(&batch))] {
+        let mut plain = Worker::per_configuration(Evaluator::new(&*model, &an, svd));
+        let mut lanes = Worker::new(Evaluator::new(&*model, &an, svd).with_kernel(kernel));
+        assert_eq!(lanes.is_batched(), kernel.is_some());
+        let (mut a, mut b) = (ChunkBuf::new(n, dq, 3), ChunkBuf::new(n, dq, 3));
+        for k in 0..3 {
+            plain.run_chunk(&s, k, k * n as u64, n, &mut a);
+            lanes.run_chunk(&s, k, k * n as u64, n, &mut b);
+            let singular = (0..n).filter(|&i| a.flags[i] & flag::SINGULAR != 0).count();
+            assert!(singular >= n / 5, "{singular} singular");
+            for i in 0..n {
+                assert_eq!(a.flags[i], b.flags[i], "configuration {i}");
+                assert_eq!(a.singularity[i], b.singularity[i]);
+                for (x, y) in a.sigma(i).iter().zip(b.sigma(i)) {
+                    let same = if kernel.is_none() {
+                        x.to_bits() == y.to_bits()
+                    } else {
+                        (x - y).abs() <= 1e-13 * a.sigma(i)[0]
+                    };
+                    assert!(same, "configuration {i}: σ {x} vs {y}");
+                }
+                for m in Measure::ALL {
+                    let (x, y) = (a.measure(i, m), b.measure(i, m));
+                    let same = if kernel.is_none() {
+                        x.to_bits() == y.to_bits()
+                    } else {
+                        x == y || (x - y).abs() <= 1e-11 * x.abs().max(y.abs())
+                    };
+                    assert!(same, "configuration {i}, {m:?}: {x} vs {y}");
+                }
+            }
         }
     }
 }

@@ -1,0 +1,142 @@
+//! The serial fast path over lane batches: the task Jacobians of up to [`BATCH_LANES`]
+//! configurations in structure-of-arrays form (as [`wsmap_mechanism::BatchData`] holds them)
+//! in, one summary per lane out. The one call the map engine makes per batch; which SVD runs
+//! (a lockstep kernel across lanes or a per-matrix backend lane by lane) is this file's
+//! business.
+
+use wsmap_mechanism::BATCH_LANES;
+use wsmap_svd::{BatchJacobi, BatchWorkspace, SvdBackend};
+
+use crate::{Analyzer, SummaryLanes, Workspace, MAX_TASK, MEASURE_LANES};
+
+const L: usize = BATCH_LANES;
+const _: () = assert!(BATCH_LANES == MEASURE_LANES);
+
+/// Per-worker state of [`Analyzer::evaluate_lanes`] (every buffer allocated once, by
+/// [`Analyzer::lane_batch`]), and the results of the last batch.
+pub struct LaneBatch {
+    kernel: Option<BatchWorkspace>,
+    /// Whether the kernel reads J_T in place (M = J_T and the kernel as wide as a batch).
+    in_place: bool,
+    penalty: [f64; L],
+    /// σ_r of lane l at `sigma[r·L + l]`, where the kernel's own output is not used.
+    sigma: [f64; MAX_TASK * L],
+    /// Whether the last batch's σ are the kernel's output (stride = its lanes = L).
+    sigma_in_kernel: bool,
+    /// The last batch's summaries (lanes it did not settle hold unspecified values).
+    pub summary: SummaryLanes,
+}
+
+impl LaneBatch {
+    /// The last batch's singular values, descending per lane: `(s, stride)` with σ_r of lane l
+    /// at `s[r·stride + l]`.
+    pub fn sigma(&self) -> (&[f64], usize) {
+        match (&self.kernel, self.sigma_in_kernel) {
+            (Some(k), true) => (k.singular_values(), k.lanes()),
+            _ => (&self.sigma, L),
+        }
+    }
+
+    /// Whether the singular values come from a lockstep kernel.
+    pub fn is_batched(&self) -> bool {
+        self.kernel.is_some()
+    }
+}
+
+impl Analyzer {
+    /// State for [`Self::evaluate_lanes`], or `None` where the serial fast path does not apply
+    /// (not a serial arm, principal axes wanted, a separate force ellipsoid). With `kernel`, the
+    /// singular values come from it across lanes (unless it cannot take this shape); otherwise
+    /// from the per-matrix backend given to each call.
+    pub fn lane_batch(&self, kernel: Option<&BatchJacobi>) -> Option<LaneBatch> {
+        if !self.serial_batchable() {
+            return None;
+        }
+        let (m, cols) = (self.task_dim(), self.serial_matrix_cols());
+        let kernel = kernel.and_then(|k| k.workspace(m, cols, false).ok());
+        let in_place =
+            self.serial_matrix_is_jt() && kernel.as_ref().is_some_and(|k| k.lanes() == L);
+        Some(LaneBatch {
+            kernel,
+            in_place,
+            penalty: [0.0; L],
+            sigma: [0.0; MAX_TASK * L],
+            sigma_in_kernel: false,
+            summary: SummaryLanes::default(),
+        })
+    }
+
+    /// Evaluates lanes `0..n` of a batch: `jt` is J_T (6 × n_cols per lane, entry `(r, c)` of
+    /// lane l at `jt[(r·n_cols + c)·L + l]`), `positions` the limited joint positions (joint k
+    /// of lane l at `positions[k·L + l]`). Results in `lb` ([`LaneBatch::sigma`],
+    /// [`LaneBatch::summary`]): what [`Self::evaluate`] gives for each lane, except in the lanes
+    /// returned (bit l), which the singular values do not settle (near a singularity, out of
+    /// range, or an SVD that failed): the caller evaluates those one at a time.
+    pub fn evaluate_lanes(
+        &self,
+        jt: &[f64],
+        positions: &[f64],
+        n: usize,
+        lb: &mut LaneBatch,
+        ws: &mut Workspace,
+        svd: &dyn SvdBackend,
+    ) -> u8 {
+        debug_assert!(n <= L && n > 0);
+        let m = self.task_dim();
+        let mut failed = 0u8;
+        lb.sigma_in_kernel = false;
+        if let Some(k) = lb.kernel.as_mut() {
+            let lanes = k.lanes();
+            let mut first = 0;
+            while first < n {
+                let c = lanes.min(n - first);
+                let ran = if c == L && lb.in_place {
+                    k.run_from(jt)
+                } else {
+                    self.write_serial_matrix_lanes(jt, L, first, c, k.input_mut(), lanes);
+                    k.run(c)
+                };
+                if ran.is_err() {
+                    // A lane that will not converge (or a non-finite Jacobian).
+                    failed |= lane_mask(first, c);
+                } else if lanes == L {
+                    lb.sigma_in_kernel = true;
+                } else {
+                    // A narrower kernel (AVX2: 4 lanes): gather its σ into one 8-lane batch so
+                    // the measures below run once, across all lanes.
+                    let s = k.singular_values();
+                    for r in 0..m {
+                        lb.sigma[r * L + first..][..c].copy_from_slice(&s[r * lanes..][..c]);
+                    }
+                }
+                first += c;
+            }
+        } else {
+            let mut sigma = [0.0; MAX_TASK];
+            for l in 0..n {
+                if self
+                    .serial_sigma_lane(jt, L, l, ws, svd, &mut sigma[..m])
+                    .is_err()
+                {
+                    failed |= 1 << l;
+                    continue;
+                }
+                for (r, &s) in sigma[..m].iter().enumerate() {
+                    lb.sigma[r * L + l] = s;
+                }
+            }
+        }
+        let joints = positions.len() / L;
+        self.penalty_lanes(positions, L, joints, &mut lb.penalty[..n]);
+        let (s, stride) = match (&lb.kernel, lb.sigma_in_kernel) {
+            (Some(k), true) => (k.singular_values(), k.lanes()),
+            _ => (&lb.sigma[..], L),
+        };
+        self.serial_lanes(s, stride, &lb.penalty[..n], &mut lb.summary) | failed
+    }
+}
+
+/// Bits `first..first + count`.
+fn lane_mask(first: usize, count: usize) -> u8 {
+    (((1u16 << count) - 1) << first) as u8
+}
