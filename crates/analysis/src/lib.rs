@@ -328,7 +328,7 @@ impl Analyzer {
                 .map(|&i| {
                     f(&coords[i]).ok_or_else(|| {
                         AnalysisError::Weighting(format!(
-                            "{which} weighting needs a {which} limit on every active coordinate; `{}` has none",
+                            "{which} weighting needs the {which} limit of every active coordinate; `{}` has none",
                             coords[i].name
                         ))
                     })

@@ -51,6 +51,10 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
 }
 
 fn run_map(args: &MapBenchArgs) -> Result<(), CliError> {
+    // As for `wsmap run`: a command-line backend's error names the flag, not the job's field.
+    if let Some(name) = &args.svd {
+        wsmap_svd::resolve(name).map_err(|e| CliError::Usage(format!("--svd {name}: {e}")))?;
+    }
     let (mut job, job_file, text, builtin) = match &args.job {
         Some(p) => {
             let (job, text) = Job::load(p)?;

@@ -187,6 +187,11 @@ fn hints_name_the_command_as_invoked_and_count_in_the_singular() {
 
 #[test]
 fn an_unknown_command_line_backend_is_reported_as_the_flag() {
+    // `wsmap bench` takes the flag too (and must fail before timing anything).
+    let o = wsmap(&["bench", "--svd", "magic", "--count", "10"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--svd magic: unknown SVD backend"), "{err}");
     let o = wsmap(&["run", "data/jobs/grasp.toml", "--svd", "magic", "--quiet"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
