@@ -31,10 +31,7 @@ impl LaneBatch {
     /// The last batch's singular values, descending per lane: `(s, stride)` with σ_r of lane l
     /// at `s[r·stride + l]`.
     pub fn sigma(&self) -> (&[f64], usize) {
-        match (&self.kernel, self.sigma_in_kernel) {
-            (Some(k), true) => (k.singular_values(), k.lanes()),
-            _ => (&self.sigma, L),
-        }
+        batch_sigma(&self.kernel, self.sigma_in_kernel, &self.sigma)
     }
 
     /// Whether the singular values come from a lockstep kernel.
@@ -128,11 +125,20 @@ impl Analyzer {
         }
         let joints = positions.len() / L;
         self.penalty_lanes(positions, L, joints, &mut lb.penalty[..n]);
-        let (s, stride) = match (&lb.kernel, lb.sigma_in_kernel) {
-            (Some(k), true) => (k.singular_values(), k.lanes()),
-            _ => (&lb.sigma[..], L),
-        };
+        let (s, stride) = batch_sigma(&lb.kernel, lb.sigma_in_kernel, &lb.sigma);
         self.serial_lanes(s, stride, &lb.penalty[..n], &mut lb.summary) | failed
+    }
+}
+
+/// [`LaneBatch::sigma`] from its fields (so that `evaluate_lanes` can write the summary beside).
+fn batch_sigma<'a>(
+    kernel: &'a Option<BatchWorkspace>,
+    in_kernel: bool,
+    own: &'a [f64],
+) -> (&'a [f64], usize) {
+    match kernel {
+        Some(k) if in_kernel => (k.singular_values(), k.lanes()),
+        _ => (own, L),
     }
 }
 

@@ -140,10 +140,7 @@ impl<'a> Evaluator<'a> {
             .model
             .compute(q, data)
             .map_err(EvalError::from)
-            .and_then(|()| {
-                let ev = self.analyzer.evaluate(data, ws, self.svd)?;
-                Ok(ev)
-            });
+            .and_then(|()| Ok(self.analyzer.evaluate(data, ws, self.svd)?));
         match r {
             Ok(ev) => store(
                 buf,

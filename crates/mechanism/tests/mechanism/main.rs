@@ -3,10 +3,12 @@
 //! modules here (`tests/mechanism/NAME.rs` and a `mod` line), not as `tests/*.rs`, which cargo
 //! builds into a binary of its own.
 //!
-//! `alloc_count` installs the binary's global allocator, which counts allocations per thread
+//! `alloc_count` (wsmap-test-support) installs the binary's global allocator, which counts allocations per thread
 //! for the no-allocation checks; tests running concurrently on other threads do not disturb it.
 
-mod alloc_count;
+mod alloc_count {
+    pub use wsmap_test_support::allocations;
+}
 
 mod batch;
 mod jacobians;

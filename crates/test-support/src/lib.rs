@@ -1,6 +1,7 @@
-//! The test binary's global allocator: it counts allocations of the calling thread, for the
-//! no-allocation checks. Counting per thread means the tests running concurrently on the
-//! harness's other threads (every module of this binary) cannot disturb a count.
+//! A global allocator that counts allocations of the calling thread, for the no-allocation
+//! checks of the integration tests. Linking this crate into a test binary (a dev-dependency and
+//! one `use` of [`allocations`]) installs it. Counting per thread means the tests running
+//! concurrently on the harness's other threads cannot disturb a count.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
