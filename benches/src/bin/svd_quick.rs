@@ -8,7 +8,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use wsmap_benches::{configuration_pool, robot};
-use wsmap_svd::{backend_by_name, BatchIsa, BatchJacobi, SvdWorkspace, Vectors};
+use wsmap_svd::{backend_by_name, BatchJacobi, Isa, SvdWorkspace, Vectors};
 use wsmap_svd_bench::harness::Rng;
 
 const BATCHES: usize = 64;
@@ -123,10 +123,10 @@ fn main() {
     let mut cells = Vec::new();
     for (m, n) in [(6, 6), (6, 7)] {
         for want_u in [false, true] {
-            for isa in BatchIsa::ALL {
+            for isa in Isa::ALL {
                 let all = std::env::args().any(|a| a == "--all-isas");
-                if let Some(bj) =
-                    BatchJacobi::with_isa(isa).filter(|_| all || isa == BatchIsa::detect())
+                if let Some(bj) = BatchJacobi::with_isa(isa)
+                    .filter(|_| all || isa == wsmap_svd::Arch::detect().isa())
                 {
                     cells.push(batch_cell(bj, m, n, want_u));
                 }

@@ -5,6 +5,7 @@
 //! business.
 
 use wsmap_mechanism::BATCH_LANES;
+use wsmap_simd::Arch;
 use wsmap_svd::{BatchJacobi, BatchWorkspace, SvdBackend};
 
 use crate::{Analyzer, SummaryLanes, Workspace, MAX_TASK, MEASURE_LANES};
@@ -18,6 +19,8 @@ pub struct LaneBatch {
     kernel: Option<BatchWorkspace>,
     /// Whether the kernel reads J_T in place (M = J_T and the kernel as wide as a batch).
     in_place: bool,
+    /// Instruction set of the measure and classification passes.
+    arch: Arch,
     penalty: [f64; L],
     /// σ_r of lane l at `sigma[r·L + l]`, where the kernel's own output is not used.
     sigma: [f64; MAX_TASK * L],
@@ -44,8 +47,8 @@ impl Analyzer {
     /// State for [`Self::evaluate_lanes`], or `None` where the serial fast path does not apply
     /// (not a serial arm, principal axes wanted, a separate force ellipsoid). With `kernel`, the
     /// singular values come from it across lanes (unless it cannot take this shape); otherwise
-    /// from the per-matrix backend given to each call.
-    pub fn lane_batch(&self, kernel: Option<&BatchJacobi>) -> Option<LaneBatch> {
+    /// from the per-matrix backend given to each call. The measure passes run on `arch`.
+    pub fn lane_batch(&self, kernel: Option<&BatchJacobi>, arch: Arch) -> Option<LaneBatch> {
         if !self.serial_batchable() {
             return None;
         }
@@ -56,6 +59,7 @@ impl Analyzer {
         Some(LaneBatch {
             kernel,
             in_place,
+            arch,
             penalty: [0.0; L],
             sigma: [0.0; MAX_TASK * L],
             sigma_in_kernel: false,
@@ -124,9 +128,9 @@ impl Analyzer {
             }
         }
         let joints = positions.len() / L;
-        self.penalty_lanes(positions, L, joints, &mut lb.penalty[..n]);
+        self.penalty_lanes(lb.arch, positions, L, joints, &mut lb.penalty[..n]);
         let (s, stride) = batch_sigma(&lb.kernel, lb.sigma_in_kernel, &lb.sigma);
-        self.serial_lanes(s, stride, &lb.penalty[..n], &mut lb.summary) | failed
+        self.serial_lanes(lb.arch, s, stride, &lb.penalty[..n], &mut lb.summary) | failed
     }
 }
 

@@ -34,6 +34,7 @@ pub use workspace::Workspace;
 
 use faer::{Mat, MatMut, MatRef};
 use wsmap_mechanism::{Data, Mechanism, Structure};
+use wsmap_simd::Arch;
 use wsmap_svd::{SvdBackend, SvdError};
 
 /// Largest task dimension.
@@ -724,9 +725,17 @@ impl Analyzer {
     /// [`Self::penalty_at`] for up to [`MEASURE_LANES`] configurations whose `joints` limited
     /// positions are stored structure-of-arrays (joint `i` of lane `l` at
     /// `positions[i·stride + l]`): lanes `0..out.len()`, the same bits.
-    pub fn penalty_lanes(&self, positions: &[f64], stride: usize, joints: usize, out: &mut [f64]) {
+    pub fn penalty_lanes(
+        &self,
+        arch: Arch,
+        positions: &[f64],
+        stride: usize,
+        joints: usize,
+        out: &mut [f64],
+    ) {
         let limits = &self.limits[..joints.min(self.limits.len())];
         joint_limit_penalty_lanes(
+            arch,
             positions,
             stride,
             limits,
@@ -763,6 +772,7 @@ impl Analyzer {
     /// `out` are unspecified, and the caller evaluates them one at a time.
     pub fn serial_lanes(
         &self,
+        arch: Arch,
         s: &[f64],
         stride: usize,
         penalty: &[f64],
@@ -770,8 +780,8 @@ impl Analyzer {
     ) -> u8 {
         let m = self.task_dim();
         let n = penalty.len();
-        Measures::from_sigma_lanes(s, stride, m, n, penalty, &mut out.measures);
-        let undecided = measures::undecided_lanes(s, stride, m, n, self.serial_band);
+        Measures::from_sigma_lanes(arch, s, stride, m, n, penalty, &mut out.measures);
+        let undecided = measures::undecided_lanes(arch, s, stride, m, n, self.serial_band);
         out.rank[..n].fill(m as u8);
         out.manipulable[..n].fill(true);
         undecided

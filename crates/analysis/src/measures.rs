@@ -1,6 +1,7 @@
 //! Scalar measures of one velocity ellipsoid.
 
 use wsmap_mechanism::PositionLimit;
+use wsmap_simd::Arch;
 
 /// The per-configuration scalar measures, in the one order every output uses: a chunk's
 /// measure columns, `wsmap eval`'s columns and the MCAP configuration messages' fields.
@@ -202,47 +203,6 @@ impl Measures {
     }
 }
 
-/// Runs `$body` (a call of an `#[inline(always)]` function) compiled for AVX-512 or AVX2 where
-/// the CPU has them, else for the baseline: the lane loops then take 8 or 4 lanes per
-/// instruction instead of SSE2's 2. Plain IEEE operations only (Rust contracts nothing into
-/// FMAs), so every variant gives the same bits. (`Measures::from_sigma_lanes` gained from it
-/// only once its output became structure-of-arrays: writing one `Measures` per lane had
-/// stalled on store forwarding.)
-macro_rules! with_wide_vectors {
-    ($body:expr) => {{
-        #[cfg(target_arch = "x86_64")]
-        {
-            #[target_feature(enable = "avx512f")]
-            fn avx512(f: impl FnOnce()) {
-                f()
-            }
-            #[target_feature(enable = "avx2")]
-            fn avx2(f: impl FnOnce()) {
-                f()
-            }
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU has AVX-512F (checked just above).
-                return unsafe {
-                    avx512(
-                        #[inline(always)]
-                        || $body,
-                    )
-                };
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 (checked just above).
-                return unsafe {
-                    avx2(
-                        #[inline(always)]
-                        || $body,
-                    )
-                };
-            }
-        }
-        $body
-    }};
-}
-
 /// Lanes of [`Measures::from_sigma_lanes`].
 pub const MEASURE_LANES: usize = 8;
 
@@ -310,7 +270,13 @@ impl Measures {
     /// so the same bits; lanes off the common path (a zero or infinite σ, a product that
     /// underflows, a dimension without a root shortcut) are recomputed by
     /// [`Measures::from_sigma`].
+    ///
+    /// Compiled for `arch` (8 lanes per instruction with AVX-512, 4 with AVX2, instead of
+    /// SSE2's 2). Plain IEEE operations only (Rust contracts nothing into FMAs), so every path
+    /// gives the same bits. (This gained from wide vectors only once its output became
+    /// structure-of-arrays: writing one `Measures` per lane had stalled on store forwarding.)
     pub fn from_sigma_lanes(
+        arch: Arch,
         s: &[f64],
         stride: usize,
         m: usize,
@@ -321,7 +287,10 @@ impl Measures {
         assert!(
             n <= MEASURE_LANES && penalty.len() >= n && (m == 0 || s.len() >= (m - 1) * stride + n)
         );
-        with_wide_vectors!(from_sigma_lanes_body(s, stride, m, n, penalty, out))
+        arch.vectorize(
+            #[inline(always)]
+            || from_sigma_lanes_body(s, stride, m, n, penalty, out),
+        )
     }
 }
 
@@ -423,15 +392,21 @@ fn from_sigma_lanes_body(
 /// The lanes `l < n` (bit l) whose singular values (`σ_i` at `s[i·stride + l]`, descending) do
 /// not settle a serial classification: σ_1 out of the unscaled range, or σ_m ≤ `band · σ_1`
 /// (see `Analyzer::serial_decided`, which this computes across lanes).
-pub(crate) fn undecided_lanes(s: &[f64], stride: usize, m: usize, n: usize, band: f64) -> u8 {
+pub(crate) fn undecided_lanes(
+    arch: Arch,
+    s: &[f64],
+    stride: usize,
+    m: usize,
+    n: usize,
+    band: f64,
+) -> u8 {
     assert!(n <= MEASURE_LANES && (m == 0 || s.len() >= (m - 1) * stride + n));
     let mut mask = 0;
-    undecided_lanes_into(s, stride, m, n, band, &mut mask);
+    arch.vectorize(
+        #[inline(always)]
+        || undecided_lanes_body(s, stride, m, n, band, &mut mask),
+    );
     mask
-}
-
-fn undecided_lanes_into(s: &[f64], stride: usize, m: usize, n: usize, band: f64, out: &mut u8) {
-    with_wide_vectors!(undecided_lanes_body(s, stride, m, n, band, out))
 }
 
 #[inline(always)]
@@ -568,8 +543,9 @@ impl JointFactor {
 
 /// [`joint_limit_penalty`] for up to [`MEASURE_LANES`] configurations: joint `i` of lane `l`
 /// at `q[i·stride + l]`, lanes `0..out.len()`. The same operations per lane in the same order
-/// (so the same bits), as loops across lanes that vectorise.
+/// (so the same bits), as loops across lanes that vectorise (compiled for `arch`).
 pub fn joint_limit_penalty_lanes(
+    arch: Arch,
     q: &[f64],
     stride: usize,
     limits: &[PositionLimit],
@@ -577,7 +553,10 @@ pub fn joint_limit_penalty_lanes(
     form: PenaltyForm,
     out: &mut [f64],
 ) {
-    with_wide_vectors!(penalty_lanes_body(q, stride, limits, k, form, out))
+    arch.vectorize(
+        #[inline(always)]
+        || penalty_lanes_body(q, stride, limits, k, form, out),
+    )
 }
 
 #[inline(always)]
@@ -768,13 +747,30 @@ mod tests {
                     // Mostly inside, some at or beyond a limit.
                     *x = l.lower + (l.upper - l.lower) * (1.2 * u - 0.1);
                 }
-                let mut out = [f64::NAN; MEASURE_LANES];
                 let form = [PenaltyForm::Normalized, PenaltyForm::Tsai][n % 2];
-                joint_limit_penalty_lanes(&q, stride, &limits, 100.0, form, &mut out[..n]);
-                for l in 0..n {
-                    let ql = [q[l], q[stride + l], q[2 * stride + l]];
-                    let want = joint_limit_penalty(&ql, &limits, 100.0, form);
-                    assert_eq!(out[l].to_bits(), want.to_bits(), "lane {l} of {n}: {ql:?}");
+                for arch in wsmap_simd::Isa::available()
+                    .into_iter()
+                    .filter_map(Arch::new)
+                {
+                    let mut out = [f64::NAN; MEASURE_LANES];
+                    joint_limit_penalty_lanes(
+                        arch,
+                        &q,
+                        stride,
+                        &limits,
+                        100.0,
+                        form,
+                        &mut out[..n],
+                    );
+                    for l in 0..n {
+                        let ql = [q[l], q[stride + l], q[2 * stride + l]];
+                        let want = joint_limit_penalty(&ql, &limits, 100.0, form);
+                        assert_eq!(
+                            out[l].to_bits(),
+                            want.to_bits(),
+                            "{arch:?} lane {l} of {n}: {ql:?}"
+                        );
+                    }
                 }
             }
         }
@@ -842,17 +838,22 @@ mod tests {
                         }
                         cols.push(c);
                     }
-                    let mut out = MeasureLanes::default();
-                    Measures::from_sigma_lanes(&s, stride, m, n, &pen, &mut out);
-                    for l in 0..n {
-                        let want = Measures::from_sigma(&cols[l], pen[l]);
-                        let bits = |v: &Measures| v.values().map(f64::to_bits);
-                        assert_eq!(
-                            bits(&out.lane(l)),
-                            bits(&want),
-                            "m = {m}, lane {l}: {:?}",
-                            cols[l]
-                        );
+                    for arch in wsmap_simd::Isa::available()
+                        .into_iter()
+                        .filter_map(Arch::new)
+                    {
+                        let mut out = MeasureLanes::default();
+                        Measures::from_sigma_lanes(arch, &s, stride, m, n, &pen, &mut out);
+                        for l in 0..n {
+                            let want = Measures::from_sigma(&cols[l], pen[l]);
+                            let bits = |v: &Measures| v.values().map(f64::to_bits);
+                            assert_eq!(
+                                bits(&out.lane(l)),
+                                bits(&want),
+                                "{arch:?}, m = {m}, lane {l}: {:?}",
+                                cols[l]
+                            );
+                        }
                     }
                 }
             }

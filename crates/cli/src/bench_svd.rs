@@ -19,8 +19,9 @@ pub struct SvdBenchArgs {
     /// Backends to compare, by name (default: every one compiled in): faer, jacobi, nalgebra,
     /// gram, lapack-dgesdd and lapack-dgesvd (only in a build with `--features
     /// wsmap-svd/lapack`), jacobi-batch (the batched Jacobi on this CPU's widest SIMD);
-    /// also jacobi-batch-avx512, jacobi-batch-avx2 and jacobi-batch-portable (the batch forced
-    /// onto one instruction set, not run by default; on a CPU without it the rows get a note).
+    /// also jacobi-batch-avx512, jacobi-batch-avx2, jacobi-batch-neon and jacobi-batch-portable
+    /// (the batch forced onto one instruction set, not run by default; on a CPU without it the
+    /// rows get a note).
     #[arg(long, value_delimiter = ',')]
     pub backends: Vec<String>,
     /// Longer measurements (about 2 s per cell instead of 0.2 s).

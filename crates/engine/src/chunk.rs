@@ -6,6 +6,7 @@ use wsmap_analysis::{
 };
 use wsmap_mechanism::{BatchData, BatchKinematics, ConfigError, Data, Mechanism, BATCH_LANES};
 use wsmap_sampler::Sampler;
+use wsmap_simd::Arch;
 use wsmap_svd::{BatchJacobi, SvdBackend};
 
 /// Names of the per-configuration scalar measures stored in a chunk, in storage order
@@ -115,6 +116,8 @@ pub struct Evaluator<'a> {
     pub svd: &'a dyn SvdBackend,
     /// Lockstep SVD kernel for the serial fast path (singular values across configurations).
     pub kernel: Option<&'a BatchJacobi>,
+    /// Instruction set of the lane passes (kinematics, measures).
+    pub arch: Arch,
 }
 
 impl<'a> Evaluator<'a> {
@@ -124,7 +127,13 @@ impl<'a> Evaluator<'a> {
             analyzer,
             svd,
             kernel: None,
+            arch: Arch::detect(),
         }
+    }
+
+    /// The same with the lane passes on `arch`.
+    pub fn with_arch(self, arch: Arch) -> Self {
+        Self { arch, ..self }
     }
 
     /// The same with a lockstep SVD kernel for the serial fast path.
@@ -174,7 +183,7 @@ struct Lockstep<'a> {
 
 impl<'a> Worker<'a> {
     pub fn new(ev: Evaluator<'a>) -> Self {
-        let lockstep = ev.analyzer.lane_batch(ev.kernel).map(|lanes| {
+        let lockstep = ev.analyzer.lane_batch(ev.kernel, ev.arch).map(|lanes| {
             let kin = ev.model.batch_kinematics();
             let bd = match kin {
                 Some(k) => k.new_batch_data(),

@@ -4,6 +4,7 @@
 use crate::chunk::{flag, ChunkBuf, EvalError};
 pub use crate::voxels::{Sample, VoxelStats, VoxelTable};
 use wsmap_analysis::Measure;
+use wsmap_simd::Arch;
 
 /// Cartesian voxel map of the task-frame position.
 #[derive(Clone, Debug)]
@@ -14,6 +15,8 @@ pub struct VoxelMap {
     batch: Vec<Sample>,
     /// The current chunk's keys, reused.
     keys: Vec<[i64; 3]>,
+    /// Instruction set of the key pass.
+    arch: Arch,
 }
 
 impl VoxelMap {
@@ -23,6 +26,7 @@ impl VoxelMap {
             cells: VoxelTable::new(),
             batch: Vec::new(),
             keys: Vec::new(),
+            arch: Arch::detect(),
         }
     }
 
@@ -40,28 +44,10 @@ impl VoxelMap {
         let pos = positions.as_flattened();
         // One vector loop over the chunk (division, floor and conversion per lane); the
         // scalar floor's branch on the sign of the fraction mispredicts for half the keys.
-        #[cfg(target_arch = "x86_64")]
-        {
-            #[target_feature(enable = "avx512f,avx512dq")]
-            fn avx512(pos: &[f64], res: f64, out: &mut [i64]) {
-                keys_body(pos, res, out)
-            }
-            #[target_feature(enable = "avx2")]
-            fn avx2(pos: &[f64], res: f64, out: &mut [i64]) {
-                keys_body(pos, res, out)
-            }
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512dq")
-            {
-                // SAFETY: the CPU has AVX-512F and DQ (checked just above).
-                return unsafe { avx512(pos, res, out) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 (checked just above).
-                return unsafe { avx2(pos, res, out) };
-            }
-        }
-        keys_body(pos, res, out)
+        self.arch.vectorize(
+            #[inline(always)]
+            || keys_body(pos, res, out),
+        )
     }
 
     /// Centre of a voxel.

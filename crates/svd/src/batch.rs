@@ -3,8 +3,15 @@
 //!
 //! The engine evaluates many configurations of one mechanism, so every Jacobian in a chunk has
 //! the same shape. Running them through the Jacobi kernel side by side turns each rotation into
-//! a handful of vector instructions for 4 (AVX2) or 8 (AVX-512) matrices at once. Lanes run the
-//! same number of sweeps (the maximum over the batch); converged lanes get identity rotations.
+//! a handful of vector instructions for 8 matrices at once (one `zmm`, two `ymm` or four NEON
+//! registers per value; `wsmap_simd`). Lanes run the same number of sweeps (the maximum over
+//! the batch); converged lanes get identity rotations.
+//!
+//! On the 2-vCPU AVX-512 Xeon this was tuned on (one thread, Gaussian inputs) AVX-512 took
+//! ≈ 290 ns per matrix for 6 × 6 singular values; two interleaved batches of 8 gained nothing
+//! there (the kernel is bound by instruction throughput). On AVX2 (AMD EPYC, Zen 3), 8 lanes in
+//! two `ymm` registers beat 4 in one (≈ 11% per matrix, side by side), mostly because the
+//! single-precision rotation then fills a whole `ymm`.
 //!
 //! ```
 //! use wsmap_svd::BatchJacobi;
@@ -28,78 +35,11 @@
 
 use faer::{MatMut, MatRef};
 
+use wsmap_simd::{Arch, Block, Isa, Kernel, Lane, LANES};
+
 use crate::jacobi::map_err;
 use crate::jacobi_kernel::{self, Buffers, Plan};
-use crate::lanes::{F64x4, F64x8, Lane};
 use crate::{SvdError, Vectors};
-
-/// Instruction set of the batched kernel. Chosen at run time, so one binary runs everywhere.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum BatchIsa {
-    /// 8 lanes in 512-bit registers (`avx512f`).
-    Avx512,
-    /// 4 lanes in 256-bit registers (`avx2`).
-    Avx2,
-    /// 4 lanes, baseline instructions only (any CPU).
-    Portable,
-}
-
-impl BatchIsa {
-    /// All variants, fastest first.
-    pub const ALL: [BatchIsa; 3] = [BatchIsa::Avx512, BatchIsa::Avx2, BatchIsa::Portable];
-
-    /// Lanes (matrices per run).
-    pub const fn lanes(self) -> usize {
-        match self {
-            BatchIsa::Avx512 => 8,
-            BatchIsa::Avx2 | BatchIsa::Portable => 4,
-        }
-    }
-
-    /// Short name for reports.
-    pub const fn name(self) -> &'static str {
-        match self {
-            BatchIsa::Avx512 => "avx512",
-            BatchIsa::Avx2 => "avx2",
-            BatchIsa::Portable => "portable",
-        }
-    }
-
-    /// Whether this CPU supports it.
-    pub fn is_available(self) -> bool {
-        match self {
-            #[cfg(target_arch = "x86_64")]
-            BatchIsa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
-            // The AVX2 lane type uses FMA instructions (every AVX2 CPU so far has them).
-            #[cfg(target_arch = "x86_64")]
-            BatchIsa::Avx2 => {
-                std::arch::is_x86_feature_detected!("avx2")
-                    && std::arch::is_x86_feature_detected!("fma")
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            BatchIsa::Avx512 | BatchIsa::Avx2 => false,
-            BatchIsa::Portable => true,
-        }
-    }
-
-    /// The default for this CPU: the widest available. On the 2-vCPU AVX-512 Xeon this was
-    /// tuned on (one thread, best of many slices, Gaussian inputs), AVX-512 took ≈ 290 ns per
-    /// matrix for 6 × 6 singular values (≈ 305 ns with U) and ≈ 300 ns for 6 × 7 (≈ 315 ns with
-    /// U), down from ≈ 330–360 ns before the big-angle rotations moved to single precision;
-    /// fused multiply-adds then took another ≈ 11% off (356 → 317 ns side by side, `svd_quick`).
-    /// Two interleaved batches of 8 (16 lanes in register pairs) were tried and gained nothing
-    /// per matrix (266 vs 273 ns, with 5.89 instead of 5.64 sweeps): the kernel is bound by
-    /// instruction throughput, not by the latency of its rotation chains;
-    /// earlier measurements gave ≈ 490 ns with AVX2 and ≈ 880 ns portable for 6 × 6 (the square
-    /// roots and divisions of the rotations cost about the same per lane on both widths;
-    /// everything else halves).
-    pub fn detect() -> Self {
-        Self::ALL
-            .into_iter()
-            .find(|isa| isa.is_available())
-            .unwrap_or(BatchIsa::Portable)
-    }
-}
 
 /// Factory for [`BatchWorkspace`]s: the batched counterpart of [`crate::JacobiSvd`].
 ///
@@ -107,7 +47,7 @@ impl BatchIsa {
 /// shapes up to [`BatchJacobi::MAX_ROWS`] × [`BatchJacobi::MAX_COLS`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BatchJacobi {
-    isa: BatchIsa,
+    arch: Arch,
 }
 
 impl Default for BatchJacobi {
@@ -121,40 +61,44 @@ impl BatchJacobi {
     pub const MAX_ROWS: usize = 6;
     /// Largest `n` a batch accepts.
     pub const MAX_COLS: usize = 12;
-    /// Most lanes of any instruction set ([`BatchIsa::lanes`]).
-    pub const MAX_LANES: usize = 8;
+    /// Lanes of every instruction set.
+    pub const MAX_LANES: usize = LANES;
     /// Name of the batched rows in benchmark and accuracy reports.
     pub const NAME: &'static str = "jacobi-batch";
 
-    /// Names of [`BatchJacobi::with_isa`] for each of [`BatchIsa::ALL`], in that order, accepted
+    /// Names of [`BatchJacobi::with_isa`] for each of [`Isa::ALL`], in that order, accepted
     /// by [`crate::resolve`] besides [`BatchJacobi::NAME`]: to compare the instruction sets on
     /// one machine.
-    pub const ISA_NAMES: [&'static str; 3] = [
+    pub const ISA_NAMES: [&'static str; 4] = [
         "jacobi-batch-avx512",
         "jacobi-batch-avx2",
+        "jacobi-batch-neon",
         "jacobi-batch-portable",
     ];
 
-    /// Uses [`BatchIsa::detect`].
+    /// The CPU's fastest instruction set ([`Arch::detect`]).
     pub fn new() -> Self {
-        Self {
-            isa: BatchIsa::detect(),
-        }
+        Self::with_arch(Arch::detect())
     }
 
     /// A specific instruction set; `None` if this CPU lacks it.
-    pub fn with_isa(isa: BatchIsa) -> Option<Self> {
-        isa.is_available().then_some(Self { isa })
+    pub fn with_isa(isa: Isa) -> Option<Self> {
+        Arch::new(isa).map(Self::with_arch)
+    }
+
+    /// The instruction set of `arch`.
+    pub fn with_arch(arch: Arch) -> Self {
+        Self { arch }
     }
 
     /// The instruction set in use.
-    pub fn isa(&self) -> BatchIsa {
-        self.isa
+    pub fn isa(&self) -> Isa {
+        self.arch.isa()
     }
 
-    /// Matrices per [`BatchWorkspace::run`].
+    /// Matrices per [`BatchWorkspace::run`] (8 on every instruction set).
     pub fn lanes(&self) -> usize {
-        self.isa.lanes()
+        LANES
     }
 
     /// Allocates a reusable workspace for `m × n` matrices (`1 ≤ m ≤ 6`, `1 ≤ n ≤ 12`), with or
@@ -169,15 +113,11 @@ impl BatchJacobi {
         let (plan, tall) = crate::jacobi::plan(m, n, uk, Vectors::None);
         let lanes = self.lanes();
         let k = m.min(n);
-        let len = plan.arena_len();
-        let arena = match self.isa.lanes() {
-            8 => Arena::X8(vec![F64x8([0.0; 8]); len]),
-            _ => Arena::X4(vec![F64x4([0.0; 4]); len]),
-        };
+        let arena = vec![Block::default(); plan.arena_len()];
         let mut pairs = vec![[0u32; 2]; plan.pair_count()];
         jacobi_kernel::round_robin(plan.q, &mut pairs);
         Ok(BatchWorkspace {
-            isa: self.isa,
+            arch: self.arch,
             m,
             n,
             want_u,
@@ -193,11 +133,6 @@ impl BatchJacobi {
     }
 }
 
-enum Arena {
-    X4(Vec<F64x4>),
-    X8(Vec<F64x8>),
-}
-
 /// Reusable buffers for batches of `m × n` matrices. Structure-of-arrays throughout, lane index
 /// innermost: entry `(i, j)` of lane `l` is at `(i·n + j)·lanes + l`.
 ///
@@ -205,14 +140,15 @@ enum Arena {
 /// [`BatchWorkspace::input_mut`]), call [`BatchWorkspace::run`], read the results. Nothing
 /// allocates after construction.
 pub struct BatchWorkspace {
-    isa: BatchIsa,
+    arch: Arch,
     m: usize,
     n: usize,
     want_u: bool,
     plan: Plan,
     tall: bool,
     pairs: Vec<[u32; 2]>,
-    arena: Arena,
+    /// The kernel's buffers, one lane vector per block.
+    arena: Vec<Block>,
     input: Vec<f64>,
     s: Vec<f64>,
     u: Vec<f64>,
@@ -222,7 +158,7 @@ pub struct BatchWorkspace {
 impl std::fmt::Debug for BatchWorkspace {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("BatchWorkspace")
-            .field("isa", &self.isa)
+            .field("isa", &self.arch.isa())
             .field("m", &self.m)
             .field("n", &self.n)
             .field("want_u", &self.want_u)
@@ -233,12 +169,12 @@ impl std::fmt::Debug for BatchWorkspace {
 impl BatchWorkspace {
     /// Matrices per run.
     pub fn lanes(&self) -> usize {
-        self.isa.lanes()
+        LANES
     }
 
     /// Instruction set in use.
-    pub fn isa(&self) -> BatchIsa {
-        self.isa
+    pub fn isa(&self) -> Isa {
+        self.arch.isa()
     }
 
     /// `(m, n)` of every matrix in the batch.
@@ -319,20 +255,10 @@ impl BatchWorkspace {
             s: &mut self.s,
             u: &mut self.u,
         };
-        let r = match (&mut self.arena, self.isa) {
-            #[cfg(target_arch = "x86_64")]
-            (Arena::X8(a), BatchIsa::Avx512) => {
-                // SAFETY: `BatchJacobi::with_isa` only hands out available instruction sets.
-                unsafe { run_avx512(io, a) }
-            }
-            #[cfg(target_arch = "x86_64")]
-            (Arena::X4(a), BatchIsa::Avx2) => {
-                // SAFETY: as above.
-                unsafe { run_avx2(io, a) }
-            }
-            (Arena::X4(a), _) => run_lanes::<F64x4>(io, a),
-            (Arena::X8(a), _) => run_lanes::<F64x8>(io, a),
-        };
+        let r = self.arch.dispatch(RunBatch {
+            io,
+            arena: &mut self.arena,
+        });
         let (m, n) = (self.m, self.n);
         self.sweeps = r.map_err(|e| map_err(e, m, n))?;
         Ok(self.sweeps)
@@ -393,30 +319,23 @@ struct Io<'a> {
     u: &'a mut [f64],
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn run_avx512(io: Io<'_>, arena: &mut [F64x8]) -> Result<usize, jacobi_kernel::KernelError> {
-    use crate::lanes::x86::Avx512x8;
-    // SAFETY: same size (64 bytes), alignment (64) and validity (plain f64 bits).
-    let arena = unsafe {
-        std::slice::from_raw_parts_mut(arena.as_mut_ptr().cast::<Avx512x8>(), arena.len())
-    };
-    run_lanes::<Avx512x8>(io, arena)
+/// One run of the kernel, entered through [`Arch::dispatch`].
+struct RunBatch<'a> {
+    io: Io<'a>,
+    arena: &'a mut [Block],
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn run_avx2(io: Io<'_>, arena: &mut [F64x4]) -> Result<usize, jacobi_kernel::KernelError> {
-    use crate::lanes::x86::Avx2x4;
-    // SAFETY: same size (32 bytes), alignment (32) and validity (plain f64 bits).
-    let arena =
-        unsafe { std::slice::from_raw_parts_mut(arena.as_mut_ptr().cast::<Avx2x4>(), arena.len()) };
-    run_lanes::<Avx2x4>(io, arena)
+impl Kernel for RunBatch<'_> {
+    type Output = Result<usize, jacobi_kernel::KernelError>;
+    #[inline(always)]
+    fn run<V: Lane>(self) -> Self::Output {
+        run_lanes::<V>(self.io, V::view(self.arena))
+    }
 }
 
 /// Loads the SoA input as `B` (`Aᵀ` for `m ≤ n`, which is the input layout itself; `A` for
 /// tall inputs), runs the kernel and stores σ and U back in SoA form. Inlined into the
-/// `#[target_feature]` entry points so that the whole kernel is compiled for their ISA.
+/// dispatch so that the whole kernel is compiled for its instruction set.
 #[inline(always)]
 fn run_lanes<V: Lane>(io: Io<'_>, arena: &mut [V]) -> Result<usize, jacobi_kernel::KernelError> {
     let lanes = V::LANES;

@@ -1,6 +1,7 @@
 //! [`SvdBackend`] for the preconditioned one-sided Jacobi kernel, one matrix per call.
 
 use faer::{MatMut, MatRef};
+use wsmap_simd::{Arch, Kernel, Lane};
 
 use crate::jacobi_kernel::{self, Buffers, KernelError, Plan};
 use crate::util::{check_outputs, empty_case};
@@ -62,19 +63,24 @@ fn req(plan: &Plan) -> StackReq {
     StackReq::new::<f64>(plan.arena_len()).and(StackReq::new::<[u32; 2]>(pairs))
 }
 
-/// The kernel compiled for AVX2 + FMA: the same operations (the kernel's fused multiply-adds
-/// become single instructions instead of a software routine; nothing else is contracted), so
-/// results are bitwise those of the baseline build and of the batch.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn run_avx2(
-    plan: &Plan,
-    pairs: &[[u32; 2]],
-    buf: &mut Buffers<'_, f64>,
-) -> Result<usize, KernelError> {
-    jacobi_kernel::with_dims!(plan.p, plan.q, |d| jacobi_kernel::run::<f64, _>(
-        d, plan, pairs, buf
-    ))
+/// The kernel on `f64`, entered through the CPU's dispatch: compiled with its features, the
+/// kernel's fused multiply-adds become single instructions instead of a software routine
+/// (nothing else is contracted), so results are bitwise those of any build and of the batch.
+struct RunOne<'a, 'b> {
+    plan: &'a Plan,
+    pairs: &'a [[u32; 2]],
+    buf: &'a mut Buffers<'b, f64>,
+}
+
+impl Kernel for RunOne<'_, '_> {
+    type Output = Result<usize, KernelError>;
+    #[inline(always)]
+    fn run<V: Lane>(self) -> Self::Output {
+        let (plan, pairs, buf) = (self.plan, self.pairs, self.buf);
+        jacobi_kernel::with_dims!(plan.p, plan.q, |d| jacobi_kernel::run::<f64, _>(
+            d, plan, pairs, buf
+        ))
+    }
 }
 
 fn run_dispatch(
@@ -82,14 +88,7 @@ fn run_dispatch(
     pairs: &[[u32; 2]],
     buf: &mut Buffers<'_, f64>,
 ) -> Result<usize, KernelError> {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-        return unsafe { run_avx2(plan, pairs, buf) };
-    }
-    jacobi_kernel::with_dims!(plan.p, plan.q, |d| jacobi_kernel::run::<f64, _>(
-        d, plan, pairs, buf
-    ))
+    Arch::detect().dispatch(RunOne { plan, pairs, buf })
 }
 
 pub(crate) fn map_err(e: KernelError, m: usize, n: usize) -> SvdError {

@@ -24,7 +24,7 @@
 //! unchanged. Uniform branches on "any lane needs this" skip work, which for one lane
 //! (`f64`) is simply the scalar algorithm.
 
-use crate::lanes::Lane;
+use wsmap_simd::{Lane, LaneF32};
 
 /// Sweep limit. The maximum over 8 lanes averages 5.00 sweeps for Gaussian 6 × 6 and 6 × 7
 /// inputs and 4.27 for UR5 task Jacobians (`svd_quick`; 5.64, 5.76 and 5.02 before the
@@ -32,8 +32,8 @@ use crate::lanes::Lane;
 /// non-convergence (an error).
 pub(crate) const MAX_SWEEPS: usize = 40;
 
-/// Widest lane type (AVX-512: 8 × f64).
-const MAX_LANES: usize = 8;
+/// Widest lane type (8 × f64).
+const MAX_LANES: usize = wsmap_simd::LANES;
 
 /// Pairs of a round processed together (a round has `⌊q/2⌋` pairs; larger rounds are split).
 const GROUP: usize = 8;
@@ -653,6 +653,20 @@ struct SweepCtx<V> {
 /// kind).
 const FINE: f64 = 1.0 / (1u64 << 28) as f64;
 
+/// Approximate Jacobi rotation for `τ`, `2γ` of moderate size (`|2γ|² ≥ 2^-100` where it
+/// matters), in single precision (correctly rounded IEEE operations, so the same in every lane
+/// type): `(e/h, sign(τ)·2γ/h)` with `d = √(τ² + 4γ²)`, `e = d + |τ|`, `h = √(2de)`, widened
+/// back to `f64` (relative error a few `f32` ulps).
+#[inline(always)]
+fn rot_f32<V: Lane>(tau: V, g2: V) -> (V, V) {
+    let (t, g) = (tau.to_f32(), g2.to_f32());
+    let d = (t * t + g * g).sqrt();
+    let e = d + t.abs();
+    let r = V::F32::splat(1.0) / ((d + d) * e).sqrt();
+    let sg = V::F32::splat(1.0).copysign(t);
+    (V::from_f32(e * r), V::from_f32(sg * g * r))
+}
+
 /// Below this `|u| = |2γ/τ|` the rotation comes from a short series (one division, no square root).
 const SMALL_ANGLE: f64 = 1.0 / 16.0;
 
@@ -768,7 +782,7 @@ impl<V: Lane> SweepCtx<V> {
             }
             if V::any(big) {
                 let sc = a.max(b).pow2_recip();
-                let (c0, s0) = V::rot_f32(tau * sc, g2 * sc);
+                let (c0, s0) = rot_f32(tau * sc, g2 * sc);
                 let dl = c0 * c0 + s0 * s0 - one;
                 let r = one - dl * V::splat(0.5) + dl * dl * V::splat(0.375);
                 c = V::select(big, c0 * r, c);

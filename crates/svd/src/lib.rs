@@ -29,7 +29,6 @@ pub use faer_backend::FaerSvd;
 mod workspace;
 pub use workspace::SvdWorkspace;
 
-mod lanes;
 mod util;
 
 mod jacobi;
@@ -37,7 +36,8 @@ mod jacobi_kernel;
 pub use jacobi::JacobiSvd;
 
 mod batch;
-pub use batch::{BatchIsa, BatchJacobi, BatchWorkspace};
+pub use batch::{BatchJacobi, BatchWorkspace};
+pub use wsmap_simd::{Arch, Isa};
 
 mod nalgebra_backend;
 pub use nalgebra_backend::NalgebraSvd;

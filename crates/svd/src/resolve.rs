@@ -3,8 +3,9 @@
 
 use std::fmt;
 
-use crate::batch::{BatchIsa, BatchJacobi};
+use crate::batch::BatchJacobi;
 use crate::{backend_by_name, backend_names, JacobiSvd, SvdBackend};
+use wsmap_simd::Isa;
 
 /// Names of backends this build lacks, with the wsmap-svd feature that adds them, so that
 /// asking for one says how to get it instead of "unknown".
@@ -78,7 +79,7 @@ pub enum UnknownBackend {
         /// The name asked for.
         name: String,
         /// The instruction set it names.
-        isa: BatchIsa,
+        isa: Isa,
     },
     /// No backend of that name in any build.
     #[error("unknown SVD backend `{name}` (available: {})", Available)]
@@ -114,7 +115,7 @@ impl fmt::Display for Available {
 
 /// The batch variants this CPU runs.
 fn isa_names() -> impl Iterator<Item = &'static str> {
-    BatchIsa::ALL
+    Isa::ALL
         .into_iter()
         .zip(BatchJacobi::ISA_NAMES)
         .filter(|(isa, _)| isa.is_available())
@@ -131,7 +132,7 @@ pub fn resolve(name: &str) -> Result<Backend, UnknownBackend> {
         return Ok(Backend::Batched(BatchJacobi::new()));
     }
     if let Some(i) = BatchJacobi::ISA_NAMES.iter().position(|&n| n == name) {
-        let isa = BatchIsa::ALL[i];
+        let isa = Isa::ALL[i];
         return BatchJacobi::with_isa(isa)
             .map(Backend::Batched)
             .ok_or_else(|| UnknownBackend::MissingIsa {

@@ -20,6 +20,7 @@ use wsmap_analysis::{
 };
 use wsmap_mechanism::parallel::{Form, ParallelMechanism};
 use wsmap_mechanism::{load_mechanism, load_mechanism_str, Data, Mechanism, Model};
+use wsmap_svd::Arch;
 use wsmap_svd::{backend_by_name, backend_names, FaerSvd, SvdBackend};
 
 // ---------------------------------------------------------------------------------------------
@@ -1173,16 +1174,29 @@ fn huge_joint_limits_give_a_finite_penalty() {
                     soa[l] = q[0];
                     soa[MEASURE_LANES + l] = q[1];
                 }
-                let mut out = vec![0.0f64; chunk.len()];
                 let limits = model.position_limits();
-                joint_limit_penalty_lanes(&soa, MEASURE_LANES, limits, 100.0, form, &mut out);
-                for (l, q) in chunk.iter().enumerate() {
-                    let one = joint_limit_penalty(q, limits, 100.0, form);
-                    assert!(
-                        out[l].to_bits() == one.to_bits(),
-                        "{form:?}, limits {lim:?}, lane {l} at {q:?}: {} vs {one}",
-                        out[l]
+                for arch in wsmap_svd::Isa::available()
+                    .into_iter()
+                    .filter_map(Arch::new)
+                {
+                    let mut out = vec![0.0f64; chunk.len()];
+                    joint_limit_penalty_lanes(
+                        arch,
+                        &soa,
+                        MEASURE_LANES,
+                        limits,
+                        100.0,
+                        form,
+                        &mut out,
                     );
+                    for (l, q) in chunk.iter().enumerate() {
+                        let one = joint_limit_penalty(q, limits, 100.0, form);
+                        assert!(
+                            out[l].to_bits() == one.to_bits(),
+                            "{arch:?} {form:?}, limits {lim:?}, lane {l} at {q:?}: {} vs {one}",
+                            out[l]
+                        );
+                    }
                 }
             }
         }

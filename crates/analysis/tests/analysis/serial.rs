@@ -245,19 +245,29 @@ fn lane_summaries_are_the_one_at_a_time_summaries() {
                     }
                     cols.push(c);
                 }
-                let mut out = SummaryLanes::default();
-                let undecided = an.serial_lanes(&sig, stride, &pen, &mut out);
-                assert_eq!(u32::from(undecided) >> n, 0, "only lanes below {n}");
-                for l in 0..n {
-                    let one = an.serial_summary(&cols[l], pen[l]);
-                    assert_eq!(undecided >> l & 1 == 1, one.is_none(), "{:?}", cols[l]);
-                    if let Some(one) = one {
-                        assert_eq!(out.lane(l), one, "{task}, lane {l} of {n}: {:?}", cols[l]);
-                    }
-                    // Zero and sub-tolerance σ are left to the exact path.
-                    let smin = cols[l][m - 1];
-                    if smin <= cols[l][0] * tol {
-                        assert!(one.is_none(), "{:?}", cols[l]);
+                for arch in wsmap_svd::Isa::available()
+                    .into_iter()
+                    .filter_map(wsmap_svd::Arch::new)
+                {
+                    let mut out = SummaryLanes::default();
+                    let undecided = an.serial_lanes(arch, &sig, stride, &pen, &mut out);
+                    assert_eq!(u32::from(undecided) >> n, 0, "only lanes below {n}");
+                    for l in 0..n {
+                        let one = an.serial_summary(&cols[l], pen[l]);
+                        assert_eq!(undecided >> l & 1 == 1, one.is_none(), "{:?}", cols[l]);
+                        if let Some(one) = one {
+                            assert_eq!(
+                                out.lane(l),
+                                one,
+                                "{arch:?} {task}, lane {l} of {n}: {:?}",
+                                cols[l]
+                            );
+                        }
+                        // Zero and sub-tolerance σ are left to the exact path.
+                        let smin = cols[l][m - 1];
+                        if smin <= cols[l][0] * tol {
+                            assert!(one.is_none(), "{:?}", cols[l]);
+                        }
                     }
                 }
             }

@@ -128,10 +128,7 @@ fn resolve_takes_every_name_and_explains_the_rest() {
     }
     assert!(backend_names().iter().all(|n| all.contains(n)));
     assert!(all.contains(&BatchJacobi::NAME) && all.contains(&"jacobi-batch-portable"));
-    for (isa, n) in wsmap_svd::BatchIsa::ALL
-        .into_iter()
-        .zip(BatchJacobi::ISA_NAMES)
-    {
+    for (isa, n) in wsmap_svd::Isa::ALL.into_iter().zip(BatchJacobi::ISA_NAMES) {
         if !isa.is_available() {
             assert!(!all.contains(&n));
             let e = resolve(n).unwrap_err();

@@ -6,14 +6,14 @@ use crate::common;
 
 use common::*;
 use faer::Mat;
-use wsmap_svd::{svd_owned, BatchIsa, BatchJacobi, JacobiSvd, SvdError, Vectors};
+use wsmap_svd::{svd_owned, BatchJacobi, Isa, JacobiSvd, SvdError, Vectors};
 
 fn isas() -> Vec<BatchJacobi> {
-    let v: Vec<BatchJacobi> = BatchIsa::ALL
+    let v: Vec<BatchJacobi> = Isa::ALL
         .into_iter()
         .filter_map(BatchJacobi::with_isa)
         .collect();
-    assert!(v.iter().any(|b| b.isa() == BatchIsa::Portable));
+    assert!(v.iter().any(|b| b.isa() == Isa::Portable));
     v
 }
 
@@ -225,15 +225,15 @@ fn names_and_detection() {
     assert_eq!(BatchJacobi::NAME, "jacobi-batch");
     let detected = BatchJacobi::new();
     assert!(detected.isa().is_available());
-    assert_eq!(detected.lanes(), detected.isa().lanes());
+    assert_eq!(detected.lanes(), wsmap_svd::BatchJacobi::MAX_LANES);
     let batch = |name| wsmap_svd::resolve(name).ok().and_then(|b| b.batch());
     assert_eq!(batch("jacobi-batch"), Some(detected));
     assert_eq!(
         batch("jacobi-batch-portable").map(|b| b.isa()),
-        Some(BatchIsa::Portable)
+        Some(Isa::Portable)
     );
     assert_eq!(batch("jacobi"), None);
-    for (isa, name) in BatchIsa::ALL.into_iter().zip(BatchJacobi::ISA_NAMES) {
+    for (isa, name) in Isa::ALL.into_iter().zip(BatchJacobi::ISA_NAMES) {
         assert_eq!(
             batch(name).map(|b| b.isa()),
             isa.is_available().then_some(isa)

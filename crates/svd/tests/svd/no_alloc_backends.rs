@@ -8,7 +8,7 @@ use crate::common;
 use common::Rng;
 use faer::Mat;
 use wsmap_svd::{
-    BatchIsa, BatchJacobi, GramSvd, JacobiSvd, NalgebraSvd, SvdBackend, SvdWorkspace, Vectors,
+    BatchJacobi, GramSvd, Isa, JacobiSvd, NalgebraSvd, SvdBackend, SvdWorkspace, Vectors,
 };
 
 struct Case {
@@ -147,7 +147,7 @@ fn lapack_does_not_allocate_after_warm_up() {
 #[test]
 fn batch_does_not_allocate() {
     let mut rng = Rng::new(42);
-    for isa in BatchIsa::ALL {
+    for isa in Isa::ALL {
         let Some(bj) = BatchJacobi::with_isa(isa) else {
             continue;
         };
