@@ -6,8 +6,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use wsmap_analysis::{Analyzer, Settings, TaskSelection};
 use wsmap_benches::robot;
 use wsmap_engine::{ChunkBuf, Evaluator, Worker};
-use wsmap_mechanism::parallel::Form;
-use wsmap_mechanism::{Mechanism, Model};
+use wsmap_mechanism::{Form, Mechanism, Model};
 use wsmap_sampler::{Axis, Sampler, Sobol};
 use wsmap_svd::FaerSvd;
 

@@ -10,9 +10,8 @@
 use glam::{DAffine3, DMat3, DVec3};
 use std::ops::{Add, Mul, Sub};
 
-use crate::serial::LoweredChain;
+use crate::chain::LoweredChain;
 use crate::sincos;
-use crate::ConfigError;
 
 /// Configurations per kinematics batch.
 pub const BATCH_LANES: usize = 8;
@@ -39,21 +38,6 @@ impl BatchData {
             joint_positions: vec![0.0; n_pos * L],
         }
     }
-}
-
-/// Models that can evaluate configurations in lockstep batches.
-pub trait BatchKinematics: Send + Sync {
-    /// The validity check `Mechanism::compute` performs (same errors), without computing.
-    fn check(&self, q: &[f64]) -> Result<(), ConfigError>;
-    /// Whether every configuration of `qs` (rows of `dim` values, back to back) passes
-    /// [`BatchKinematics::check`]: one pass over a whole chunk instead of a call per row.
-    fn check_all(&self, qs: &[f64], dim: usize) -> bool {
-        dim > 0 && qs.chunks(dim).all(|q| self.check(q).is_ok())
-    }
-    fn new_batch_data(&self) -> BatchData;
-    /// Evaluate `qs.len() ≤ BATCH_LANES` configurations that passed `check`; lane l ← qs[l].
-    /// Lanes ≥ qs.len() hold unspecified (finite) values. Must not allocate.
-    fn compute_batch(&self, qs: &[&[f64]], out: &mut BatchData);
 }
 
 /// Instruction set of a batch kernel. Every variant gives the same bits; forcing one is for

@@ -11,21 +11,38 @@
 //!
 //! Models configured by a task pose (parallel mechanisms) may also fill `jinv`, the classic
 //! inverse Jacobian from task twist to active rates, which the analysis uses as a fast path.
+//!
+//! # Layout
+//!
+//! * this file — the contract every model meets ([`Mechanism`], [`BatchKinematics`]) and the
+//!   vocabulary it is written in ([`Data`], [`Coordinate`], [`ConfigError`], …);
+//! * [`spec`] — the file formats: one file per model table, parsed, validated and built into a
+//!   model; [`load_mechanism`] reads a file;
+//! * `model/` — the models, one file per family ([`SerialMechanism`], [`ClosedMechanism`],
+//!   [`ParallelMechanism`], [`DirectMechanism`]) and [`Model`], any of them;
+//! * [`chain`] — serial-chain kinematics, shared by serial arms, closed chains and batches;
+//! * [`batch`] — the lockstep (SIMD) kernels behind [`BatchKinematics`]; [`sincos`] — the
+//!   vectorised sin/cos they and [`chain`] use;
+//! * [`spatial`] — rigid-body helpers; [`error`] — errors that name the file and field.
+//!
+//! Dependencies run one way: `spec → model → batch → chain → sincos`, all on this file's
+//! vocabulary, which itself needs only [`BatchData`] from `batch`.
 
 pub mod batch;
-pub mod closed;
-pub mod direct;
+pub mod chain;
 pub mod error;
-pub mod file;
-pub mod parallel;
-pub mod serial;
+mod model;
 pub mod sincos;
 pub mod spatial;
-pub mod urdf;
+pub mod spec;
 
-pub use batch::{BatchData, BatchKinematics, BATCH_LANES};
+pub use batch::{BatchData, BATCH_LANES};
 pub use error::MechanismError;
-pub use file::{load_mechanism, load_mechanism_str, Loaded, Model};
+pub use model::{
+    Attachment, ChainView, ClosedMechanism, DirectMechanism, Form, JacobianFrame, Model,
+    ParallelMechanism, SerialMechanism,
+};
+pub use spec::{load_mechanism, load_mechanism_str, Loaded};
 
 use faer::Mat;
 use glam::DAffine3;
@@ -170,6 +187,21 @@ pub trait Mechanism: Send + Sync {
     fn batch_kinematics(&self) -> Option<&dyn BatchKinematics> {
         None
     }
+}
+
+/// Models that can evaluate configurations in lockstep batches.
+pub trait BatchKinematics: Send + Sync {
+    /// The validity check `Mechanism::compute` performs (same errors), without computing.
+    fn check(&self, q: &[f64]) -> Result<(), ConfigError>;
+    /// Whether every configuration of `qs` (rows of `dim` values, back to back) passes
+    /// [`BatchKinematics::check`]: one pass over a whole chunk instead of a call per row.
+    fn check_all(&self, qs: &[f64], dim: usize) -> bool {
+        dim > 0 && qs.chunks(dim).all(|q| self.check(q).is_ok())
+    }
+    fn new_batch_data(&self) -> BatchData;
+    /// Evaluate `qs.len() ≤ BATCH_LANES` configurations that passed `check`; lane l ← `qs[l]`.
+    /// Lanes ≥ qs.len() hold unspecified (finite) values. Must not allocate.
+    fn compute_batch(&self, qs: &[&[f64]], out: &mut BatchData);
 }
 
 /// A configuration the model cannot evaluate (e.g. a pose whose legs have zero length).

@@ -4,8 +4,7 @@ use crate::common::*;
 
 use faer::Mat;
 use wsmap_analysis::{Analyzer, Case, Settings, Singularity, TaskSelection};
-use wsmap_mechanism::parallel::{Form, ParallelMechanism};
-use wsmap_mechanism::{Mechanism, Model};
+use wsmap_mechanism::{Form, Mechanism, Model, ParallelMechanism};
 use wsmap_svd::FaerSvd;
 
 fn hexapod() -> ParallelMechanism {
@@ -133,7 +132,7 @@ fn fichter_singularity_at_ninety_degrees() {
     }
 }
 
-fn closed(file: &str) -> wsmap_mechanism::closed::ClosedMechanism {
+fn closed(file: &str) -> wsmap_mechanism::ClosedMechanism {
     match load(file).model {
         Model::Closed(c) => c,
         _ => panic!("{file} is not a closed mechanism"),

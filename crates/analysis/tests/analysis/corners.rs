@@ -18,8 +18,9 @@ use wsmap_analysis::{
     joint_limit_penalty, joint_limit_penalty_lanes, Analyzer, Case, Evaluation, PenaltyForm,
     Settings, Singularity, TaskSelection, MEASURE_LANES,
 };
-use wsmap_mechanism::parallel::{Form, ParallelMechanism};
-use wsmap_mechanism::{load_mechanism, load_mechanism_str, Data, Mechanism, Model};
+use wsmap_mechanism::{
+    load_mechanism, load_mechanism_str, Data, Form, Mechanism, Model, ParallelMechanism,
+};
 use wsmap_svd::{backend_by_name, backend_names, FaerSvd, SvdBackend};
 
 // ---------------------------------------------------------------------------------------------
@@ -104,7 +105,7 @@ fn sv2(a: f64, b: f64, c: f64, d: f64) -> (f64, f64) {
     sv2_from(a * a + b * b + c * c + d * d, (a * d - b * c).abs())
 }
 
-fn closed(file: &str) -> wsmap_mechanism::closed::ClosedMechanism {
+fn closed(file: &str) -> wsmap_mechanism::ClosedMechanism {
     match load(file).model {
         Model::Closed(c) => c,
         _ => panic!("{file} is not a closed mechanism"),

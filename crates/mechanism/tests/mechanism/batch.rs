@@ -10,13 +10,13 @@ use crate::alloc_count::allocations;
 
 use glam::{DAffine3, DVec3};
 use wsmap_mechanism::batch::Isa;
+use wsmap_mechanism::chain::{Chain, ChainJoint, JointKind};
 use wsmap_mechanism::error::Ctx;
-use wsmap_mechanism::serial::{
-    Chain, ChainJoint, Convention, DhJointSpec, JacobianFrame, JointKind, PoseSpec,
-    SerialMechanism, SerialSpec,
-};
 use wsmap_mechanism::spatial::pose;
-use wsmap_mechanism::{load_mechanism, BatchData, Mechanism, Model, BATCH_LANES};
+use wsmap_mechanism::spec::{Convention, DhJointSpec, PoseSpec, SerialSpec};
+use wsmap_mechanism::{
+    load_mechanism, BatchData, JacobianFrame, Mechanism, Model, SerialMechanism, BATCH_LANES,
+};
 
 /// xorshift64, uniform in [-1, 1).
 struct Rng(u64);

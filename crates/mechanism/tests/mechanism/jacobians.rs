@@ -4,9 +4,8 @@
 use std::path::PathBuf;
 
 use glam::{DAffine3, DVec3};
-use wsmap_mechanism::closed::Attachment;
 use wsmap_mechanism::spatial::rotation_log;
-use wsmap_mechanism::{load_mechanism, Mechanism, Model, Structure};
+use wsmap_mechanism::{load_mechanism, Attachment, Mechanism, Model, Structure};
 
 struct Rng(u64);
 impl Rng {

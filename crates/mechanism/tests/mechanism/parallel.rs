@@ -10,8 +10,10 @@ use crate::alloc_count::allocations;
 
 use glam::{DMat3, DVec3};
 use wsmap_mechanism::error::{Ctx, MechanismError};
-use wsmap_mechanism::parallel::{Form, ParallelMechanism, ParallelSpec};
-use wsmap_mechanism::{ConfigError, CoordKind, Mechanism, Structure, Unit};
+use wsmap_mechanism::spec::ParallelSpec;
+use wsmap_mechanism::{
+    ConfigError, CoordKind, Form, Mechanism, ParallelMechanism, Structure, Unit,
+};
 
 // ---------------------------------------------------------------------------------------------
 // Small deterministic RNG (SplitMix64).

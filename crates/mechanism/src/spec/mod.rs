@@ -1,19 +1,29 @@
 //! Mechanism files (TOML, SI units, radians): exactly one model table among `[serial]`,
 //! `[urdf]`, `[closed]`, `[parallel]`, `[direct]`, plus a name and a citation.
+//!
+//! One file per table: its serde structs mirror the file format (unknown keys rejected) and its
+//! `build` validates the values, naming the offending field, and builds the model.
 
-use std::ops::Deref;
+mod closed;
+mod direct;
+mod parallel;
+mod serial;
+mod urdf;
+
 use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::closed::{ClosedMechanism, ClosedSpec};
-use crate::direct::{DirectMechanism, DirectSpec};
-use crate::error::{Ctx, MechanismError};
-use crate::parallel::{ParallelMechanism, ParallelSpec};
-use crate::serial::{SerialMechanism, SerialSpec};
-use crate::urdf::UrdfSpec;
-use crate::Mechanism;
+pub use closed::{ChainSpec, ClosedSpec, TaskPoint};
+pub use direct::DirectSpec;
+pub use parallel::{semi_regular_points, FormName, ParallelSpec, SemiRegular};
+pub use serial::{Convention, DhJointSpec, PoseSpec, SerialSpec};
+pub use urdf::UrdfSpec;
 
+use crate::error::{Ctx, MechanismError};
+use crate::model::Model;
+
+/// A whole mechanism file as parsed, before its model table is validated.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MechanismFile {
@@ -28,27 +38,6 @@ pub struct MechanismFile {
     pub closed: Option<ClosedSpec>,
     pub parallel: Option<ParallelSpec>,
     pub direct: Option<DirectSpec>,
-}
-
-/// Any model wsmap builds from a file.
-#[derive(Debug, Clone)]
-pub enum Model {
-    Serial(SerialMechanism),
-    Closed(ClosedMechanism),
-    Parallel(ParallelMechanism),
-    Direct(DirectMechanism),
-}
-
-impl Deref for Model {
-    type Target = dyn Mechanism;
-    fn deref(&self) -> &Self::Target {
-        match self {
-            Model::Serial(m) => m,
-            Model::Closed(m) => m,
-            Model::Parallel(m) => m,
-            Model::Direct(m) => m,
-        }
-    }
 }
 
 /// A loaded mechanism file.

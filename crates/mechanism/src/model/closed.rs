@@ -10,11 +10,8 @@ use faer::MatMut;
 use glam::{DAffine3, DVec3};
 use serde::Deserialize;
 
-use crate::error::{Ctx, MechanismError};
-use crate::serial::{
-    chain_columns, chain_coordinates, dh_chain, Chain, Convention, DhJointSpec, LoweredChain,
-    PoseSpec,
-};
+use crate::chain::{Chain, LoweredChain};
+use crate::model::serial::{chain_columns, chain_coordinates};
 use crate::{
     check_config, ConfigColumn, ConfigError, CoordKind, Coordinate, Data, Mechanism, PositionLimit,
     Structure,
@@ -50,46 +47,6 @@ impl Attachment {
     }
 }
 
-/// Reference point of the body twist (the task point).
-#[derive(Clone, Debug, Deserialize)]
-#[serde(untagged)]
-pub enum TaskPoint {
-    /// `"centroid"`: the centroid of the attachment points.
-    Named(String),
-    /// A fixed world point.
-    Point([f64; 3]),
-}
-
-/// One `[[closed.chains]]` entry.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ChainSpec {
-    pub name: Option<String>,
-    #[serde(default)]
-    pub convention: Convention,
-    pub base: Option<PoseSpec>,
-    /// From the last joint frame to the attachment point (e.g. the fingertip).
-    pub tool: Option<PoseSpec>,
-    pub joints: Vec<DhJointSpec>,
-    pub attachment: Attachment,
-    /// Contact normal (world frame) for point contacts; default: from the contact point toward
-    /// the task point.
-    pub normal: Option<[f64; 3]>,
-}
-
-/// `[closed]` table.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ClosedSpec {
-    #[serde(default = "centroid")]
-    pub task_point: TaskPoint,
-    pub chains: Vec<ChainSpec>,
-}
-
-fn centroid() -> TaskPoint {
-    TaskPoint::Named("centroid".into())
-}
-
 #[derive(Clone, Debug)]
 struct Attached {
     chain: Chain,
@@ -117,79 +74,33 @@ pub struct ClosedMechanism {
     max_dof: usize,
 }
 
-impl ClosedSpec {
-    pub fn build(&self, name: &str, ctx: &Ctx) -> Result<ClosedMechanism, MechanismError> {
-        if self.chains.is_empty() {
-            return Err(ctx.field("closed.chains", "[]", "needs at least one chain"));
-        }
-        let task_point = match &self.task_point {
-            TaskPoint::Named(s) if s == "centroid" => None,
-            TaskPoint::Named(s) => {
-                return Err(ctx.field(
-                    "closed.task_point",
-                    s,
-                    "must be \"centroid\" or a point [x, y, z]",
-                ))
-            }
-            TaskPoint::Point(p) => {
-                for v in p {
-                    ctx.finite("closed.task_point", *v)?;
-                }
-                Some(DVec3::from_array(*p))
-            }
-        };
-        let mut chains = Vec::new();
+impl ClosedMechanism {
+    /// The mechanism of `chains`, each with its attachment and, for point contacts, its unit
+    /// normal if the file gives one (joint names already carry their chain's). The body twist
+    /// is taken at `task_point`, `None` meaning the centroid of the chain tips.
+    pub(crate) fn new(
+        name: &str,
+        task_point: Option<DVec3>,
+        chains: Vec<(Chain, Attachment, Option<DVec3>)>,
+    ) -> Self {
+        let mut attached = Vec::new();
         let (mut col, mut row) = (0, 0);
         let mut coords = Vec::new();
         let mut columns = Vec::new();
-        for (i, c) in self.chains.iter().enumerate() {
-            let field = format!("closed.chains[{i}]");
-            let mut chain = dh_chain(
-                c.convention,
-                c.base.as_ref(),
-                c.tool.as_ref(),
-                &c.joints,
-                &field,
-                ctx,
-            )?;
-            let cname = c.name.clone().unwrap_or_else(|| format!("chain{}", i + 1));
-            for j in &mut chain.joints {
-                j.name = format!("{cname}.{}", j.name);
-            }
-            let normal = match c.normal {
-                Some(n) => {
-                    let v = DVec3::from_array(n);
-                    if !v.is_finite() || v.length() < 1e-12 {
-                        return Err(ctx.field(
-                            format!("{field}.normal"),
-                            n,
-                            "must be a finite non-zero vector",
-                        ));
-                    }
-                    Some(v.normalize())
-                }
-                None => None,
-            };
+        for (chain, attachment, normal) in chains {
             coords.extend(chain_coordinates(&chain));
             columns.extend(chain_columns(&chain));
             let dof = chain.dof();
-            chains.push(Attached {
+            attached.push(Attached {
                 lowered: LoweredChain::new(&chain),
                 chain,
-                attachment: c.attachment,
+                attachment,
                 normal,
                 col,
                 row,
             });
             col += dof;
-            row += c.attachment.rows();
-        }
-        if coords.iter().all(|c| !c.active) {
-            return Err(ctx.field(
-                "closed.chains",
-                "all joints passive",
-                "at least one joint must be active",
-            ));
+            row += attachment.rows();
         }
         for name in ["vx", "vy", "vz", "wx", "wy", "wz"] {
             coords.push(Coordinate {
@@ -210,10 +121,10 @@ impl ClosedSpec {
                 upper: columns[i].upper.unwrap(),
             })
             .collect();
-        let max_dof = chains.iter().map(|c| c.chain.dof()).max().unwrap_or(0);
-        Ok(ClosedMechanism {
+        let max_dof = attached.iter().map(|c| c.chain.dof()).max().unwrap_or(0);
+        Self {
             name: name.to_string(),
-            chains,
+            chains: attached,
             task_point,
             n_joints: col,
             rows: row,
@@ -222,7 +133,7 @@ impl ClosedSpec {
             limits,
             limited,
             max_dof,
-        })
+        }
     }
 }
 

@@ -1,5 +1,6 @@
-//! Serial chains from URDF (via `urdf-rs`): the joints from `base_link` to `tip_link`, fixed
-//! joints folded into the next joint's `pre` transform (or the tool).
+//! The `[urdf]` table: a serial arm read from a URDF file (via `urdf-rs`), the joints from
+//! `base_link` to `tip_link` with fixed joints folded into the next joint's `pre` transform (or
+//! the tool).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -7,10 +8,10 @@ use std::path::{Path, PathBuf};
 use glam::{DAffine3, DVec3};
 use serde::Deserialize;
 
+use super::serial::{Limits, PoseSpec};
+use crate::chain::{Chain, ChainJoint, JointKind};
 use crate::error::{Ctx, MechanismError};
-use crate::serial::{
-    Chain, ChainJoint, JacobianFrame, JointKind, Limits, PoseSpec, SerialMechanism,
-};
+use crate::model::serial::{JacobianFrame, SerialMechanism};
 use crate::spatial::pose;
 
 /// `[urdf]` table: a serial arm read from a URDF file.
