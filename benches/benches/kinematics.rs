@@ -10,8 +10,8 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use glam::DAffine3;
 use wsmap_benches::{configuration_pool, robot};
-use wsmap_mechanism::batch::Isa;
 use wsmap_mechanism::{Mechanism, Model, BATCH_LANES};
+use wsmap_svd::{Arch, Isa};
 
 const POOL: usize = 1024;
 
@@ -49,19 +49,16 @@ fn kinematics(c: &mut Criterion) {
         g.bench_function(format!("{name}/compute_batch8"), |b| {
             b.iter(|| {
                 for qs in &batches {
-                    bk.compute_batch(black_box(qs), &mut batch);
+                    bk.compute_batch(Arch::detect(), black_box(qs), &mut batch);
                     black_box(&batch.jt);
                 }
             })
         });
-        for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
-            if !isa.is_available() {
-                continue;
-            }
-            g.bench_function(format!("{name}/compute_batch8_{isa:?}"), |b| {
+        for arch in Isa::available().into_iter().filter_map(Arch::new) {
+            g.bench_function(format!("{name}/compute_batch8_{}", arch.isa()), |b| {
                 b.iter(|| {
                     for qs in &batches {
-                        arm.compute_batch_with(isa, black_box(qs), &mut batch);
+                        arm.compute_batch_with(arch, black_box(qs), &mut batch);
                         black_box(&batch.jt);
                     }
                 })

@@ -8,8 +8,8 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use wsmap_benches::{configuration_pool, robot};
-use wsmap_mechanism::batch::Isa;
 use wsmap_mechanism::{Mechanism, Model, BATCH_LANES};
+use wsmap_svd::{Arch, Isa};
 
 const POOL: usize = 1024;
 
@@ -49,21 +49,14 @@ fn main() {
                 }),
             });
         }
-        for isa in [
-            None,
-            Some(Isa::Avx512),
-            Some(Isa::Avx2),
-            Some(Isa::Portable),
-        ] {
-            if isa.is_some_and(|i| !i.is_available()) {
-                continue;
-            }
+        let forced = Isa::available().into_iter().filter_map(Arch::new).map(Some);
+        for isa in std::iter::once(None).chain(forced) {
             let (arm, qs) = (arm.clone(), qs.clone());
             let mut out = arm.batch_kinematics().unwrap().new_batch_data();
             cells.push(Cell {
                 label: match isa {
                     None => format!("{name} compute_batch8"),
-                    Some(i) => format!("{name} compute_batch8 {i:?}"),
+                    Some(i) => format!("{name} compute_batch8 {}", i.isa()),
                 },
                 best: f64::INFINITY,
                 run: Box::new(move || {
@@ -74,7 +67,7 @@ fn main() {
                             *r = q;
                         }
                         match isa {
-                            None => bk.compute_batch(black_box(&refs), &mut out),
+                            None => bk.compute_batch(Arch::detect(), black_box(&refs), &mut out),
                             Some(i) => arm.compute_batch_with(i, black_box(&refs), &mut out),
                         }
                         black_box(&out.jt);

@@ -290,7 +290,7 @@ impl<'a> Worker<'a> {
                 for (q, &s) in qs.iter_mut().zip(&slot[..filled]) {
                     *q = &buf.q[s * dq..(s + 1) * dq];
                 }
-                k.compute_batch(&qs[..filled], &mut ls.bd);
+                k.compute_batch(ev.arch, &qs[..filled], &mut ls.bd);
             }
             let undecided = ev.analyzer.evaluate_lanes(
                 &ls.bd.jt,

@@ -1,5 +1,6 @@
 //! Lockstep kinematics: up to [`BATCH_LANES`] configurations evaluated together, structure of
-//! arrays, so every arithmetic operation covers all lanes in one AVX-512 register (two on AVX2).
+//! arrays, so every arithmetic operation covers all lanes (one AVX-512 register, two AVX2, four
+//! NEON; `wsmap_simd`).
 //!
 //! Each lane performs exactly the IEEE operations of the scalar path (`LoweredChain::
 //! forward_jacobian` + `rotate_rows`, in glam's order of operations; Rust never contracts
@@ -8,7 +9,8 @@
 //! branches are per joint, never per lane.
 
 use glam::{DAffine3, DMat3, DVec3};
-use std::ops::{Add, Mul, Sub};
+use std::ops::{Add, Sub};
+use wsmap_simd::{Arch, Kernel, Lane};
 
 use crate::chain::LoweredChain;
 use crate::sincos;
@@ -40,59 +42,10 @@ impl BatchData {
     }
 }
 
-/// Instruction set of a batch kernel. Every variant gives the same bits; forcing one is for
-/// tests and benchmarks.
-#[doc(hidden)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Isa {
-    Portable,
-    Avx2,
-    Avx512,
-}
-
-impl Isa {
-    /// The widest variant this CPU runs.
-    #[inline]
-    pub fn detect() -> Self {
-        if Isa::Avx512.is_available() {
-            Isa::Avx512
-        } else if Isa::Avx2.is_available() {
-            Isa::Avx2
-        } else {
-            Isa::Portable
-        }
-    }
-
-    /// Whether this CPU runs the variant.
-    #[inline]
-    pub fn is_available(self) -> bool {
-        match self {
-            Isa::Portable => true,
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => {
-                std::arch::is_x86_feature_detected!("avx2")
-                    && std::arch::is_x86_feature_detected!("fma")
-            }
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => false,
-        }
-    }
-}
-
-/// One `f64` per lane, as one register (AVX-512), two (AVX2) or a plain array (portable).
-/// Plain arrays alone are not enough for the vector builds: LLVM's SLP vectoriser then packs
-/// the x, y, z components of one lane instead of the lanes (shuffles and spills everywhere),
-/// so the vector kinds use explicit intrinsics. The ops are IEEE add/sub/mul in every kind.
-trait Lanes:
-    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Mul<f64, Output = Self>
-{
-    fn splat(x: f64) -> Self;
-    /// The first `BATCH_LANES` values of `s`.
-    fn load(s: &[f64]) -> Self;
-    /// Into the first `BATCH_LANES` values of `s`.
-    fn store(self, s: &mut [f64]);
+/// Lane vectors ([`Lane`], 8 lanes on every instruction set), with the two conversions the
+/// kernels need. Intrinsic-backed lane types matter here: with plain arrays LLVM's SLP
+/// vectoriser packs the x, y, z components of one lane instead of the lanes.
+trait Lanes: Lane {
     #[inline(always)]
     fn from_array(a: [f64; L]) -> Self {
         Self::load(&a)
@@ -105,143 +58,7 @@ trait Lanes:
     }
 }
 
-/// Implements the operators of a lane kind from `$op(a, b)` expressions.
-macro_rules! lane_ops {
-    ($t:ty, |$a:ident, $b:ident| add: $add:expr, sub: $sub:expr, mul: $mul:expr) => {
-        impl Add for $t {
-            type Output = Self;
-            #[inline(always)]
-            fn add(self, $b: Self) -> Self {
-                let $a = self;
-                $add
-            }
-        }
-        impl Sub for $t {
-            type Output = Self;
-            #[inline(always)]
-            fn sub(self, $b: Self) -> Self {
-                let $a = self;
-                $sub
-            }
-        }
-        impl Mul for $t {
-            type Output = Self;
-            #[inline(always)]
-            fn mul(self, $b: Self) -> Self {
-                let $a = self;
-                $mul
-            }
-        }
-        /// Lanes times a constant shared by all lanes (a fixed transform's entry).
-        impl Mul<f64> for $t {
-            type Output = Self;
-            #[inline(always)]
-            fn mul(self, b: f64) -> Self {
-                self * <$t as Lanes>::splat(b)
-            }
-        }
-    };
-}
-
-/// Portable lanes (also what non-x86 targets run).
-#[derive(Clone, Copy)]
-struct Scalar([f64; L]);
-
-impl Lanes for Scalar {
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        Scalar([x; L])
-    }
-    #[inline(always)]
-    fn load(s: &[f64]) -> Self {
-        let mut a = [0.0; L];
-        a.copy_from_slice(&s[..L]);
-        Scalar(a)
-    }
-    #[inline(always)]
-    fn store(self, s: &mut [f64]) {
-        s[..L].copy_from_slice(&self.0);
-    }
-}
-
-lane_ops!(Scalar, |a, b|
-    add: Scalar(std::array::from_fn(|i| a.0[i] + b.0[i])),
-    sub: Scalar(std::array::from_fn(|i| a.0[i] - b.0[i])),
-    mul: Scalar(std::array::from_fn(|i| a.0[i] * b.0[i]))
-);
-
-#[cfg(target_arch = "x86_64")]
-mod x86 {
-    //! SAFETY (whole module): values of these types exist only inside `serial_avx2` /
-    //! `serial_avx512`, entered after the CPU was checked for the feature, and the methods are
-    //! `inline(always)` into them, so every intrinsic runs on a CPU that has it.
-    use super::{Lanes, L};
-    use std::arch::x86_64::*;
-    use std::ops::{Add, Mul, Sub};
-
-    /// Eight lanes in one AVX-512 register.
-    #[derive(Clone, Copy)]
-    pub(super) struct Avx512(__m512d);
-
-    impl Lanes for Avx512 {
-        #[inline(always)]
-        fn splat(x: f64) -> Self {
-            Avx512(unsafe { _mm512_set1_pd(x) })
-        }
-        #[inline(always)]
-        fn load(s: &[f64]) -> Self {
-            let s = &s[..L];
-            Avx512(unsafe { _mm512_loadu_pd(s.as_ptr()) })
-        }
-        #[inline(always)]
-        fn store(self, s: &mut [f64]) {
-            let s = &mut s[..L];
-            unsafe { _mm512_storeu_pd(s.as_mut_ptr(), self.0) }
-        }
-    }
-
-    lane_ops!(Avx512, |a, b|
-        add: Avx512(unsafe { _mm512_add_pd(a.0, b.0) }),
-        sub: Avx512(unsafe { _mm512_sub_pd(a.0, b.0) }),
-        mul: Avx512(unsafe { _mm512_mul_pd(a.0, b.0) })
-    );
-
-    /// Eight lanes in two AVX registers.
-    #[derive(Clone, Copy)]
-    pub(super) struct Avx2([__m256d; 2]);
-
-    impl Lanes for Avx2 {
-        #[inline(always)]
-        fn splat(x: f64) -> Self {
-            let v = unsafe { _mm256_set1_pd(x) };
-            Avx2([v, v])
-        }
-        #[inline(always)]
-        fn load(s: &[f64]) -> Self {
-            let s = &s[..L];
-            unsafe {
-                Avx2([
-                    _mm256_loadu_pd(s.as_ptr()),
-                    _mm256_loadu_pd(s.as_ptr().add(4)),
-                ])
-            }
-        }
-        #[inline(always)]
-        fn store(self, s: &mut [f64]) {
-            let s = &mut s[..L];
-            unsafe {
-                _mm256_storeu_pd(s.as_mut_ptr(), self.0[0]);
-                _mm256_storeu_pd(s.as_mut_ptr().add(4), self.0[1]);
-            }
-        }
-    }
-
-    lane_ops!(Avx2, |a, b|
-        add: unsafe { Avx2([_mm256_add_pd(a.0[0], b.0[0]), _mm256_add_pd(a.0[1], b.0[1])]) },
-        sub: unsafe { Avx2([_mm256_sub_pd(a.0[0], b.0[0]), _mm256_sub_pd(a.0[1], b.0[1])]) },
-        mul: unsafe { Avx2([_mm256_mul_pd(a.0[0], b.0[0]), _mm256_mul_pd(a.0[1], b.0[1])]) }
-    );
-}
+impl<V: Lane> Lanes for V {}
 
 /// A `DVec3` per lane.
 #[derive(Clone, Copy)]
@@ -280,11 +97,7 @@ impl<S: Lanes> V3<S> {
     }
     #[inline(always)]
     fn scale_c(self, b: f64) -> Self {
-        V3 {
-            x: self.x * b,
-            y: self.y * b,
-            z: self.z * b,
-        }
+        self.scale(S::splat(b))
     }
     /// `(a·v.x + b·v.y) + c·v.z`: glam's `DMat3 * DVec3` with the matrix columns `self`, `b`,
     /// `c` and a constant vector `v`.
@@ -480,43 +293,30 @@ fn chain_lanes<S: Lanes>(
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn serial_avx512(
-    chain: &LoweredChain,
+/// [`serial_lanes`] entered through [`Arch::dispatch`].
+struct SerialBatch<'a> {
+    chain: &'a LoweredChain,
     tool_frame: bool,
-    limited: &[usize],
-    qs: &[&[f64]],
-    out: &mut BatchData,
-) {
-    serial_lanes::<x86::Avx512>(chain, tool_frame, limited, qs, out)
+    limited: &'a [usize],
+    qs: &'a [&'a [f64]],
+    out: &'a mut BatchData,
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn serial_avx2(
-    chain: &LoweredChain,
-    tool_frame: bool,
-    limited: &[usize],
-    qs: &[&[f64]],
-    out: &mut BatchData,
-) {
-    serial_lanes::<x86::Avx2>(chain, tool_frame, limited, qs, out)
+impl Kernel for SerialBatch<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Lane>(self) {
+        if V::LANES == L {
+            serial_lanes::<V>(self.chain, self.tool_frame, self.limited, self.qs, self.out)
+        } else {
+            unreachable!("every batched lane type has {L} lanes")
+        }
+    }
 }
 
-fn serial_portable(
-    chain: &LoweredChain,
-    tool_frame: bool,
-    limited: &[usize],
-    qs: &[&[f64]],
-    out: &mut BatchData,
-) {
-    serial_lanes::<Scalar>(chain, tool_frame, limited, qs, out)
-}
-
-/// A serial chain's batch with the kernel `isa` (which must be available).
+/// A serial chain's batch on `arch`.
 pub(crate) fn serial_batch(
-    isa: Isa,
+    arch: Arch,
     chain: &LoweredChain,
     tool_frame: bool,
     limited: &[usize],
@@ -534,21 +334,11 @@ pub(crate) fn serial_batch(
     if qs.is_empty() {
         return;
     }
-    match isa {
-        Isa::Portable => serial_portable(chain, tool_frame, limited, qs, out),
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => {
-            assert!(isa.is_available(), "the CPU lacks AVX2 and FMA");
-            // SAFETY: the CPU has AVX2 and FMA (checked just above).
-            unsafe { serial_avx2(chain, tool_frame, limited, qs, out) }
-        }
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => {
-            assert!(isa.is_available(), "the CPU lacks AVX-512F");
-            // SAFETY: the CPU has AVX-512F (checked just above).
-            unsafe { serial_avx512(chain, tool_frame, limited, qs, out) }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        _ => panic!("{isa:?} is not available on this architecture"),
-    }
+    arch.dispatch(SerialBatch {
+        chain,
+        tool_frame,
+        limited,
+        qs,
+        out,
+    });
 }

@@ -199,9 +199,10 @@ pub trait BatchKinematics: Send + Sync {
         dim > 0 && qs.chunks(dim).all(|q| self.check(q).is_ok())
     }
     fn new_batch_data(&self) -> BatchData;
-    /// Evaluate `qs.len() ≤ BATCH_LANES` configurations that passed `check`; lane l ← `qs[l]`.
-    /// Lanes ≥ qs.len() hold unspecified (finite) values. Must not allocate.
-    fn compute_batch(&self, qs: &[&[f64]], out: &mut BatchData);
+    /// Evaluate `qs.len() ≤ BATCH_LANES` configurations that passed `check`, on `arch` (every
+    /// instruction set gives the same bits); lane l ← `qs[l]`. Lanes ≥ qs.len() hold
+    /// unspecified (finite) values. Must not allocate.
+    fn compute_batch(&self, arch: wsmap_simd::Arch, qs: &[&[f64]], out: &mut BatchData);
 }
 
 /// A configuration the model cannot evaluate (e.g. a pose whose legs have zero length).

@@ -7,6 +7,8 @@
 //! minimax polynomials on [−π/4, π/4] (< 1 ulp). Angles beyond [`REDUCED_MAX`] and non-finite
 //! ones go to libm. No FMA, so results are the same on every x86-64 CPU.
 
+use wsmap_simd::Arch;
+
 /// Largest |x| reduced here (|n| = |x|·2/π stays far below 2^20); larger angles use libm.
 pub const REDUCED_MAX: f64 = 1.0e5;
 
@@ -35,34 +37,20 @@ const C4: f64 = -2.755_731_435_139_066_3e-7;
 const C5: f64 = 2.087_572_321_298_175e-9;
 const C6: f64 = -1.135_964_755_778_819_5e-11;
 
-/// `(sin x_i, cos x_i)` for every lane. Uses AVX-512 or AVX2 when the CPU has them (runtime
-/// detection; the same IEEE operations, so the same bits, as the baseline build).
+/// `(sin x_i, cos x_i)` for every lane, compiled for the CPU's widest vectors (the same IEEE
+/// operations, so the same bits, on every instruction set).
 #[inline]
 pub fn sin_cos<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F (checked just above).
-            return unsafe { sin_cos_avx512(x) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (checked just above).
-            return unsafe { sin_cos_avx2(x) };
-        }
-    }
-    sin_cos_lanes(x)
+    sin_cos_on(Arch::detect(), x)
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn sin_cos_avx512<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
-    sin_cos_lanes(x)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn sin_cos_avx2<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
-    sin_cos_lanes(x)
+/// [`sin_cos`] on `arch`.
+#[inline]
+pub fn sin_cos_on<const N: usize>(arch: Arch, x: &[f64; N]) -> ([f64; N], [f64; N]) {
+    arch.vectorize(
+        #[inline(always)]
+        || sin_cos_lanes(x),
+    )
 }
 
 #[inline(always)]
@@ -188,14 +176,11 @@ mod tests {
     fn every_instruction_set_gives_the_same_bits() {
         let xs: [f64; 8] = [0.3, -1.1, 1.4, -0.2, 0.9, 0.4, 7.5, -3.1];
         let base = sin_cos_lanes(&xs);
-        #[cfg(target_arch = "x86_64")]
+        for arch in wsmap_simd::Isa::available()
+            .into_iter()
+            .filter_map(Arch::new)
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                assert_eq!(unsafe { sin_cos_avx2(&xs) }, base);
-            }
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                assert_eq!(unsafe { sin_cos_avx512(&xs) }, base);
-            }
+            assert_eq!(sin_cos_on(arch, &xs), base, "{arch:?}");
         }
         assert_eq!(sin_cos(&xs), base);
     }

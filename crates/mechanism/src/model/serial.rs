@@ -5,13 +5,14 @@ use faer::MatMut;
 use glam::{DMat3, DVec3};
 use serde::Deserialize;
 
-use crate::batch::{self, BatchData, Isa};
+use crate::batch::{self, BatchData};
 use crate::chain::{Chain, JointKind, LoweredChain};
 use crate::error::{Ctx, MechanismError};
 use crate::{
     check_config, BatchKinematics, ConfigColumn, ConfigError, CoordKind, Coordinate, Data,
     Mechanism, PositionLimit, Structure, Unit,
 };
+use wsmap_simd::Arch;
 
 /// Frame of a serial arm's Jacobian rows (a file's `jacobian_frame`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Default)]
@@ -85,12 +86,11 @@ impl SerialMechanism {
         &self.lowered
     }
 
-    /// [`BatchKinematics::compute_batch`] with a chosen kernel (which the CPU must run): every
-    /// [`Isa`] gives the same bits.
-    #[doc(hidden)]
-    pub fn compute_batch_with(&self, isa: Isa, qs: &[&[f64]], out: &mut BatchData) {
+    /// [`BatchKinematics::compute_batch`] on a chosen instruction set: every one gives the
+    /// same bits.
+    pub fn compute_batch_with(&self, arch: Arch, qs: &[&[f64]], out: &mut BatchData) {
         batch::serial_batch(
-            isa,
+            arch,
             &self.lowered,
             self.frame == JacobianFrame::Tool,
             &self.limited,
@@ -113,8 +113,8 @@ impl BatchKinematics for SerialMechanism {
     fn new_batch_data(&self) -> BatchData {
         BatchData::new(self.chain.dof(), self.limited.len())
     }
-    fn compute_batch(&self, qs: &[&[f64]], out: &mut BatchData) {
-        self.compute_batch_with(Isa::detect(), qs, out);
+    fn compute_batch(&self, arch: Arch, qs: &[&[f64]], out: &mut BatchData) {
+        self.compute_batch_with(arch, qs, out);
     }
 }
 

@@ -9,7 +9,6 @@ use std::path::PathBuf;
 use crate::alloc_count::allocations;
 
 use glam::{DAffine3, DVec3};
-use wsmap_mechanism::batch::Isa;
 use wsmap_mechanism::chain::{Chain, ChainJoint, JointKind};
 use wsmap_mechanism::error::Ctx;
 use wsmap_mechanism::spatial::pose;
@@ -17,6 +16,7 @@ use wsmap_mechanism::spec::{Convention, DhJointSpec, PoseSpec, SerialSpec};
 use wsmap_mechanism::{
     load_mechanism, BatchData, JacobianFrame, Mechanism, Model, SerialMechanism, BATCH_LANES,
 };
+use wsmap_simd::{Arch, Isa};
 
 /// xorshift64, uniform in [-1, 1).
 struct Rng(u64);
@@ -49,9 +49,8 @@ fn frame(rng: &mut Rng) -> JacobianFrame {
     }
 }
 
-fn isas() -> Vec<Isa> {
-    let all = [Isa::Portable, Isa::Avx2, Isa::Avx512];
-    all.into_iter().filter(|i| i.is_available()).collect()
+fn isas() -> Vec<Arch> {
+    Isa::available().into_iter().filter_map(Arch::new).collect()
 }
 
 fn robot(file: &str) -> SerialMechanism {
@@ -207,7 +206,7 @@ fn assert_same_bits(arm: &SerialMechanism, rng: &mut Rng, rounds: usize, label: 
                 out.task_pose = [DAffine3::from_cols_array(&[f64::NAN; 12]); BATCH_LANES];
                 match isa {
                     Some(isa) => arm.compute_batch_with(isa, &refs[..size], &mut out),
-                    None => bk.compute_batch(&refs[..size], &mut out),
+                    None => bk.compute_batch(Arch::detect(), &refs[..size], &mut out),
                 }
                 let at = format!("{label}: batch of {size}, {isa:?}");
                 for (l, (jt, pose, pos)) in want.iter().enumerate().take(size) {
@@ -328,7 +327,7 @@ fn compute_batch_does_not_allocate() {
         let isas = isas();
         let before = allocations();
         for size in 1..=BATCH_LANES {
-            bk.compute_batch(&refs[..size], &mut out);
+            bk.compute_batch(Arch::detect(), &refs[..size], &mut out);
             for &isa in &isas {
                 arm.compute_batch_with(isa, &refs[..size], &mut out);
             }
