@@ -8,20 +8,15 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use faer::Mat;
 use wsmap_benches::short_config;
 use wsmap_svd::{FaerSvd, SvdBackend, SvdWorkspace, Vectors};
+use wsmap_svd_bench::harness::Rng;
 
 const SIZES: &[(usize, usize)] = &[(3, 3), (6, 6), (6, 7), (36, 42)];
 
-/// Deterministic dense input in [-1, 1) (SplitMix64), generic enough to be full rank.
+/// Deterministic dense input in [-1, 1) (the harness's SplitMix64), generic enough to be full
+/// rank.
 fn input(m: usize, n: usize) -> Mat<f64> {
-    let mut state = 0x5EED_u64 ^ ((m as u64) << 32 | n as u64);
-    Mat::from_fn(m, n, |_, _| {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    })
+    let mut rng = Rng::new(0x5EED_u64 ^ ((m as u64) << 32 | n as u64));
+    Mat::from_fn(m, n, |_, _| 2.0 * rng.uniform() - 1.0)
 }
 
 fn bench_svd(c: &mut Criterion) {

@@ -1,44 +1,18 @@
-//! A global allocator that counts allocations of the calling thread, for the no-allocation
-//! checks of the integration tests. Linking this crate into a test binary (a dev-dependency and
-//! one `use` of [`allocations`]) installs it. Counting per thread means the tests running
-//! concurrently on the harness's other threads cannot disturb a count.
+//! Test-only helpers shared by wsmap's integration tests:
+//!
+//! - [`allocations`]: a global allocator that counts the allocations of the calling thread, for
+//!   the no-allocation checks. Linking this crate into a test binary (a dev-dependency and one
+//!   `use` of anything from it) installs it; it forwards to the system allocator, so binaries
+//!   that only use the other helpers are unaffected apart from one thread-local increment per
+//!   allocation. Not for benchmarks or shipped binaries.
+//! - [`Rng`]: the seeded pseudo-random generator of the tests (SplitMix64).
+//! - [`repo_root`], [`data`], [`robots_dir`], [`robot`], [`robots`]: paths into the
+//!   repository's `data/` tree, independent of the crate the test belongs to.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+mod alloc;
+mod paths;
+mod rng;
 
-struct Counting;
-
-thread_local! {
-    // Const init without a destructor: accessing it never allocates.
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count() {
-    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Allocations (including reallocations) made so far by the calling thread.
-pub fn allocations() -> usize {
-    ALLOCS.with(Cell::get)
-}
+pub use alloc::allocations;
+pub use paths::{data, repo_root, robot, robots, robots_dir};
+pub use rng::Rng;

@@ -139,7 +139,7 @@ fn temp_dir(name: &str) -> std::path::PathBuf {
 }
 
 fn read_robot(file: &str) -> String {
-    std::fs::read_to_string(robot_path(file)).unwrap()
+    std::fs::read_to_string(robot(file)).unwrap()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1078,7 +1078,7 @@ fn ur5_with_a_huge_tool_offset_gives_no_nan() {
 
 #[test]
 fn urdf_with_a_huge_tool_origin_gives_no_nan() {
-    let urdf = std::fs::read_to_string(robot_path("ur5.urdf")).unwrap();
+    let urdf = std::fs::read_to_string(robot("ur5.urdf")).unwrap();
     let flange = "<parent link=\"wrist_3_link\"/><child link=\"tool0\"/>\n    <origin xyz=\"0 0 0.0823\" rpy=\"0 0 0\"/>";
     assert!(urdf.contains(flange));
     let urdf = urdf.replacen(

@@ -7,8 +7,6 @@
 //! gives each thread its own worker) and faer runs sequentially (`Par::Seq`), so no part of a
 //! chunk runs on another thread.
 
-use std::path::PathBuf;
-
 use crate::alloc_count::allocations;
 
 use wsmap_analysis::{Analyzer, Settings, TaskSelection};
@@ -16,6 +14,7 @@ use wsmap_engine::{ChunkBuf, Evaluator, Worker};
 use wsmap_mechanism::{load_mechanism, load_mechanism_str, ConfigError, Mechanism};
 use wsmap_sampler::{Axis, ExplicitList, Sampler, UniformRandom};
 use wsmap_svd::FaerSvd;
+use wsmap_test_support::robot;
 
 /// Every path of the hot loop: per configuration with axes, scalar measures (lockstep
 /// kinematics with faer per matrix, for serial arms), and the batched kernel.
@@ -33,13 +32,7 @@ fn check_with(
     batch: Option<&wsmap_svd::BatchJacobi>,
     with_axes: bool,
 ) {
-    let model = load_mechanism(
-        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("../../data/robots")
-            .join(file),
-    )
-    .unwrap()
-    .model;
+    let model = load_mechanism(robot(file)).unwrap().model;
     let m: &dyn Mechanism = &*model;
     let mut settings = Settings::new(TaskSelection::parse(task).unwrap());
     settings.axes = with_axes;

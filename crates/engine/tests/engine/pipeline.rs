@@ -1,6 +1,5 @@
 //! The pipeline gives the same numbers for any thread count, chunk size or shard split.
 
-use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
 use wsmap_analysis::{Analyzer, Measure, Settings, TaskSelection};
@@ -10,11 +9,10 @@ use wsmap_engine::{pipeline, ChunkBuf, Evaluator, Plan, Worker};
 use wsmap_mechanism::{load_mechanism, Mechanism};
 use wsmap_sampler::{Axis, Grid, GridAxis, Sampler, Sobol};
 use wsmap_svd::FaerSvd;
+use wsmap_test_support::{robot, Rng};
 
 fn ur5() -> wsmap_mechanism::Model {
-    load_mechanism(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/robots/ur5.toml"))
-        .unwrap()
-        .model
+    load_mechanism(robot("ur5.toml")).unwrap().model
 }
 
 fn sobol(model: &dyn Mechanism, n: u64) -> Sampler {
@@ -269,13 +267,8 @@ fn lane_batches_without_lockstep_kinematics_match_per_configuration() {
     assert!(model.batch_kinematics().is_none());
     // Rows of 12 values (J_T row-major): generic, zero, with two equal rows (rank 2), scaled
     // to 1e-200, and with one tiny row (σ_min near the decision band).
-    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-    let mut next = || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    let mut rng = Rng::new(0x9e37_79b9_7f4a_7c15);
+    let mut next = || rng.signed();
     let mut csv = String::new();
     for i in 0..3000 {
         let mut j: Vec<f64> = (0..12).map(|_| next()).collect();

@@ -2,16 +2,12 @@
 
 use crate::common;
 
-use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::*;
 use serde_json::Value;
 use wsmap_mcap::*;
-
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use wsmap_test_support::repo_root;
 
 /// True when `python3 -c "import mcap, google.protobuf, numpy"` works.
 fn python_ready() -> bool {
@@ -23,7 +19,7 @@ fn python_ready() -> bool {
 }
 
 fn run_script(args: &[&str]) -> String {
-    let script = workspace_root().join("scripts/read_wsmap.py");
+    let script = repo_root().join("scripts/read_wsmap.py");
     let out = Command::new("python3")
         .arg(&script)
         .args(args)

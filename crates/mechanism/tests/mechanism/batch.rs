@@ -4,8 +4,6 @@
 //! both Jacobian frames, for every batch size and every instruction set this CPU runs; and no
 //! allocation.
 
-use std::path::PathBuf;
-
 use crate::alloc_count::allocations;
 
 use glam::{DAffine3, DVec3};
@@ -17,15 +15,17 @@ use wsmap_mechanism::serial::{
 };
 use wsmap_mechanism::spatial::pose;
 use wsmap_mechanism::{load_mechanism, BatchData, Mechanism, Model, BATCH_LANES};
+use wsmap_test_support::{robot as robot_path, robots, Rng};
 
-/// xorshift64, uniform in [-1, 1).
-struct Rng(u64);
-impl Rng {
+/// The draws of these tests: `next` uniform in [-1, 1), random poses.
+trait Draws {
+    fn next(&mut self) -> f64;
+    fn pose(&mut self) -> DAffine3;
+    fn pose_spec(&mut self) -> Option<PoseSpec>;
+}
+impl Draws for Rng {
     fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        2.0 * ((self.0 >> 11) as f64 / (1u64 << 53) as f64) - 1.0
+        self.signed()
     }
     fn pose(&mut self) -> DAffine3 {
         pose(
@@ -55,8 +55,7 @@ fn isas() -> Vec<Isa> {
 }
 
 fn robot(file: &str) -> SerialMechanism {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/robots");
-    match load_mechanism(dir.join(file)).unwrap().model {
+    match load_mechanism(robot_path(file)).unwrap().model {
         Model::Serial(arm) => arm,
         _ => panic!("{file} is not a serial arm"),
     }
@@ -239,7 +238,7 @@ fn assert_same_bits(arm: &SerialMechanism, rng: &mut Rng, rounds: usize, label: 
 
 #[test]
 fn robots_match_compute_bit_for_bit() {
-    let mut rng = Rng(0x0ba7_c4ed_5eed_0001);
+    let mut rng = Rng::new(0x0ba7_c4ed_5eed_0001);
     for file in [
         "ur5.toml",
         "panda.toml",
@@ -262,7 +261,7 @@ fn robots_match_compute_bit_for_bit() {
 
 #[test]
 fn random_dh_chains_match_compute_bit_for_bit() {
-    let mut rng = Rng(0x5eed_d400_0000_0002);
+    let mut rng = Rng::new(0x5eed_d400_0000_0002);
     for k in 0..60 {
         let n = 1 + k % 10;
         let arm = random_dh(&mut rng, n);
@@ -272,7 +271,7 @@ fn random_dh_chains_match_compute_bit_for_bit() {
 
 #[test]
 fn random_general_chains_match_compute_bit_for_bit() {
-    let mut rng = Rng(0x5eed_0000_9e4e_0003);
+    let mut rng = Rng::new(0x5eed_0000_9e4e_0003);
     for k in 0..60 {
         let n = 1 + k % 10;
         let arm = random_general(&mut rng, n);
@@ -305,14 +304,10 @@ fn check_gives_the_errors_of_compute() {
 
 #[test]
 fn only_serial_arms_batch() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/robots");
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let p = entry.unwrap().path();
-        if p.extension().is_some_and(|e| e == "toml") {
-            let m = load_mechanism(&p).unwrap().model;
-            let serial = matches!(m, Model::Serial(_));
-            assert_eq!(m.batch_kinematics().is_some(), serial, "{}", p.display());
-        }
+    for p in robots() {
+        let m = load_mechanism(&p).unwrap().model;
+        let serial = matches!(m, Model::Serial(_));
+        assert_eq!(m.batch_kinematics().is_some(), serial, "{}", p.display());
     }
 }
 
@@ -322,7 +317,7 @@ fn compute_batch_does_not_allocate() {
         let arm = robot(file);
         let bk = arm.batch_kinematics().unwrap();
         let mut out: BatchData = bk.new_batch_data();
-        let mut rng = Rng(11);
+        let mut rng = Rng::new(11);
         let qs = configs(&mut rng, arm.config_columns().len(), BATCH_LANES);
         let refs: Vec<&[f64]> = qs.iter().map(|q| q.as_slice()).collect();
         let isas = isas();
@@ -366,7 +361,7 @@ fn urdf_chain_with_non_z_axes_matches_compute_bit_for_bit() {
     let dir = std::env::temp_dir().join(format!("wsmap-batch-urdf-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("skew.urdf"), urdf).unwrap();
-    let mut rng = Rng(0x5eed_0000_0bdf_0004);
+    let mut rng = Rng::new(0x5eed_0000_0bdf_0004);
     for frame in ["base", "tool"] {
         let toml = format!(
             "name = \"skew\"\n[urdf]\nfile = \"skew.urdf\"\ntip_link = \"tip\"\n\
@@ -386,7 +381,7 @@ fn check_all_agrees_with_checking_each_row() {
     use wsmap_mechanism::BatchKinematics;
     let arm = robot("ur5.toml");
     let n = arm.config_columns().len();
-    let mut rng = Rng(0x5eed_c4ec_0000_0041);
+    let mut rng = Rng::new(0x5eed_c4ec_0000_0041);
     for bad in [
         None,
         Some(f64::NAN),

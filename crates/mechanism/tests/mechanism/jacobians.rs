@@ -1,41 +1,20 @@
 //! Jacobians of every robot in `data/robots` against central finite differences of forward
 //! kinematics, and the URDF path against the DH path.
 
-use std::path::PathBuf;
-
 use glam::{DAffine3, DVec3};
 use wsmap_mechanism::closed::Attachment;
 use wsmap_mechanism::spatial::rotation_log;
 use wsmap_mechanism::{load_mechanism, Mechanism, Model, Structure};
-
-struct Rng(u64);
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
-}
-
-fn data_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/robots")
-}
+use wsmap_test_support::{robot, Rng};
 
 fn robots() -> Vec<(String, Model)> {
     let mut out = Vec::new();
-    for entry in std::fs::read_dir(data_dir()).unwrap() {
-        let p = entry.unwrap().path();
-        if p.extension().is_some_and(|e| e == "toml") {
-            let loaded = load_mechanism(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-            out.push((
-                p.file_name().unwrap().to_string_lossy().into_owned(),
-                loaded.model,
-            ));
-        }
+    for p in wsmap_test_support::robots() {
+        let loaded = load_mechanism(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        out.push((
+            p.file_name().unwrap().to_string_lossy().into_owned(),
+            loaded.model,
+        ));
     }
     assert!(
         out.len() >= 10,
@@ -65,7 +44,7 @@ fn fd_twist(minus: DAffine3, plus: DAffine3, h: f64) -> [f64; 6] {
 
 #[test]
 fn serial_jacobians_match_finite_differences() {
-    let mut rng = Rng(0x1234_5678_9abc_def1);
+    let mut rng = Rng::new(0x1234_5678_9abc_def1);
     let h = 1e-6;
     let mut checked = 0;
     for (name, model) in robots() {
@@ -99,7 +78,7 @@ fn closed_chain_constraints_vanish_on_rigid_body_motion() {
     // differences of its FK, and move the body rigidly with the tip. Every attachment type
     // must accept that motion (its rows of J_c vanish). A pure body rotation about the contact
     // point must satisfy point-contact rows but not rigid ones.
-    let mut rng = Rng(0x0bad_cafe_f00d_1234);
+    let mut rng = Rng::new(0x0bad_cafe_f00d_1234);
     let h = 1e-6;
     let mut checked = 0;
     for (name, model) in robots() {
@@ -181,7 +160,7 @@ fn closed_chain_constraints_vanish_on_rigid_body_motion() {
 
 #[test]
 fn inverse_jacobians_match_finite_differences_of_leg_lengths() {
-    let mut rng = Rng(0x5eed_5eed_5eed_5eed);
+    let mut rng = Rng::new(0x5eed_5eed_5eed_5eed);
     let h = 1e-6;
     let mut checked = 0;
     for (name, model) in robots() {
@@ -253,12 +232,10 @@ fn pose_to_q(like: &[f64], r: glam::DMat3, t: DVec3) -> Vec<f64> {
 
 #[test]
 fn urdf_and_dh_ur5_agree() {
-    let dh = load_mechanism(data_dir().join("ur5.toml")).unwrap().model;
-    let urdf = load_mechanism(data_dir().join("ur5_urdf.toml"))
-        .unwrap()
-        .model;
+    let dh = load_mechanism(robot("ur5.toml")).unwrap().model;
+    let urdf = load_mechanism(robot("ur5_urdf.toml")).unwrap().model;
     assert_eq!(dh.config_columns().len(), urdf.config_columns().len());
-    let mut rng = Rng(99);
+    let mut rng = Rng::new(99);
     let (mut a, mut b) = (dh.new_data(), urdf.new_data());
     for _ in 0..50 {
         let q = random_q(&*dh, &mut rng);
@@ -276,7 +253,7 @@ fn urdf_and_dh_ur5_agree() {
 
 #[test]
 fn tool_frame_jacobian_is_the_rotated_base_frame_jacobian() {
-    let text = std::fs::read_to_string(data_dir().join("ur5.toml")).unwrap();
+    let text = std::fs::read_to_string(robot("ur5.toml")).unwrap();
     let tool = text.replace(
         "convention = \"dh\"",
         "convention = \"dh\"\njacobian_frame = \"tool\"",

@@ -12,32 +12,14 @@ use glam::{DMat3, DVec3};
 use wsmap_mechanism::error::{Ctx, MechanismError};
 use wsmap_mechanism::parallel::{Form, ParallelMechanism, ParallelSpec};
 use wsmap_mechanism::{ConfigError, CoordKind, Mechanism, Structure, Unit};
+use wsmap_test_support::{robot, Rng};
 
 // ---------------------------------------------------------------------------------------------
-// Small deterministic RNG (SplitMix64).
+// Random draws (wsmap-test-support's SplitMix64 `Rng`).
 
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [lo, hi).
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        let u = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-        lo + (hi - lo) * u
-    }
-    fn vec3(&mut self, r: f64) -> DVec3 {
-        DVec3::new(
-            self.uniform(-r, r),
-            self.uniform(-r, r),
-            self.uniform(-r, r),
-        )
-    }
+/// Uniform in the cube [-r, r)³.
+fn vec3(rng: &mut Rng, r: f64) -> DVec3 {
+    DVec3::new(rng.range(-r, r), rng.range(-r, r), rng.range(-r, r))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -117,14 +99,14 @@ fn random_geometry(rng: &mut Rng, legs: usize, planar: bool) -> (Vec<DVec3>, Vec
     let mut base = Vec::new();
     let mut plat = Vec::new();
     for i in 0..legs {
-        let a = std::f64::consts::TAU * (i as f64 + rng.uniform(-0.3, 0.3)) / legs as f64;
-        let rb = rng.uniform(0.6, 1.2);
-        let rp = rng.uniform(0.2, 0.5);
-        let b = rng.uniform(-0.4, 0.4);
+        let a = std::f64::consts::TAU * (i as f64 + rng.range(-0.3, 0.3)) / legs as f64;
+        let rb = rng.range(0.6, 1.2);
+        let rp = rng.range(0.2, 0.5);
+        let b = rng.range(-0.4, 0.4);
         let (zb, zp) = if planar {
             (0.0, 0.0)
         } else {
-            (rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05))
+            (rng.range(-0.05, 0.05), rng.range(-0.05, 0.05))
         };
         base.push(DVec3::new(rb * a.cos(), rb * a.sin(), zb));
         plat.push(DVec3::new(rp * (a + b).cos(), rp * (a + b).sin(), zp));
@@ -149,18 +131,18 @@ fn build_points(base: &[DVec3], plat: &[DVec3], planar: bool) -> ParallelMechani
 fn random_pose(rng: &mut Rng, planar: bool) -> Vec<f64> {
     if planar {
         vec![
-            rng.uniform(-0.2, 0.2),
-            rng.uniform(-0.2, 0.2),
-            rng.uniform(-0.6, 0.6),
+            rng.range(-0.2, 0.2),
+            rng.range(-0.2, 0.2),
+            rng.range(-0.6, 0.6),
         ]
     } else {
         vec![
-            rng.uniform(-0.15, 0.15),
-            rng.uniform(-0.15, 0.15),
-            rng.uniform(0.6, 1.0),
-            rng.uniform(-0.4, 0.4),
-            rng.uniform(-0.4, 0.4),
-            rng.uniform(-0.8, 0.8),
+            rng.range(-0.15, 0.15),
+            rng.range(-0.15, 0.15),
+            rng.range(0.6, 1.0),
+            rng.range(-0.4, 0.4),
+            rng.range(-0.4, 0.4),
+            rng.range(-0.8, 0.8),
         ]
     }
 }
@@ -321,7 +303,7 @@ fn fd_jinv(m: &ParallelMechanism, q: &[f64], h: f64) -> Vec<Vec<f64>> {
 }
 
 fn check_jinv_fd(planar: bool, legs: usize, seed: u64) {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     for _ in 0..20 {
         let (base, plat) = random_geometry(&mut rng, legs, planar);
         let m = build_points(&base, &plat, planar);
@@ -372,7 +354,7 @@ fn jinv_matches_finite_differences_planar() {
 /// The inverse form's general path: q̇ = [J_inv V; V] is feasible and maps to V.
 #[test]
 fn inverse_form_general_path() {
-    let mut rng = Rng(5);
+    let mut rng = Rng::new(5);
     for planar in [false, true] {
         let legs = if planar { 3 } else { 6 };
         let (base, plat) = random_geometry(&mut rng, legs, planar);
@@ -387,7 +369,7 @@ fn inverse_form_general_path() {
         let mut data = m.new_data();
         let q = random_pose(&mut rng, planar);
         m.compute(&q, &mut data).unwrap();
-        let v: Vec<f64> = (0..rows.len()).map(|_| rng.uniform(-1.0, 1.0)).collect();
+        let v: Vec<f64> = (0..rows.len()).map(|_| rng.range(-1.0, 1.0)).collect();
         let jinv = to_rows(&data.jinv);
         let mut qd = mat_vec(&jinv, &v);
         qd.extend_from_slice(&v);
@@ -455,7 +437,7 @@ fn spin_vector(m: &ParallelMechanism, data_q: &[f64], leg: usize) -> Vec<f64> {
 }
 
 fn check_legs_form(planar: bool, legs: usize, seed: u64) {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     for _ in 0..10 {
         let (base, plat) = random_geometry(&mut rng, legs, planar);
         let inv = build_points(&base, &plat, planar);
@@ -485,8 +467,8 @@ fn check_legs_form(planar: bool, legs: usize, seed: u64) {
                 let jt = to_rows(&data.jt);
                 assert_eq!(jc.len(), m.constraint_rows());
                 assert_eq!(jt.len(), 6);
-                let mut v = rng.vec3(1.0);
-                let mut w = rng.vec3(1.0);
+                let mut v = vec3(&mut rng, 1.0);
+                let mut w = vec3(&mut rng, 1.0);
                 if planar {
                     v.z = 0.0;
                     w.x = 0.0;
@@ -713,7 +695,7 @@ fn compute_does_not_allocate() {
     let probe = std::hint::black_box(vec![1u8; 16]);
     assert!(allocations() > before);
     drop(probe);
-    let mut rng = Rng(21);
+    let mut rng = Rng::new(21);
     for planar in [false, true] {
         let legs = if planar { 3 } else { 6 };
         let (base, plat) = random_geometry(&mut rng, legs, planar);
@@ -904,7 +886,7 @@ fn bad_specs_name_the_field() {
 // The data files.
 
 fn data_file(name: &str) -> (toml::Table, ParallelMechanism) {
-    let path = format!("{}/../../data/robots/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = robot(name);
     let text = std::fs::read_to_string(&path).expect("data file exists");
     let table: toml::Table = toml::from_str(&text).expect("data file parses");
     assert!(

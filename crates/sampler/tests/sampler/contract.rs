@@ -3,8 +3,9 @@
 
 use crate::common;
 
-use common::{all_kinds, all_rows, bits, Rng};
+use common::{all_kinds, all_rows, bits};
 use wsmap_sampler::{chunks, shard, Axis, Halton, Sampler, Sobol, UniformRandom};
+use wsmap_test_support::Rng;
 
 #[test]
 fn samplers_are_send_and_sync() {
@@ -14,7 +15,7 @@ fn samplers_are_send_and_sync() {
 
 #[test]
 fn fill_chunk_equals_fill_on_random_ranges() {
-    let mut rng = Rng(0x1234_5678);
+    let mut rng = Rng::new(0x1234_5678);
     for (name, s) in all_kinds() {
         let full = all_rows(&s);
         let dim = s.dim();

@@ -3,7 +3,7 @@
 
 use crate::common;
 
-use common::{random_spectrum, with_spectrum, Rng, SIZES};
+use common::{random_spectrum, with_spectrum, MatRng, Rng, SIZES};
 use faer::Mat;
 use proptest::prelude::*;
 use wsmap_svd::{svd_owned, FaerSvd, Vectors};

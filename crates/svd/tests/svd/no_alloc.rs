@@ -4,7 +4,7 @@
 use crate::alloc_count::allocations as allocs;
 use crate::common;
 
-use common::{Rng, SIZES};
+use common::{MatRng, Rng, SIZES};
 use faer::Mat;
 use wsmap_svd::{FaerSvd, SvdBackend, SvdWorkspace, Vectors};
 

@@ -5,7 +5,7 @@
 use crate::alloc_count::allocations as allocs;
 use crate::common;
 
-use common::Rng;
+use common::{MatRng, Rng};
 use faer::Mat;
 use wsmap_svd::{
     BatchIsa, BatchJacobi, GramSvd, JacobiSvd, NalgebraSvd, SvdBackend, SvdWorkspace, Vectors,

@@ -1,43 +1,15 @@
-//! Shared test helpers: a tiny deterministic RNG and loading robots from `data/robots`.
+//! Shared test helpers: loading robots from `data/robots`, evaluating, random configurations
+//! (the RNG and the paths are wsmap-test-support's).
 #![allow(dead_code)]
-
-use std::path::PathBuf;
 
 use wsmap_analysis::{Analyzer, Evaluation, Settings, TaskSelection};
 use wsmap_mechanism::{load_mechanism, Data, Loaded, Mechanism};
 use wsmap_svd::FaerSvd;
 
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
-    }
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        // xorshift64*
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
-    pub fn normal(&mut self) -> f64 {
-        let (u, v) = (self.uniform().max(1e-300), self.uniform());
-        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
-    }
-}
-
-pub fn robot_path(file: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../data/robots")
-        .join(file)
-}
+pub use wsmap_test_support::{robot, Rng};
 
 pub fn load(file: &str) -> Loaded {
-    load_mechanism(robot_path(file)).unwrap_or_else(|e| panic!("{file}: {e}"))
+    load_mechanism(robot(file)).unwrap_or_else(|e| panic!("{file}: {e}"))
 }
 
 /// Evaluate `q` on `model` for task `task` with default settings.

@@ -4,9 +4,7 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
-pub fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+pub use wsmap_test_support::repo_root as root;
 
 pub fn wsmap(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_wsmap"))

@@ -4,41 +4,23 @@
 
 use faer::{Mat, MatRef};
 
-/// SplitMix64: tiny, seeded, good enough to generate test matrices.
-pub struct Rng(u64);
+pub use wsmap_test_support::Rng;
 
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
+/// Random matrices from [`Rng`].
+pub trait MatRng {
+    /// `m × n` matrix of independent standard normals.
+    fn gaussian_mat(&mut self, m: usize, n: usize) -> Mat<f64>;
+    /// Random orthogonal `n × n` matrix as a product of `n` Householder reflections
+    /// `I − 2wwᵀ/(wᵀw)` of Gaussian vectors `w`.
+    fn orthogonal(&mut self, n: usize) -> Mat<f64>;
+}
 
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    /// Standard normal (Box–Muller).
-    pub fn normal(&mut self) -> f64 {
-        let u1 = 1.0 - self.uniform(); // (0, 1]: keeps ln finite
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-
-    pub fn gaussian_mat(&mut self, m: usize, n: usize) -> Mat<f64> {
+impl MatRng for Rng {
+    fn gaussian_mat(&mut self, m: usize, n: usize) -> Mat<f64> {
         Mat::from_fn(m, n, |_, _| self.normal())
     }
 
-    /// Random orthogonal `n × n` matrix as a product of `n` Householder reflections
-    /// `I − 2wwᵀ/(wᵀw)` of Gaussian vectors `w`.
-    pub fn orthogonal(&mut self, n: usize) -> Mat<f64> {
+    fn orthogonal(&mut self, n: usize) -> Mat<f64> {
         let mut q = Mat::<f64>::identity(n, n);
         for _ in 0..n {
             let w: Vec<f64> = (0..n).map(|_| self.normal()).collect();
@@ -144,3 +126,14 @@ pub const SIZES: &[(usize, usize)] = &[
     (3, 12),
     (140, 130),
 ];
+
+/// The tests' generator and the accuracy harness's (`relative_accuracy`) are one stream.
+#[test]
+fn rng_is_the_harness_stream() {
+    for seed in [0, 7, u64::MAX] {
+        let (mut a, mut b) = (Rng::new(seed), wsmap_svd_bench::harness::Rng::new(seed));
+        for _ in 0..100 {
+            assert_eq!(a.next_u64(), b.next_u64());
+        }
+    }
+}
