@@ -5,7 +5,7 @@
 use crate::alloc_count::allocations as allocs;
 use crate::common;
 
-use common::Rng;
+use common::{MatRng, Rng};
 use faer::Mat;
 use wsmap_svd::{
     BatchJacobi, GramSvd, Isa, JacobiSvd, NalgebraSvd, SvdBackend, SvdWorkspace, Vectors,
