@@ -4,8 +4,9 @@
 //! The engine evaluates many configurations of one mechanism, so every Jacobian in a chunk has
 //! the same shape. Running them through the Jacobi kernel side by side turns each rotation into
 //! a handful of vector instructions for 8 matrices at once (one `zmm`, two `ymm` or four NEON
-//! registers per value; `wsmap_simd`). Lanes run the same number of sweeps (the maximum over
-//! the batch); converged lanes get identity rotations.
+//! registers per value; `wsmap_simd`). Each lane stops sweeping where the scalar backend
+//! would and gets identity rotations while the others finish, so its bits never depend on
+//! its neighbours.
 //!
 //! On the 2-vCPU AVX-512 Xeon this was tuned on (one thread, Gaussian inputs) AVX-512 took
 //! ≈ 290 ns per matrix for 6 × 6 singular values; two interleaved batches of 8 gained nothing

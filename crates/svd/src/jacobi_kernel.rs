@@ -20,9 +20,10 @@
 //! accumulated and the reflectors applied, so it is only computed on request.
 //!
 //! Every step is branch-free per lane: lanes run the same number of sweeps (the maximum), and a
-//! converged lane receives identity rotations (`c = 1`, `s = 0`), which leave it bitwise
-//! unchanged. Uniform branches on "any lane needs this" skip work, which for one lane
-//! (`f64`) is simply the scalar algorithm.
+//! lane that has met its own stopping rule receives identity rotations (`c = 1`, `s = 0`),
+//! which leave it bitwise unchanged; so every lane is the scalar algorithm on its matrix,
+//! whatever its neighbours. Uniform branches on "any lane needs this" skip work, which for one
+//! lane (`f64`) is simply the scalar algorithm.
 
 use wsmap_simd::{Lane, LaneF32};
 
@@ -470,27 +471,37 @@ pub(crate) fn run<V: Lane, D: Dims>(
         tol2,
         accumulate,
     };
+    // Lanes still sweeping. Each lane stops where the scalar algorithm would, after a sweep
+    // without rotations or (quadratic stop) with tiny ones only, and gets identity rotations
+    // from then on: a converged lane swept again could still rotate where rounding puts a
+    // computed γ just above the threshold, and its bits would depend on its neighbours.
+    let mut active = zero.eq(zero);
     while sweeps < MAX_SWEEPS {
         sweeps += 1;
         let mut rotated = V::mask_none();
-        let mut fine = plan.quadratic_stop;
+        let mut fine = if plan.quadratic_stop {
+            active
+        } else {
+            V::mask_none()
+        };
         for round in pairs.chunks(per_round) {
             for group in round.chunks(GROUP) {
                 let (r, f) = match group.len() {
-                    1 => ctx.step::<1>(buf.w, buf.vw, group, fine),
-                    2 => ctx.step::<2>(buf.w, buf.vw, group, fine),
-                    3 => ctx.step::<3>(buf.w, buf.vw, group, fine),
-                    4 => ctx.step::<4>(buf.w, buf.vw, group, fine),
-                    5 => ctx.step::<5>(buf.w, buf.vw, group, fine),
-                    6 => ctx.step::<6>(buf.w, buf.vw, group, fine),
-                    7 => ctx.step::<7>(buf.w, buf.vw, group, fine),
-                    _ => ctx.step::<8>(buf.w, buf.vw, group, fine),
+                    1 => ctx.step::<1>(buf.w, buf.vw, group, active, fine),
+                    2 => ctx.step::<2>(buf.w, buf.vw, group, active, fine),
+                    3 => ctx.step::<3>(buf.w, buf.vw, group, active, fine),
+                    4 => ctx.step::<4>(buf.w, buf.vw, group, active, fine),
+                    5 => ctx.step::<5>(buf.w, buf.vw, group, active, fine),
+                    6 => ctx.step::<6>(buf.w, buf.vw, group, active, fine),
+                    7 => ctx.step::<7>(buf.w, buf.vw, group, active, fine),
+                    _ => ctx.step::<8>(buf.w, buf.vw, group, active, fine),
                 };
                 rotated = V::mask_or(rotated, r);
-                fine &= f;
+                fine = f;
             }
         }
-        if !V::any(rotated) || fine {
+        active = V::mask_andnot(V::mask_and(active, rotated), fine);
+        if !V::any(active) {
             converged = true;
             break;
         }
@@ -696,17 +707,19 @@ fn horner<V: Lane, const N: usize>(x: V, coef: &[f64; N]) -> V {
 }
 
 impl<V: Lane> SweepCtx<V> {
-    /// One group of `G` disjoint pairs: dots, stopping test, rotation parameters, updates.
-    /// Returns the lanes that rotated and, if `fine` (every rotation of the sweep so far was
-    /// tiny in every lane), whether this group's were too (see [`FINE`]).
+    /// One group of `G` disjoint pairs: dots, stopping test, rotation parameters, updates, in
+    /// the `active` lanes only. Returns the lanes that rotated and, of the lanes in `fine`
+    /// (every rotation of theirs in the sweep so far was tiny), those whose rotations in this
+    /// group were too (see [`FINE`]).
     #[inline(always)]
     fn step<const G: usize>(
         &self,
         w: &mut [V],
         vw: &mut [V],
         group: &[[u32; 2]],
-        mut fine: bool,
-    ) -> (V::Mask, bool) {
+        active: V::Mask,
+        mut fine: V::Mask,
+    ) -> (V::Mask, V::Mask) {
         let q = self.q;
         let zero = V::splat(0.0);
         let one = V::splat(1.0);
@@ -730,7 +743,7 @@ impl<V: Lane> SweepCtx<V> {
         }
         let mut masks = [V::mask_none(); G];
         for (m, &(a, b, g)) in masks.iter_mut().zip(&abg) {
-            *m = (g * g).gt(tol2 * a * b);
+            *m = V::mask_and((g * g).gt(tol2 * a * b), active);
         }
         let mut rotated = V::mask_none();
         for &m in &masks {
@@ -774,11 +787,11 @@ impl<V: Lane> SweepCtx<V> {
             // |γ| > q·ε·√(αβ); either way (2γ)² stays far above the single-precision underflow
             // threshold, and d, e, h are normal.
             let big = V::mask_andnot(m, small);
-            if fine {
+            if V::any(fine) {
                 // Tiny: |γ| ≤ FINE·√(αβ) and |s| ≤ 2·FINE (big angles never are).
                 let f2 = V::splat(FINE * FINE);
                 let coarse = V::mask_or((g * g).gt(f2 * a * b), (s * s).gt(V::splat(4.0) * f2));
-                fine = !V::any(V::mask_or(big, V::mask_and(small, coarse)));
+                fine = V::mask_andnot(fine, V::mask_or(big, V::mask_and(small, coarse)));
             }
             if V::any(big) {
                 let sc = a.max(b).pow2_recip();

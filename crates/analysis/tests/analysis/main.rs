@@ -13,5 +13,6 @@ mod common;
 
 mod constrained;
 mod corners;
+mod lane_independence;
 mod oracle;
 mod serial;
