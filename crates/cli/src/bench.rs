@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use clap::{Args, Subcommand};
 use wsmap_engine::bench::{svd_share, throughput};
 use wsmap_engine::{Job, RunOptions};
+use wsmap_svd::{Arch, Isa};
 
 use crate::CliError;
 
@@ -41,6 +42,48 @@ pub struct MapBenchArgs {
     /// SVD backend (overrides the job's).
     #[arg(long)]
     pub svd: Option<String>,
+    /// Instruction sets of the lane passes (kinematics, batched SVD, measures) to measure side
+    /// by side: avx512, avx2, neon, portable, or `all` (every one this CPU runs). Default: the
+    /// CPU's widest.
+    #[arg(long, value_delimiter = ',')]
+    pub isa: Vec<String>,
+}
+
+/// The `--isa` list as instruction sets this CPU runs.
+pub(crate) fn parse_isas(names: &[String]) -> Result<Vec<Arch>, CliError> {
+    if names.is_empty() {
+        return Ok(vec![Arch::detect()]);
+    }
+    let available = || {
+        Isa::available()
+            .iter()
+            .map(|i| i.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut out = Vec::new();
+    for name in names {
+        if name == "all" {
+            out.extend(Isa::available().into_iter().filter_map(Arch::new));
+            continue;
+        }
+        let isa = Isa::from_name(name).ok_or_else(|| {
+            CliError::Usage(format!(
+                "--isa {name}: unknown instruction set (known: avx512, avx2, neon, portable, all; \
+                 this CPU runs {})",
+                available()
+            ))
+        })?;
+        let arch = Arch::new(isa).ok_or_else(|| {
+            CliError::Usage(format!(
+                "--isa {name}: this CPU lacks it (it runs {})",
+                available()
+            ))
+        })?;
+        out.push(arch);
+    }
+    out.dedup();
+    Ok(out)
 }
 
 pub fn run(args: &BenchArgs) -> Result<(), CliError> {
@@ -74,6 +117,7 @@ fn run_map(args: &MapBenchArgs) -> Result<(), CliError> {
         job.sampler.count = Some(n);
     }
     job.maps.slices.clear(); // the slices are a separate, fixed-size pass: not part of the rate
+    let arches = parse_isas(&args.isa)?;
     let base = RunOptions {
         svd: args.svd.clone(),
         mechanism_text: builtin.then_some(BUILTIN_MECHANISM),
@@ -90,36 +134,80 @@ fn run_map(args: &MapBenchArgs) -> Result<(), CliError> {
         path: scratch.clone(),
         source,
     })?;
-    let rows = throughput(&job, &job_file, &text, &base, &threads, &scratch);
+    let mut rows = Vec::new();
+    for &arch in &arches {
+        let opts = RunOptions {
+            arch: Some(arch),
+            ..base.clone()
+        };
+        match throughput(&job, &job_file, &text, &opts, &threads, &scratch) {
+            Ok(r) => rows.extend(r.into_iter().map(|r| (arch, r))),
+            Err(e) => {
+                let _ = std::fs::remove_dir_all(&scratch);
+                return Err(e.into());
+            }
+        }
+    }
     let _ = std::fs::remove_dir_all(&scratch);
-    let rows = rows?;
     let svd_name = args.svd.clone().unwrap_or_else(|| job.svd.clone());
     println!(
-        "map job {} ({} configurations per run, SVD backend {svd_name})",
+        "map job {} ({} configurations per run, SVD backend {svd_name}; {})",
         job_file.display(),
-        rows[0].configurations
+        rows[0].1.configurations,
+        crate::cpu_name()
     );
     println!(
-        "{:>8} {:>6} {:>14} {:>10}",
-        "threads", "raw", "configs/s", "seconds"
+        "{:>9} {:>8} {:>6} {:>14} {:>10}",
+        "isa", "threads", "raw", "configs/s", "seconds"
     );
-    for r in &rows {
+    for (arch, r) in &rows {
         println!(
-            "{:>8} {:>6} {:>14.0} {:>10.3}",
+            "{:>9} {:>8} {:>6} {:>14.0} {:>10.3}",
+            arch.isa().name(),
             r.threads,
             r.raw,
             r.rate(),
             r.seconds
         );
     }
-    match svd_share(&job, &job_file, &base, 20_000)? {
-        Some(s) => println!(
-            "per configuration on 1 thread: {:.0} ns total, {:.0} ns in the SVD: {:.1}% outside the SVD",
-            s.total_ns,
-            s.svd_ns,
-            100.0 * s.outside_fraction()
-        ),
-        None => println!("share outside the SVD: measured for serial arms only"),
+    for &arch in &arches {
+        let opts = RunOptions {
+            arch: Some(arch),
+            ..base.clone()
+        };
+        match svd_share(&job, &job_file, &opts, 20_000)? {
+            Some(s) => println!(
+                "{}: per configuration on 1 thread: {:.0} ns total, {:.0} ns in the SVD: {:.1}% outside the SVD",
+                arch.isa().name(),
+                s.total_ns,
+                s.svd_ns,
+                100.0 * s.outside_fraction()
+            ),
+            None => println!("share outside the SVD: measured for serial arms only"),
+        }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod isa_tests {
+    use super::*;
+
+    #[test]
+    fn isa_lists_resolve_to_paths_this_cpu_runs_or_say_why_not() {
+        assert_eq!(parse_isas(&[]).unwrap(), vec![Arch::detect()]);
+        let all = parse_isas(&["all".to_string()]).unwrap();
+        assert_eq!(all.len(), Isa::available().len());
+        assert!(all.contains(&Arch::portable()));
+        let twice = parse_isas(&["portable".into(), "portable".into()]).unwrap();
+        assert_eq!(twice, vec![Arch::portable()]);
+        let e = parse_isas(&["sse9".to_string()]).unwrap_err().to_string();
+        assert!(e.contains("--isa sse9") && e.contains("unknown"), "{e}");
+        for isa in Isa::ALL.into_iter().filter(|i| !i.is_available()) {
+            let e = parse_isas(&[isa.name().to_string()])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("lacks"), "{e}");
+        }
+    }
 }

@@ -24,6 +24,11 @@ pub struct SvdBenchArgs {
     /// rows get a note).
     #[arg(long, value_delimiter = ',')]
     pub backends: Vec<String>,
+    /// Also run the batch forced onto each of these instruction sets, side by side: avx512,
+    /// avx2, neon, portable, or `all` (every one this CPU runs); adds the `jacobi-batch-<isa>`
+    /// rows.
+    #[arg(long, value_delimiter = ',')]
+    pub isa: Vec<String>,
     /// Longer measurements (about 2 s per cell instead of 0.2 s).
     #[arg(long)]
     pub long: bool,
@@ -59,11 +64,20 @@ fn parse_size(s: &str) -> Result<(usize, usize), String> {
 }
 
 pub fn run(args: &SvdBenchArgs) -> Result<(), CliError> {
-    let names: Vec<&str> = if args.backends.is_empty() {
+    let mut names: Vec<&str> = if args.backends.is_empty() {
         default_backends()
     } else {
         args.backends.iter().map(String::as_str).collect()
     };
+    if !args.isa.is_empty() {
+        for arch in crate::bench::parse_isas(&args.isa)? {
+            let i = wsmap_svd::Isa::ALL.iter().position(|&i| i == arch.isa());
+            let name = wsmap_svd::BatchJacobi::ISA_NAMES[i.expect("every Isa has a name")];
+            if !names.contains(&name) {
+                names.push(name);
+            }
+        }
+    }
     let opts = if args.long {
         BenchOptions::long()
     } else {
@@ -72,6 +86,7 @@ pub fn run(args: &SvdBenchArgs) -> Result<(), CliError> {
     let report = wsmap_svd_bench::run(&args.sizes, &names, &opts)
         .map_err(|e| CliError::Usage(format!("wsmap bench svd: {e}")))?;
     print!("{}", report.to_table());
+    println!("{}", crate::cpu_name());
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|source| CliError::Write {
             path: dir.to_path_buf(),

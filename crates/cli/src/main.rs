@@ -61,3 +61,17 @@ fn main() -> ExitCode {
         }
     }
 }
+
+/// The CPU's model name (Linux `/proc/cpuinfo`), for reports: speed figures mean little without
+/// it (this project's machines are AVX-512 Xeons and AVX2-only EPYCs alike).
+pub(crate) fn cpu_name() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| format!("{} CPU", std::env::consts::ARCH))
+}

@@ -90,6 +90,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         shard: args.shard,
         yes_large: args.yes_large,
         mechanism_text: builtin.then_some(BUILTIN_MECHANISM),
+        arch: None,
     };
     // Ctrl-C: stop claiming chunks and finish a valid file marked incomplete.
     let _ = ctrlc::set_handler(|| {

@@ -12,6 +12,7 @@ use wsmap_mcap::{
 };
 use wsmap_mechanism::{load_mechanism, Loaded, Mechanism, MechanismError};
 use wsmap_sampler::{Axis, Grid, GridAxis, Limit, Sampler};
+use wsmap_simd::Arch;
 use wsmap_svd::{BatchJacobi, SvdBackend};
 
 use crate::chunk::{flag, ChunkBuf, Evaluator, MEASURES};
@@ -37,6 +38,9 @@ pub struct RunOptions {
     pub yes_large: bool,
     /// Mechanism file text to use instead of reading `job.mechanism` (the built-in example).
     pub mechanism_text: Option<&'static str>,
+    /// Instruction set of the lane passes (kinematics, the batched SVD, measures); default:
+    /// the CPU's widest. Every one gives the same bits; forcing one is for measurements.
+    pub arch: Option<Arch>,
 }
 
 /// What a run did.
@@ -63,6 +67,8 @@ pub struct Prepared {
     pub sampler: Sampler,
     pub svd: &'static dyn SvdBackend,
     pub batch: Option<BatchJacobi>,
+    /// Instruction set of the lane passes.
+    pub arch: Arch,
     pub svd_name: String,
     pub threads: usize,
     pub range: std::ops::Range<u64>,
@@ -73,6 +79,7 @@ impl Prepared {
     pub fn evaluator(&self) -> Evaluator<'_> {
         Evaluator::new(&*self.loaded.model, &self.analyzer, self.svd)
             .with_kernel(self.batch.as_ref())
+            .with_arch(self.arch)
     }
 }
 
@@ -143,6 +150,11 @@ pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared
         message: format!("field `svd`: {e}"),
     })?;
     let (svd, batch) = (backend.per_matrix(), backend.batch());
+    let arch = opts.arch.unwrap_or_else(Arch::detect);
+    let batch = match opts.arch {
+        Some(a) => batch.map(|_| BatchJacobi::with_arch(a)),
+        None => batch,
+    };
 
     let defaults = default_axes(model);
     let limit = if opts.yes_large {
@@ -193,6 +205,7 @@ pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared
         sampler,
         svd,
         batch,
+        arch,
         svd_name,
         threads,
         range,
