@@ -24,7 +24,8 @@ pub struct BenchArgs {
 
 #[derive(Subcommand, Debug)]
 pub enum BenchCommand {
-    /// Compare SVD backends: ns per matrix, matrices/s, accuracy.
+    /// Compare SVD backends: ns per matrix, matrices/s, accuracy; for the batched kernel also
+    /// its flop rate and fraction of the core's FMA peak (measured in the same run).
     Svd(crate::bench_svd::SvdBenchArgs),
 }
 

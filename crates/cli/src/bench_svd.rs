@@ -87,6 +87,7 @@ pub fn run(args: &SvdBenchArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Usage(format!("wsmap bench svd: {e}")))?;
     print!("{}", report.to_table());
     println!("{}", crate::cpu_name());
+    flop_rates(&report.rows);
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|source| CliError::Write {
             path: dir.to_path_buf(),
@@ -123,6 +124,63 @@ pub fn run(args: &SvdBenchArgs) -> Result<(), CliError> {
         eprintln!("wsmap: wrote {}", path.display());
     }
     Ok(())
+}
+
+/// For each batched row: the kernel's flops per matrix (counted on Gaussian inputs), the rate
+/// they give at the row's time, and its fraction of the core's FMA peak measured now.
+fn flop_rates(rows: &[wsmap_svd_bench::Row]) {
+    let mut peaks: Vec<(wsmap_svd::Isa, f64)> = Vec::new();
+    for row in rows.iter().filter(|r| r.note.is_none()) {
+        let Some(batch) = wsmap_svd::resolve(&row.backend)
+            .ok()
+            .and_then(|b| b.batch())
+        else {
+            continue;
+        };
+        let Ok(mut ws) = batch.workspace(row.m, row.n, false) else {
+            continue;
+        };
+        let mut rng = harness::Rng::new(1);
+        for l in 0..ws.lanes() {
+            let _ = ws.set_lane(l, rng.gaussian(row.m, row.n).as_ref());
+        }
+        let Ok((f64_flops, f32_flops)) = ws.count_flops(ws.lanes()) else {
+            continue;
+        };
+        let isa = batch.isa();
+        let peak = match peaks.iter().find(|(i, _)| *i == isa) {
+            Some(&(_, p)) => p,
+            None => {
+                let p = wsmap_svd::fma_peak(wsmap_svd::Arch::new(isa).expect("available"), 0.2);
+                peaks.push((isa, p));
+                p
+            }
+        };
+        let per_matrix = f64_flops as f64 / ws.lanes() as f64;
+        let rate = per_matrix / row.ns_1t * 1e9;
+        let of_peak = if isa == wsmap_svd::Isa::Portable {
+            // Baseline x86-64 has no FMA instruction: `mul_add` is a library routine there,
+            // so that "peak" is no yardstick.
+            "no FMA instructions on this path".to_string()
+        } else {
+            format!(
+                "{:.1}% of this core's {} FMA peak ({:.1} GFLOP/s, measured now)",
+                100.0 * rate / peak,
+                isa.name(),
+                peak * 1e-9
+            )
+        };
+        println!(
+            "{} {}x{}: {:.0} f64 flops per matrix (counted; FMA = 2, and {:.0} in f32), \
+             {:.2} GFLOP/s on 1 thread = {of_peak}",
+            row.backend,
+            row.m,
+            row.n,
+            per_matrix,
+            f32_flops as f64 / ws.lanes() as f64,
+            rate * 1e-9,
+        );
+    }
 }
 
 #[cfg(test)]

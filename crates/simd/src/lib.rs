@@ -25,10 +25,14 @@
 //! it is the only per-ISA arithmetic besides the f64 ↔ f32 conversions.
 
 mod avx512;
+mod counting;
 mod lane;
 mod pack;
+mod peak;
 
+pub use counting::{Counting, CountingF32};
 pub use lane::{Block, Lane, LaneF32};
+pub use peak::fma_peak;
 
 use std::sync::atomic::{AtomicU8, Ordering};
 

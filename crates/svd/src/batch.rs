@@ -265,6 +265,41 @@ impl BatchWorkspace {
         Ok(self.sweeps)
     }
 
+    /// [`BatchWorkspace::run`] of lanes `0..count` on a lane type that counts flops
+    /// ([`wsmap_simd::Counting`]: the vector operations the SIMD paths execute, masked-off lanes
+    /// included): `(f64 flops, f32 flops)` for the whole batch. Same results; slow. For
+    /// benchmark reports (flop rates).
+    pub fn count_flops(&mut self, count: usize) -> Result<(u64, u64), SvdError> {
+        use wsmap_simd::Counting;
+        let lanes = self.lanes();
+        if count > lanes {
+            return Err(SvdError::Shape("count > lanes()"));
+        }
+        for i in 0..self.m {
+            for j in 0..self.n {
+                let x = if i == j { 1.0 } else { 0.0 };
+                let base = (i * self.n + j) * lanes;
+                self.input[base + count..base + lanes].fill(x);
+            }
+        }
+        let io = Io {
+            plan: &self.plan,
+            pairs: &self.pairs,
+            tall: self.tall,
+            m: self.m,
+            n: self.n,
+            input: &self.input,
+            s: &mut self.s,
+            u: &mut self.u,
+        };
+        Counting::take();
+        let r = run_lanes::<Counting>(io, Counting::view(&mut self.arena));
+        let flops = Counting::take();
+        let (m, n) = (self.m, self.n);
+        r.map_err(|e| map_err(e, m, n))?;
+        Ok(flops)
+    }
+
     /// Sweeps of the last successful run.
     pub fn last_sweeps(&self) -> usize {
         self.sweeps

@@ -37,7 +37,7 @@ pub use jacobi::JacobiSvd;
 
 mod batch;
 pub use batch::{BatchJacobi, BatchWorkspace};
-pub use wsmap_simd::{Arch, Isa};
+pub use wsmap_simd::{fma_peak, Arch, Isa};
 
 mod nalgebra_backend;
 pub use nalgebra_backend::NalgebraSvd;

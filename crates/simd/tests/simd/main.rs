@@ -193,3 +193,38 @@ fn plain_code_runs_under_every_dispatch() {
         );
     }
 }
+
+#[test]
+fn the_counting_lane_tallies_flops_and_computes_like_the_others() {
+    use wsmap_simd::Counting;
+    struct Ops<'a>(&'a [f64], &'a mut [f64]);
+    impl Kernel for Ops<'_> {
+        type Output = ();
+        fn run<V: Lane>(self) {
+            let a = V::load(self.0);
+            // f64 flops per lane: 2 (fused) + 1 + 1 + 1 + 1; the f32 side: 1 + 1.
+            let r = a.mul_add(a, a) + a * a - a.sqrt();
+            let f = a.to_f32();
+            let g = (f + f).sqrt();
+            (r + V::from_f32(g) * V::splat(0.0)).store(self.1);
+        }
+    }
+    let xs: Vec<f64> = (0..8).map(|i| 0.5 + i as f64).collect();
+    let mut want = vec![0.0; 8];
+    Arch::portable().dispatch(Ops(&xs, &mut want));
+    Counting::take();
+    let mut got = vec![0.0; 8];
+    Ops(&xs, &mut got).run::<Counting>();
+    // + the final multiply and add: 8 f64 flops per lane in all.
+    assert_eq!(Counting::take(), (8 * 8, 8 * 2));
+    assert_eq!(got, want);
+    assert_eq!(Counting::take(), (0, 0));
+}
+
+#[test]
+fn the_fma_peak_is_a_positive_rate_on_every_path() {
+    for arch in Isa::available().into_iter().filter_map(Arch::new) {
+        let p = wsmap_simd::fma_peak(arch, 0.01);
+        assert!(p.is_finite() && p > 1e6, "{arch:?}: {p}");
+    }
+}

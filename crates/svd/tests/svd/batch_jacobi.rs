@@ -240,3 +240,31 @@ fn names_and_detection() {
         );
     }
 }
+
+#[test]
+fn counted_runs_give_the_same_values_and_count_the_work() {
+    let mut rng = Rng::new(3);
+    let bj = BatchJacobi::new();
+    let mut ws = bj.workspace(6, 7, false).unwrap();
+    let lanes = ws.lanes();
+    for l in 0..lanes {
+        ws.set_lane(l, rng.gaussian_mat(6, 7).as_ref()).unwrap();
+    }
+    ws.run(lanes).unwrap();
+    let s = ws.singular_values().to_vec();
+    let (gaussian, f32_flops) = ws.count_flops(lanes).unwrap();
+    assert_eq!(
+        ws.singular_values(),
+        &s[..],
+        "same values on the counting lanes"
+    );
+    assert!(gaussian > 0 && f32_flops > 0);
+    // A diagonal matrix needs no rotation at all: far less work than Gaussian ones.
+    let d = Mat::from_fn(6, 7, |i, j| if i == j { 1.0 + i as f64 } else { 0.0 });
+    for l in 0..lanes {
+        ws.set_lane(l, d.as_ref()).unwrap();
+    }
+    let (diagonal, diagonal_f32) = ws.count_flops(lanes).unwrap();
+    assert!(diagonal < gaussian / 2, "{diagonal} vs {gaussian}");
+    assert_eq!(diagonal_f32, 0);
+}
