@@ -32,7 +32,7 @@ pub use measures::{
 pub use task::{TaskSelection, ROW_NAMES};
 pub use workspace::Workspace;
 
-use faer::{Mat, MatMut, MatRef};
+use faer::{MatMut, MatRef};
 use wsmap_mechanism::{Data, Mechanism, Structure};
 use wsmap_simd::Arch;
 use wsmap_svd::{SvdBackend, SvdError};
@@ -865,11 +865,4 @@ fn gemm(mut dst: MatMut<'_, f64>, a: MatRef<'_, f64>, b: MatRef<'_, f64>) {
             dst[(i, j)] = acc;
         }
     }
-}
-
-/// Owned copy helper for tests and callers that want a matrix of the task Jacobian selection.
-pub fn select_rows(jt: MatRef<'_, f64>, task: &TaskSelection) -> Mat<f64> {
-    Mat::from_fn(task.dim(), jt.ncols(), |i, j| {
-        task.weights[i] * jt[(task.rows[i], j)]
-    })
 }

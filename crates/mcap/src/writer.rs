@@ -374,11 +374,6 @@ impl MapWriter {
         self.next_log_time
     }
 
-    /// Replaces the run facts written by [`finish`](Self::finish).
-    pub fn set_run_info(&mut self, run: RunInfo) {
-        self.run = run;
-    }
-
     /// Sets the `wsmap_summary` metadata record written by [`finish`](Self::finish)
     /// (the engine's global indices, as strings). Replaces any earlier summary.
     pub fn set_summary(&mut self, summary: BTreeMap<String, String>) {

@@ -123,12 +123,6 @@ impl Limit {
     /// Default `max`: 100 million configurations.
     pub const DEFAULT_MAX: u64 = 100_000_000;
 
-    /// No limit at all.
-    pub const NONE: Limit = Limit {
-        max: u64::MAX,
-        confirmed: true,
-    };
-
     /// Refuses `size > max` unless confirmed; `what` names the set in the message
     /// (e.g. `the grid 101 × 101 × 101`).
     pub fn check(&self, size: u64, what: &str) -> Result<(), SamplerError> {
