@@ -223,16 +223,20 @@ impl BatchWorkspace {
         if count > lanes {
             return Err(SvdError::Shape("count > lanes()"));
         }
-        if count < lanes {
-            for i in 0..self.m {
-                for j in 0..self.n {
-                    let x = if i == j { 1.0 } else { 0.0 };
-                    let base = (i * self.n + j) * lanes;
-                    self.input[base + count..base + lanes].fill(x);
-                }
+        self.pad_lanes(count);
+        self.run_on(None)
+    }
+
+    /// Resets lanes `count..` of the input to the identity pattern, which converges at once.
+    fn pad_lanes(&mut self, count: usize) {
+        let lanes = self.lanes();
+        for i in 0..self.m {
+            for j in 0..self.n {
+                let x = if i == j { 1.0 } else { 0.0 };
+                let base = (i * self.n + j) * lanes;
+                self.input[base + count..base + lanes].fill(x);
             }
         }
-        self.run_on(None)
     }
 
     /// [`BatchWorkspace::run`] on all lanes of `input` (laid out as
@@ -275,13 +279,7 @@ impl BatchWorkspace {
         if count > lanes {
             return Err(SvdError::Shape("count > lanes()"));
         }
-        for i in 0..self.m {
-            for j in 0..self.n {
-                let x = if i == j { 1.0 } else { 0.0 };
-                let base = (i * self.n + j) * lanes;
-                self.input[base + count..base + lanes].fill(x);
-            }
-        }
+        self.pad_lanes(count);
         let io = Io {
             plan: &self.plan,
             pairs: &self.pairs,
