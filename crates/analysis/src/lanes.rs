@@ -11,21 +11,20 @@ use wsmap_svd::{BatchJacobi, BatchWorkspace, SvdBackend};
 use crate::{Analyzer, SummaryLanes, Workspace, MAX_TASK, MEASURE_LANES};
 
 const L: usize = BATCH_LANES;
-const _: () = assert!(BATCH_LANES == MEASURE_LANES);
+// One width everywhere: kinematics, the batched SVD (every instruction set) and the measures.
+const _: () = assert!(BATCH_LANES == MEASURE_LANES && BatchJacobi::MAX_LANES == L);
 
 /// Per-worker state of [`Analyzer::evaluate_lanes`] (every buffer allocated once, by
 /// [`Analyzer::lane_batch`]), and the results of the last batch.
 pub struct LaneBatch {
     kernel: Option<BatchWorkspace>,
-    /// Whether the kernel reads J_T in place (M = J_T and the kernel as wide as a batch).
+    /// Whether the kernel reads J_T in place (M = J_T).
     in_place: bool,
     /// Instruction set of the measure and classification passes.
     arch: Arch,
     penalty: [f64; L],
-    /// σ_r of lane l at `sigma[r·L + l]`, where the kernel's own output is not used.
+    /// σ_r of lane l at `sigma[r·L + l]`, from the per-matrix backend (without a kernel).
     sigma: [f64; MAX_TASK * L],
-    /// Whether the last batch's σ are the kernel's output (stride = its lanes = L).
-    sigma_in_kernel: bool,
     /// The last batch's summaries (lanes it did not settle hold unspecified values).
     pub summary: SummaryLanes,
 }
@@ -34,7 +33,7 @@ impl LaneBatch {
     /// The last batch's singular values, descending per lane: `(s, stride)` with σ_r of lane l
     /// at `s[r·stride + l]`.
     pub fn sigma(&self) -> (&[f64], usize) {
-        batch_sigma(&self.kernel, self.sigma_in_kernel, &self.sigma)
+        batch_sigma(&self.kernel, &self.sigma)
     }
 
     /// Whether the singular values come from a lockstep kernel.
@@ -54,15 +53,12 @@ impl Analyzer {
         }
         let (m, cols) = (self.task_dim(), self.serial_matrix_cols());
         let kernel = kernel.and_then(|k| k.workspace(m, cols, false).ok());
-        let in_place =
-            self.serial_matrix_is_jt() && kernel.as_ref().is_some_and(|k| k.lanes() == L);
         Some(LaneBatch {
             kernel,
-            in_place,
+            in_place: self.serial_matrix_is_jt(),
             arch,
             penalty: [0.0; L],
             sigma: [0.0; MAX_TASK * L],
-            sigma_in_kernel: false,
             summary: SummaryLanes::default(),
         })
     }
@@ -85,32 +81,16 @@ impl Analyzer {
         debug_assert!(n <= L && n > 0);
         let m = self.task_dim();
         let mut failed = 0u8;
-        lb.sigma_in_kernel = false;
         if let Some(k) = lb.kernel.as_mut() {
-            let lanes = k.lanes();
-            let mut first = 0;
-            while first < n {
-                let c = lanes.min(n - first);
-                let ran = if c == L && lb.in_place {
-                    k.run_from(jt)
-                } else {
-                    self.write_serial_matrix_lanes(jt, L, first, c, k.input_mut(), lanes);
-                    k.run(c)
-                };
-                if ran.is_err() {
-                    // A lane that will not converge (or a non-finite Jacobian).
-                    failed |= lane_mask(first, c);
-                } else if lanes == L {
-                    lb.sigma_in_kernel = true;
-                } else {
-                    // A narrower kernel (AVX2: 4 lanes): gather its σ into one 8-lane batch so
-                    // the measures below run once, across all lanes.
-                    let s = k.singular_values();
-                    for r in 0..m {
-                        lb.sigma[r * L + first..][..c].copy_from_slice(&s[r * lanes..][..c]);
-                    }
-                }
-                first += c;
+            let ran = if n == L && lb.in_place {
+                k.run_from(jt)
+            } else {
+                self.write_serial_matrix_lanes(jt, L, 0, n, k.input_mut(), L);
+                k.run(n)
+            };
+            if ran.is_err() {
+                // A lane that will not converge (or a non-finite Jacobian).
+                failed = lane_mask(n);
             }
         } else {
             let mut sigma = [0.0; MAX_TASK];
@@ -129,24 +109,20 @@ impl Analyzer {
         }
         let joints = positions.len() / L;
         self.penalty_lanes(lb.arch, positions, L, joints, &mut lb.penalty[..n]);
-        let (s, stride) = batch_sigma(&lb.kernel, lb.sigma_in_kernel, &lb.sigma);
+        let (s, stride) = batch_sigma(&lb.kernel, &lb.sigma);
         self.serial_lanes(lb.arch, s, stride, &lb.penalty[..n], &mut lb.summary) | failed
     }
 }
 
 /// [`LaneBatch::sigma`] from its fields (so that `evaluate_lanes` can write the summary beside).
-fn batch_sigma<'a>(
-    kernel: &'a Option<BatchWorkspace>,
-    in_kernel: bool,
-    own: &'a [f64],
-) -> (&'a [f64], usize) {
+fn batch_sigma<'a>(kernel: &'a Option<BatchWorkspace>, own: &'a [f64]) -> (&'a [f64], usize) {
     match kernel {
-        Some(k) if in_kernel => (k.singular_values(), k.lanes()),
-        _ => (own, L),
+        Some(k) => (k.singular_values(), L),
+        None => (own, L),
     }
 }
 
-/// Bits `first..first + count`.
-fn lane_mask(first: usize, count: usize) -> u8 {
-    (((1u16 << count) - 1) << first) as u8
+/// Bits `0..count`.
+fn lane_mask(count: usize) -> u8 {
+    ((1u16 << count) - 1) as u8
 }
