@@ -5,6 +5,8 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use wsmap_mcap::AtomicOutput;
+
 use crate::CliError;
 
 /// Where results go: a file (atomically replaced) or standard output.
@@ -47,49 +49,32 @@ impl Output {
     }
 }
 
+/// A file written through [`wsmap_mcap::AtomicOutput`]: a unique temporary file beside the
+/// destination, renamed onto it by [`commit`](Self::commit), removed if dropped before.
 pub struct AtomicFile {
     path: PathBuf,
-    tmp: PathBuf,
     out: BufWriter<File>,
-    committed: bool,
+    guard: AtomicOutput,
 }
 
 impl AtomicFile {
     pub fn create(path: &Path) -> Result<Self, CliError> {
-        let name = path
-            .file_name()
-            .ok_or_else(|| CliError::Usage(format!("{}: not a file path", path.display())))?;
-        let tmp = path.with_file_name(format!(".{}.tmp", name.to_string_lossy()));
-        let file = File::create(&tmp).map_err(|source| CliError::Write {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let (guard, file) = AtomicOutput::create(path).map_err(CliError::Mcap)?;
         Ok(Self {
             path: path.to_path_buf(),
-            tmp,
             out: BufWriter::new(file),
-            committed: false,
+            guard,
         })
     }
 
-    pub fn commit(mut self) -> Result<(), CliError> {
-        let err = |source| CliError::Write {
-            path: self.path.clone(),
-            source,
-        };
-        self.out.flush().map_err(err)?;
-        self.out.get_ref().sync_all().map_err(err)?;
-        std::fs::rename(&self.tmp, &self.path).map_err(err)?;
-        self.committed = true;
+    pub fn commit(self) -> Result<(), CliError> {
+        let path = self.path;
+        let file = self.out.into_inner().map_err(|e| CliError::Write {
+            path: path.clone(),
+            source: e.into_error(),
+        })?;
+        self.guard.persist(file).map_err(CliError::Mcap)?;
         Ok(())
-    }
-}
-
-impl Drop for AtomicFile {
-    fn drop(&mut self) {
-        if !self.committed {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
     }
 }
 

@@ -24,4 +24,10 @@ pub enum EngineError {
     },
     #[error(transparent)]
     Output(#[from] wsmap_mcap::Error),
+    /// A thread count out of bounds.
+    #[error("{0}")]
+    Threads(String),
+    /// The worker threads could not be started (a process or memory limit): exit status 1.
+    #[error("{0}")]
+    Resources(String),
 }

@@ -60,10 +60,26 @@ pub struct Progress {
     pub complete: bool,
 }
 
+/// The worker threads could not be started (e.g. a process or memory limit).
+#[derive(Debug)]
+pub struct ThreadsUnavailable {
+    pub threads: usize,
+    pub source: rayon::ThreadPoolBuildError,
+}
+
+impl From<ThreadsUnavailable> for crate::EngineError {
+    fn from(e: ThreadsUnavailable) -> Self {
+        crate::EngineError::Resources(format!(
+            "cannot start {} worker threads: {} (ask for fewer with --threads)",
+            e.threads, e.source
+        ))
+    }
+}
+
 /// Evaluate `plan.range` of `sampler`, calling `consume` for each chunk in index order.
 /// Setting `stop` ends the run after the chunks already claimed; `consume`'s first error ends
 /// it too and is returned.
-pub fn run<E>(
+pub fn run<E: From<ThreadsUnavailable>>(
     ev: Evaluator,
     sampler: &Sampler,
     plan: &Plan,
@@ -86,13 +102,19 @@ pub fn run<E>(
     // exactly `threads` threads: a separate consumer thread had been a third runnable thread
     // on two cores, preempting the workers thousands of times per run.
     let helpers = plan.threads - 1;
-    let pool = (helpers > 0).then(|| {
-        rayon::ThreadPoolBuilder::new()
+    let pool = if helpers > 0 {
+        let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(helpers)
             .thread_name(|i| format!("wsmap-worker-{}", i + 1))
             .build()
-            .expect("thread pool")
-    });
+            .map_err(|source| ThreadsUnavailable {
+                threads: plan.threads,
+                source,
+            })?;
+        Some(pool)
+    } else {
+        None
+    };
 
     let mut progress = Progress {
         chunks: 0,

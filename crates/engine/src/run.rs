@@ -182,10 +182,7 @@ pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared
             ),
         });
     }
-    let threads = match opts.threads.unwrap_or(job.threads) {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        n => n,
-    };
+    let threads = resolve_threads(job_file, opts.threads, job.threads)?;
     let len = sampler.len();
     let range = match opts.shard {
         Some((k, n)) => {
@@ -210,6 +207,48 @@ pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared
         threads,
         range,
     })
+}
+
+/// More workers than this many per available core only cost memory (every worker holds
+/// chunk buffers) and start-up time: a job asking for more is refused rather than left to fail
+/// in the thread pool or the allocator.
+pub const MAX_THREADS_PER_CORE: usize = 4;
+
+/// The cores this process may run on (its CPU affinity, e.g. a Slurm or container allotment).
+pub fn available_cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// The worker count a run uses: the command line's `--threads`, else the job's `threads`;
+/// 0 means every available core; at most [`MAX_THREADS_PER_CORE`] × the available cores.
+pub fn resolve_threads(
+    job_file: &Path,
+    flag: Option<usize>,
+    field: usize,
+) -> Result<usize, EngineError> {
+    let cores = available_cores();
+    let max = MAX_THREADS_PER_CORE * cores;
+    let asked = flag.unwrap_or(field);
+    if asked > max {
+        let source = if flag.is_some() {
+            format!("--threads {asked}")
+        } else {
+            format!("{}: field `threads` = {asked}", job_file.display())
+        };
+        return Err(EngineError::Threads(format!(
+            "{source}: at most {max} worker threads ({MAX_THREADS_PER_CORE} per core; {} available to this process); 0 uses every core",
+            counted_cores(cores)
+        )));
+    }
+    Ok(if asked == 0 { cores } else { asked })
+}
+
+fn counted_cores(n: usize) -> String {
+    if n == 1 {
+        "1 core".into()
+    } else {
+        format!("{n} cores")
+    }
 }
 
 /// The mechanism's columns as sampler defaults (its limits; ±∞ where it has none).

@@ -6,12 +6,13 @@ use std::path::PathBuf;
 /// Everything that can go wrong while writing or inspecting a wsmap MCAP file.
 ///
 /// Every variant that touches the file system names the path involved, so the engine can
-/// print the error as-is (e.g. "failed writing MCAP output out.mcap (via out.mcap.tmp): No
-/// space left on device (os error 28)").
+/// print the error as-is (e.g. "failed writing output out.mcap (via
+/// out.mcap.host-123-0.wsmap-tmp): No space left on device (os error 28)").
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// The output path has no file name component (e.g. `/` or `dir/..`) or is a directory.
-    #[error("invalid MCAP output path {}: {reason}", path.display())]
+    /// The output path has no file name component (e.g. `/` or `dir/..`) or names something
+    /// other than a regular file (a directory, a device, a FIFO).
+    #[error("invalid output path {}: {reason}", path.display())]
     InvalidPath {
         /// The path as given.
         path: PathBuf,
@@ -21,7 +22,7 @@ pub enum Error {
 
     /// The temporary output file could not be created (missing or read-only directory, ...).
     #[error(
-        "cannot create MCAP output {} (temporary file {}): {source}",
+        "cannot create output {} (temporary file {}): {source}",
         path.display(),
         temp.display()
     )]
@@ -37,7 +38,7 @@ pub enum Error {
     /// Writing to the temporary file failed (full disk, I/O error, ...). The temporary file
     /// has been (or, on drop, will be) removed; nothing appears at the final path.
     #[error(
-        "failed writing MCAP output {} (via {}): {source}",
+        "failed writing output {} (via {}): {source}",
         path.display(),
         temp.display()
     )]

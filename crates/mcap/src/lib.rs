@@ -73,6 +73,7 @@
 
 #![warn(missing_docs)]
 
+mod atomic;
 mod configurations;
 mod error;
 mod inspect;
@@ -80,6 +81,7 @@ mod maps;
 mod wire;
 mod writer;
 
+pub use atomic::{AtomicOutput, TEMP_SUFFIX};
 pub use configurations::{
     ConfigurationBatch, ConfigurationLayout, CONFIGURATION_BATCH_SCHEMA, FIELD_CASE, FIELD_DIM_Q,
     FIELD_DIM_SIGMA, FIELD_FLAGS, FIELD_INDEX, FIELD_Q, FIELD_SIGMA, FIELD_SINGULARITY_TYPE,
@@ -91,8 +93,8 @@ pub use maps::{
     rotation_to_quaternion, Ellipsoid, FieldValues, GridData, PointCloudData, ScalarField,
 };
 pub use writer::{
-    format_rfc3339, host_name, temp_path, Compression, ConfigurationChannel, GridChannel,
-    MapWriter, PointCloudChannel, RunInfo, SceneChannel, WriterOptions, FORMAT, KEY_COMPLETE,
+    format_rfc3339, host_name, Compression, ConfigurationChannel, GridChannel, MapWriter,
+    PointCloudChannel, RunInfo, SceneChannel, WriterOptions, FORMAT, KEY_COMPLETE,
     LOG_TIME_CONVENTION, METADATA_RUN, METADATA_SUMMARY, TOPIC_CONFIGURATIONS, TOPIC_ELLIPSOIDS,
     TOPIC_SINGULARITIES, TOPIC_SLICE, TOPIC_VOXELS,
 };

@@ -1,7 +1,7 @@
 //! [`MapWriter`]: temp-file-and-rename MCAP output with wsmap's channels.
 
 use std::collections::BTreeMap;
-use std::fs::{self, File, OpenOptions};
+use std::fs::{self, File};
 use std::io::{self, BufWriter};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -12,6 +12,7 @@ use foxglove::Encode;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::McapError;
 
+use crate::atomic::AtomicOutput;
 use crate::configurations::{ConfigurationBatch, ConfigurationLayout, CONFIGURATION_BATCH_SCHEMA};
 use crate::error::{Error, Result};
 use crate::maps::{self, Ellipsoid, GridData, PointCloudData, ScalarField};
@@ -255,10 +256,11 @@ type Sink = BufWriter<File>;
 
 /// Writes one wsmap MCAP file.
 ///
-/// Output goes to `<path>.tmp` (same directory, so the final rename is atomic) and is renamed
-/// to `path` only by a successful [`finish`](Self::finish). If the writer is dropped without
-/// `finish` (a panic unwinding, an early `?` return), the temporary file is removed and nothing
-/// appears at `path`.
+/// Output goes to a uniquely named temporary file beside `path` (see [`AtomicOutput`]: same
+/// directory, so the final rename is atomic; created exclusively, so concurrent runs writing
+/// one path do not share it) and is renamed to `path` only by a successful
+/// [`finish`](Self::finish). If the writer is dropped without `finish` (a panic unwinding, an
+/// early `?` return), the temporary file is removed and nothing appears at `path`.
 ///
 /// Messages get deterministic times: the `n`-th message written (0-based, all channels
 /// together) has `log_time = publish_time = n` ns and the same value as its Foxglove
@@ -267,6 +269,8 @@ type Sink = BufWriter<File>;
 pub struct MapWriter {
     path: PathBuf,
     temp: PathBuf,
+    /// The temporary file's owner: removes it on drop unless persisted.
+    output: Option<AtomicOutput>,
     writer_id: u64,
     /// `None` once finished or handed back for cleanup.
     mcap: Option<mcap::Writer<Sink>>,
@@ -277,8 +281,6 @@ pub struct MapWriter {
     summary: Option<BTreeMap<String, String>>,
     /// The first error, after which every call fails fast.
     poisoned: Option<String>,
-    /// Set once the temp file has been renamed; Drop then leaves the file alone.
-    renamed: bool,
 }
 
 impl std::fmt::Debug for MapWriter {
@@ -293,43 +295,18 @@ impl std::fmt::Debug for MapWriter {
     }
 }
 
-/// The temporary name used for `path`: `<file name>.tmp` in the same directory.
-pub fn temp_path(path: &Path) -> Result<PathBuf> {
-    let name = path.file_name().ok_or_else(|| Error::InvalidPath {
-        path: path.to_owned(),
-        reason: "it has no file name",
-    })?;
-    let mut temp = name.to_os_string();
-    temp.push(".tmp");
-    Ok(path.with_file_name(temp))
-}
-
 impl MapWriter {
-    /// Starts writing `path` (via `<path>.tmp`, e.g. `out.mcap.tmp`).
+    /// Starts writing `path` (via a temporary file beside it, e.g.
+    /// `out.mcap.<host>-<pid>-0.wsmap-tmp`).
     ///
     /// Fails with [`Error::Create`] if the temporary file cannot be created (missing or
-    /// read-only directory), or [`Error::InvalidPath`] if `path` has no file name or is a
-    /// directory. A stale temporary file from a killed run is overwritten.
+    /// read-only directory), or [`Error::InvalidPath`] if `path` has no file name or names
+    /// something other than a regular file (a directory, a device, a FIFO): checked now rather
+    /// than at the rename after hours of computing.
     pub fn create(path: impl AsRef<Path>, options: WriterOptions) -> Result<Self> {
         let path = path.as_ref().to_owned();
-        let temp = temp_path(&path)?;
-        if path.is_dir() {
-            // Fail now rather than at the rename after hours of computing.
-            return Err(Error::InvalidPath {
-                path,
-                reason: "it is a directory",
-            });
-        }
-        let file = OpenOptions::new()
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .open(&temp)
-            .map_err(|source| Error::Create {
-                path: path.clone(),
-                temp: temp.clone(),
-                source,
-            })?;
+        let (output, file) = AtomicOutput::create(&path)?;
+        let temp = output.temp().to_owned();
         let mcap_options = mcap::WriteOptions::new()
             .compression(options.compression.to_mcap())
             .compression_level(options.compression_level)
@@ -339,6 +316,7 @@ impl MapWriter {
         let mut this = Self {
             path,
             temp,
+            output: Some(output),
             writer_id: NEXT_WRITER_ID.fetch_add(1, Ordering::Relaxed),
             mcap: None,
             channels: Vec::new(),
@@ -347,7 +325,6 @@ impl MapWriter {
             run: options.run,
             summary: None,
             poisoned: None,
-            renamed: false,
         };
         // 8 MiB buffer: batches are written in large pieces; fewer syscalls.
         let sink = BufWriter::with_capacity(8 << 20, file);
@@ -532,15 +509,9 @@ impl MapWriter {
             .into_inner()
             .into_inner()
             .map_err(|e| self.write_error(e.into_error()))?;
-        // Data must be durable before the rename makes it visible under the final name.
-        file.sync_all().map_err(|e| self.write_error(e))?;
-        drop(file);
-        fs::rename(&self.temp, &self.path).map_err(|source| Error::Rename {
-            path: self.path.clone(),
-            temp: self.temp.clone(),
-            source,
-        })?;
-        self.renamed = true;
+        // Durable before the rename makes it visible under the final name.
+        let output = self.output.take().expect("present until finished");
+        output.persist(file)?;
         Ok(self.path.clone())
     }
 
@@ -693,15 +664,11 @@ impl MapWriter {
 
 impl Drop for MapWriter {
     fn drop(&mut self) {
-        if self.renamed {
-            return;
-        }
         if let Some(w) = self.mcap.take() {
             // into_inner() skips the summary that mcap's own Drop would write.
             drop(w.into_inner());
         }
-        // Best effort: Drop cannot report errors, and a missing file is fine.
-        let _ = fs::remove_file(&self.temp);
+        // Then `output` drops and removes the temporary file (unless persisted).
     }
 }
 
@@ -720,15 +687,6 @@ mod tests {
             format_rfc3339(1_700_000_000_123_456_789),
             "2023-11-14T22:13:20.123456789Z"
         );
-    }
-
-    #[test]
-    fn temp_path_appends_tmp() {
-        assert_eq!(
-            temp_path(Path::new("out/run.mcap")).unwrap(),
-            PathBuf::from("out/run.mcap.tmp")
-        );
-        assert!(temp_path(Path::new("/")).is_err());
     }
 
     #[test]

@@ -43,7 +43,7 @@ fn run(model: &dyn Mechanism, sampler: &Sampler, plan: &Plan) -> (Vec<u64>, Aggr
                 bits.push(c.flags[i] as u64);
             }
             agg.add_chunk(c);
-            Ok::<(), ()>(())
+            Ok::<(), wsmap_engine::EngineError>(())
         },
     )
     .unwrap();
@@ -108,7 +108,7 @@ fn stopping_early_gives_a_contiguous_prefix() {
             if seen.len() == 5 {
                 stop.store(true, std::sync::atomic::Ordering::Relaxed);
             }
-            Ok::<(), ()>(())
+            Ok::<(), wsmap_engine::EngineError>(())
         },
     )
     .unwrap();
@@ -135,13 +135,13 @@ fn a_consumer_error_stops_the_run_and_is_returned() {
         |_c: &ChunkBuf| {
             calls += 1;
             if calls == 3 {
-                Err("disk full")
+                Err(wsmap_engine::EngineError::Threads("disk full".into()))
             } else {
                 Ok(())
             }
         },
     );
-    assert_eq!(r, Err("disk full"));
+    assert!(matches!(r, Err(wsmap_engine::EngineError::Threads(m)) if m == "disk full"));
     assert_eq!(calls, 3);
 }
 

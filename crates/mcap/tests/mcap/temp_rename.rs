@@ -15,21 +15,67 @@ fn one_batch(w: &mut MapWriter) {
     Columns::new(0, 10).write(w, ch).unwrap();
 }
 
+/// The temporary files in `dir` (any writer's).
+fn temps(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut v: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.to_string_lossy().ends_with(TEMP_SUFFIX))
+        .collect();
+    v.sort();
+    v
+}
+
 #[test]
 fn nothing_at_final_path_until_finish() {
     let dir = test_dir("nothing_at_final_path_until_finish");
     let path = dir.join("run.mcap");
     let mut w = MapWriter::create(&path, options(Compression::Zstd)).unwrap();
     assert_eq!(w.path(), path);
-    assert_eq!(w.temp_path(), dir.join("run.mcap.tmp"));
+    let temp = w.temp_path().to_owned();
+    assert_eq!(
+        temp.parent(),
+        Some(dir.as_path()),
+        "same directory: atomic rename"
+    );
+    let name = temp.file_name().unwrap().to_string_lossy().into_owned();
+    let pid = format!("-{}-", std::process::id());
+    assert!(
+        name.starts_with("run.mcap.") && name.ends_with(TEMP_SUFFIX) && name.contains(&pid),
+        "recognisable temporary name: {name}"
+    );
     one_batch(&mut w);
     assert!(!path.exists(), "final path must not exist before finish");
-    assert!(dir.join("run.mcap.tmp").exists());
+    assert_eq!(temps(&dir), [temp.clone()]);
     let done = w.finish(true).unwrap();
     assert_eq!(done, path);
     assert!(path.exists());
-    assert!(!dir.join("run.mcap.tmp").exists(), "temp file renamed away");
+    assert!(temps(&dir).is_empty(), "temp file renamed away");
     assert_eq!(inspect(&path).unwrap().complete(), Some(true));
+}
+
+#[test]
+fn concurrent_writers_of_one_path_do_not_share_a_temporary_file() {
+    let dir = test_dir("concurrent_writers_of_one_path");
+    let path = dir.join("run.mcap");
+    let mut a = MapWriter::create(&path, options(Compression::Zstd)).unwrap();
+    let mut b = MapWriter::create(&path, options(Compression::Lz4)).unwrap();
+    assert_ne!(a.temp_path(), b.temp_path());
+    one_batch(&mut a);
+    one_batch(&mut b);
+    b.finish(true).unwrap();
+    assert_eq!(inspect(&path).unwrap().compressions, ["lz4"]);
+    // The later finish wins, with a whole file; the first is never corrupted by the second.
+    a.finish(false).unwrap();
+    let s = inspect(&path).unwrap();
+    assert_eq!(
+        (s.compressions.as_slice(), s.complete()),
+        (&["zstd".to_string()][..], Some(false))
+    );
+    let buf = std::fs::read(&path).unwrap();
+    assert_eq!(mcap::MessageStream::new(&buf).unwrap().count(), 1);
+    assert!(temps(&dir).is_empty());
 }
 
 #[test]
@@ -88,12 +134,38 @@ fn an_existing_file_is_only_replaced_on_success() {
     assert!(inspect(&path).is_ok());
 }
 
+#[cfg(target_os = "linux")]
 #[test]
-fn stale_temp_file_is_overwritten() {
-    let dir = test_dir("stale_temp_file_is_overwritten");
-    std::fs::write(dir.join("run.mcap.tmp"), vec![0xAB; 10_000]).unwrap();
-    let path = write_sample(&dir.join("run.mcap"), options(Compression::Zstd), true);
+fn stale_temporaries_of_dead_processes_are_removed() {
+    let dir = test_dir("stale_temporaries_of_dead_processes_are_removed");
+    let path = dir.join("run.mcap");
+    // This host's tag, as the writer spells it.
+    let w = MapWriter::create(&path, options(Compression::Zstd)).unwrap();
+    let name = w
+        .temp_path()
+        .file_name()
+        .unwrap()
+        .to_string_lossy()
+        .into_owned();
+    drop(w);
+    let host = name
+        .strip_prefix("run.mcap.")
+        .and_then(|n| n.strip_suffix(TEMP_SUFFIX))
+        .and_then(|n| n.rsplitn(3, '-').nth(2))
+        .unwrap()
+        .to_owned();
+    // No process has pid 4 000 000 000 (Linux caps pids at 2²²); pid 1 always runs.
+    let dead = dir.join(format!("run.mcap.{host}-4000000000-0{TEMP_SUFFIX}"));
+    let live = dir.join(format!("run.mcap.{host}-1-0{TEMP_SUFFIX}"));
+    let other_host = dir.join(format!("run.mcap.elsewhere-4000000000-0{TEMP_SUFFIX}"));
+    let other_file = dir.join(format!("other.mcap.{host}-4000000000-0{TEMP_SUFFIX}"));
+    for p in [&dead, &live, &other_host, &other_file] {
+        std::fs::write(p, vec![0xAB; 1000]).unwrap();
+    }
+    let path = write_sample(&path, options(Compression::Zstd), true);
     assert!(inspect(path).is_ok());
+    assert!(!dead.exists(), "a dead run's temporary file is removed");
+    assert!(live.exists() && other_host.exists() && other_file.exists());
 }
 
 fn assert_create_error(path: &Path) {
@@ -163,17 +235,48 @@ fn unwritable_filesystem_is_a_clear_error() {
     assert_create_error(Path::new("/proc/run.mcap"));
 }
 
-/// Runs a small job against a temp file that is a symlink to /dev/full, where every write
-/// fails with ENOSPC as on a full disk. Returns the first error.
+/// A full file system: a 256 KiB tmpfs mounted at `dir/fs` and filled up, unmounted on drop.
+/// `None` (the test skips, saying so) where mounting is not allowed.
+#[cfg(target_os = "linux")]
+struct FullDisk(std::path::PathBuf);
+
+#[cfg(target_os = "linux")]
+impl FullDisk {
+    fn mount(dir: &Path) -> Option<Self> {
+        let at = dir.join("fs");
+        std::fs::create_dir_all(&at).unwrap();
+        let ok = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", "size=256k", "tmpfs"])
+            .arg(&at)
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        if !ok {
+            println!("skip: cannot mount a tmpfs here (needs root or CAP_SYS_ADMIN)");
+            return None;
+        }
+        let disk = FullDisk(at);
+        // Fill it: every later write fails with ENOSPC, as on a full disk.
+        let mut f = std::fs::File::create(disk.0.join("filler")).unwrap();
+        let block = vec![0u8; 4096];
+        while std::io::Write::write_all(&mut f, &block).is_ok() {}
+        Some(disk)
+    }
+}
+
+#[cfg(target_os = "linux")]
+impl Drop for FullDisk {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("umount").arg(&self.0).status();
+    }
+}
+
+/// Runs a small job on a full file system. Returns the first error.
 #[cfg(target_os = "linux")]
 fn full_disk_job(name: &str, rows: usize) -> Option<(Error, std::path::PathBuf)> {
     let dir = test_dir(name);
-    if !Path::new("/dev/full").exists() {
-        println!("skip: no /dev/full");
-        return None;
-    }
-    let path = dir.join("run.mcap");
-    std::os::unix::fs::symlink("/dev/full", dir.join("run.mcap.tmp")).unwrap();
+    let disk = FullDisk::mount(&dir)?;
+    let path = disk.0.join("run.mcap");
     // The buffered header fits in memory, so create() itself succeeds.
     let mut w = MapWriter::create(&path, options(Compression::Zstd)).unwrap();
     let job = |w: &mut MapWriter| -> Result<()> {
@@ -195,10 +298,7 @@ fn full_disk_job(name: &str, rows: usize) -> Option<(Error, std::path::PathBuf)>
         Ok(()) => w.finish(true).unwrap_err(),
     };
     assert!(!path.exists(), "nothing at the final path");
-    assert!(
-        std::fs::symlink_metadata(dir.join("run.mcap.tmp")).is_err(),
-        "temp removed"
-    );
+    assert!(temps(&disk.0).is_empty(), "temp removed");
     Some((err, path))
 }
 
@@ -221,18 +321,66 @@ fn full_disk_is_an_error_not_a_panic() {
 #[test]
 fn full_disk_at_finish_is_reported() {
     let dir = test_dir("full_disk_at_finish_is_reported");
-    if !Path::new("/dev/full").exists() {
-        println!("skip: no /dev/full");
+    let Some(disk) = FullDisk::mount(&dir) else {
         return;
-    }
-    let path = dir.join("run.mcap");
-    std::os::unix::fs::symlink("/dev/full", dir.join("run.mcap.tmp")).unwrap();
+    };
+    let path = disk.0.join("run.mcap");
     // Nothing but the buffered header before finish: the failure must come from finish.
     let w = MapWriter::create(&path, options(Compression::Zstd)).unwrap();
     let err = w.finish(false).unwrap_err();
     assert!(matches!(err, Error::Write { .. }), "{err:?}");
     assert!(err.to_string().contains("No space left on device"), "{err}");
     assert!(!path.exists());
+    assert!(temps(&disk.0).is_empty());
+}
+
+#[cfg(unix)]
+#[test]
+fn non_regular_targets_are_refused_and_left_alone() {
+    let dir = test_dir("non_regular_targets_are_refused");
+    let fifo = dir.join("pipe.mcap");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .is_ok_and(|s| s.success());
+    let mut targets = vec![std::path::PathBuf::from("/dev/null")];
+    if made {
+        targets.push(fifo.clone());
+    }
+    for t in &targets {
+        let err = MapWriter::create(t, WriterOptions::default()).unwrap_err();
+        assert!(matches!(err, Error::InvalidPath { .. }), "{t:?}: {err:?}");
+        let msg = err.to_string();
+        assert!(
+            msg.contains(&t.display().to_string()) && msg.contains("regular files only"),
+            "{msg}"
+        );
+    }
+    if made {
+        use std::os::unix::fs::FileTypeExt;
+        assert!(
+            std::fs::metadata(&fifo).unwrap().file_type().is_fifo(),
+            "FIFO untouched"
+        );
+    }
+    assert!(temps(&dir).is_empty());
+}
+
+#[cfg(unix)]
+#[test]
+fn a_symlink_to_a_file_replaces_the_file_and_keeps_the_link() {
+    let dir = test_dir("a_symlink_to_a_file_replaces_the_file");
+    let real = dir.join("real.mcap");
+    std::fs::write(&real, b"old").unwrap();
+    let link = dir.join("link.mcap");
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+    write_sample(&link, options(Compression::Zstd), true);
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert!(inspect(&real).is_ok());
+    assert!(temps(&dir).is_empty());
 }
 
 #[test]
