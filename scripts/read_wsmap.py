@@ -164,7 +164,7 @@ def read_configurations(path: str, topic: Optional[str] = None) -> Dict[str, np.
             values = getattr(msg, name)
             parts[name].append(_array(values, np.uint32) if len(values) else None)
     if measures is None:
-        return {}
+        return _empty_configurations(path, topic)
     out: Dict[str, np.ndarray] = {}
     for name, chunks in parts.items():
         if name in FIXED_U32:
@@ -175,6 +175,33 @@ def read_configurations(path: str, topic: Optional[str] = None) -> Dict[str, np.
             chunks = [np.zeros(s, np.uint32) if c is None else c for c, s in zip(chunks, sizes)]
         out[name] = np.concatenate(chunks)
     return out
+
+
+def _empty_configurations(path: str, topic: Optional[str]) -> Dict[str, np.ndarray]:
+    """Zero-length arrays for a configurations channel without messages (an empty shard), shaped
+    from the channel's metadata; ``{}`` when the file has no such channel (no ``--raw``)."""
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    if summary is None:
+        return {}
+    for channel in summary.channels.values():
+        schema = summary.schemas.get(channel.schema_id)
+        if schema is None or schema.name != CONFIG_SCHEMA:
+            continue
+        if topic is not None and channel.topic != topic:
+            continue
+        meta = channel.metadata
+        dim_q, dim_sigma = int(meta["dim_q"]), int(meta["dim_sigma"])
+        names = [m for m in meta.get("measures", "").split(",") if m]
+        out: Dict[str, np.ndarray] = {
+            "index": np.zeros(0, np.uint64),
+            "q": np.zeros((0, dim_q), np.float64),
+            "sigma": np.zeros((0, dim_sigma), np.float64),
+        }
+        out.update({name: np.zeros(0, np.float64) for name in names})
+        out.update({name: np.zeros(0, np.uint32) for name in FIXED_U32})
+        return out
+    return {}
 
 
 def _packed_to_arrays(data: bytes, fields, stride: int, count: int) -> Dict[str, np.ndarray]:

@@ -151,18 +151,22 @@ fn run_map(args: &MapBenchArgs) -> Result<(), CliError> {
     }
     let _ = std::fs::remove_dir_all(&scratch);
     let svd_name = args.svd.clone().unwrap_or_else(|| job.svd.clone());
-    println!(
+    outln!(
         "map job {} ({} configurations per run, SVD backend {svd_name}; {})",
         job_file.display(),
         rows[0].1.configurations,
         crate::cpu_name()
     );
-    println!(
+    outln!(
         "{:>9} {:>8} {:>6} {:>14} {:>10}",
-        "isa", "threads", "raw", "configs/s", "seconds"
+        "isa",
+        "threads",
+        "raw",
+        "configs/s",
+        "seconds"
     );
     for (arch, r) in &rows {
-        println!(
+        outln!(
             "{:>9} {:>8} {:>6} {:>14.0} {:>10.3}",
             arch.isa().name(),
             r.threads,
@@ -177,14 +181,14 @@ fn run_map(args: &MapBenchArgs) -> Result<(), CliError> {
             ..base.clone()
         };
         match svd_share(&job, &job_file, &opts, 20_000)? {
-            Some(s) => println!(
+            Some(s) => outln!(
                 "{}: per configuration on 1 thread: {:.0} ns total, {:.0} ns in the SVD: {:.1}% outside the SVD",
                 arch.isa().name(),
                 s.total_ns,
                 s.svd_ns,
                 100.0 * s.outside_fraction()
             ),
-            None => println!("share outside the SVD: measured for serial arms only"),
+            None => outln!("share outside the SVD: measured for serial arms only"),
         }
     }
     Ok(())

@@ -85,9 +85,9 @@ pub fn run(args: &SvdBenchArgs) -> Result<(), CliError> {
     };
     let report = wsmap_svd_bench::run(&args.sizes, &names, &opts)
         .map_err(|e| CliError::Usage(format!("wsmap bench svd: {e}")))?;
-    print!("{}", report.to_table());
-    println!("{}", crate::cpu_name());
-    flop_rates(&report.rows);
+    crate::output::stdout_text(&report.to_table())?;
+    outln!("{}", crate::cpu_name());
+    flop_rates(&report.rows)?;
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|source| CliError::Write {
             path: dir.to_path_buf(),
@@ -104,9 +104,9 @@ pub fn run(args: &SvdBenchArgs) -> Result<(), CliError> {
             .map_err(|e| CliError::Usage(format!("wsmap bench svd --accuracy: {e}")))?;
         let rows = harness::evaluate(&suite, &names)
             .map_err(|e| CliError::Usage(format!("wsmap bench svd: {e}")))?;
-        println!();
-        print!("{}", harness::accuracy_table(&rows));
-        println!(
+        outln!("");
+        crate::output::stdout_text(&harness::accuracy_table(&rows))?;
+        outln!(
             "max relative error of every σ and of σ_min vs double-double references; \
              a zero reference σ is measured against σ_max"
         );
@@ -121,14 +121,14 @@ pub fn run(args: &SvdBenchArgs) -> Result<(), CliError> {
             path: path.clone(),
             source,
         })?;
-        eprintln!("wsmap: wrote {}", path.display());
+        errln!("wsmap: wrote {}", path.display());
     }
     Ok(())
 }
 
 /// For each batched row: the kernel's flops per matrix (counted on Gaussian inputs), the rate
 /// they give at the row's time, and its fraction of the core's FMA peak measured now.
-fn flop_rates(rows: &[wsmap_svd_bench::Row]) {
+fn flop_rates(rows: &[wsmap_svd_bench::Row]) -> Result<(), CliError> {
     let mut peaks: Vec<(wsmap_svd::Isa, f64)> = Vec::new();
     for row in rows.iter().filter(|r| r.note.is_none()) {
         let Some(batch) = wsmap_svd::resolve(&row.backend)
@@ -170,7 +170,7 @@ fn flop_rates(rows: &[wsmap_svd_bench::Row]) {
                 peak * 1e-9
             )
         };
-        println!(
+        outln!(
             "{} {}x{}: {:.0} f64 flops per matrix (counted; FMA = 2, and {:.0} in f32), \
              {:.2} GFLOP/s on 1 thread = {of_peak}",
             row.backend,
@@ -181,6 +181,7 @@ fn flop_rates(rows: &[wsmap_svd_bench::Row]) {
             rate * 1e-9,
         );
     }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -24,21 +24,39 @@ pub enum CliError {
     },
     #[error("{0}")]
     Usage(String),
+    /// Standard output could not be written (full disk, I/O error): exit status 1.
+    #[error("cannot write to standard output: {0}")]
+    Stdout(std::io::Error),
     #[error(transparent)]
     Engine(wsmap_engine::EngineError),
     #[error(transparent)]
     Mcap(wsmap_mcap::Error),
-    #[error("interrupted: {0} holds the configurations evaluated so far (marked incomplete)")]
-    Interrupted(PathBuf),
+    #[error(
+        "{}: {} holds the configurations evaluated so far (marked incomplete)",
+        crate::run::signal_name(*signal),
+        path.display()
+    )]
+    Interrupted { path: PathBuf, signal: i32 },
 }
 
 impl CliError {
     /// 2 for bad input or usage, 1 for failures while running.
     pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::Write { .. } | CliError::Mcap(_) => 1,
+            CliError::Write { .. } | CliError::Stdout(_) => 1,
+            // A path that can never be written (a directory, a device, a FIFO) is bad input.
+            CliError::Mcap(wsmap_mcap::Error::InvalidPath { .. }) => 2,
+            CliError::Engine(wsmap_engine::EngineError::Output(
+                wsmap_mcap::Error::InvalidPath { .. },
+            )) => 2,
+            CliError::Mcap(_) => 1,
+            CliError::Engine(wsmap_engine::EngineError::Resources(_)) => 1,
             CliError::Engine(wsmap_engine::EngineError::Output(_)) => 1,
-            CliError::Interrupted(_) => 130,
+            // 128 + the signal, as a shell reports a process it ended (SIGINT 130, SIGTERM 143).
+            CliError::Interrupted { signal, .. } => match *signal {
+                s @ 1..=127 => 128 + s as u8,
+                _ => 130,
+            },
             _ => 2,
         }
     }

@@ -161,7 +161,7 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
         .map_err(|source| CliError::Write { path, source })?;
     out.commit()?;
     if let Some(p) = &args.out {
-        eprintln!(
+        errln!(
             "wsmap: wrote {} to {}",
             crate::output::counted(rows.len(), "configuration", "configurations"),
             p.display()

@@ -18,7 +18,7 @@ pub struct InspectArgs {
 
 pub fn run(args: &InspectArgs) -> Result<(), CliError> {
     let s = wsmap_mcap::inspect(&args.file).map_err(CliError::Mcap)?;
-    println!("{}", args.file.display());
+    outln!("{}", args.file.display());
     let run = s.metadata(wsmap_mcap::METADATA_RUN);
     if let Some(r) = run {
         for k in [
@@ -32,30 +32,31 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
             "complete",
         ] {
             if let Some(v) = r.get(k) {
-                println!("  {k:<14} {v}");
+                outln!("  {k:<14} {v}");
             }
         }
     }
-    println!("channels:");
+    outln!("channels:");
     for (topic, schema, count) in &s.channels {
-        println!("  {topic:<32} {schema:<28} {count} messages");
+        outln!("  {topic:<32} {schema:<28} {count} messages");
     }
-    println!(
+    outln!(
         "statistics: {} messages, {} chunks",
-        s.statistics.message_count, s.statistics.chunk_count
+        s.statistics.message_count,
+        s.statistics.chunk_count
     );
     if let Some(sum) = s.metadata(wsmap_mcap::METADATA_SUMMARY) {
-        println!("summary:");
+        outln!("summary:");
         for (k, v) in sum {
-            println!("  {k:<26} {v}");
+            outln!("  {k:<26} {v}");
         }
     }
     if args.job {
         if let Some(j) = run.and_then(|r| r.get("job")) {
-            println!("job:\n{j}");
+            outln!("job:\n{j}");
         }
     } else if run.is_some_and(|r| r.contains_key("job")) {
-        println!(
+        outln!(
             "(the job file is stored in the metadata: `{} inspect {} --job` prints it)",
             program(),
             shell_word(&args.file.to_string_lossy())

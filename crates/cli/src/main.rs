@@ -4,13 +4,14 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+#[macro_use]
+mod output;
 mod bench;
 mod bench_svd;
 mod error;
 mod eval;
 mod inspect;
 mod near_singular;
-mod output;
 mod run;
 
 pub use error::CliError;
@@ -55,8 +56,13 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader of standard output went away (SIGPIPE ignored by whoever started us):
+        // end quietly, with the status a shell shows for SIGPIPE.
+        Err(CliError::Stdout(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+            ExitCode::from(141)
+        }
         Err(e) => {
-            eprintln!("wsmap: error: {e}");
+            errln!("wsmap: error: {e}");
             ExitCode::from(e.exit_code())
         }
     }

@@ -9,6 +9,38 @@ use wsmap_mcap::AtomicOutput;
 
 use crate::CliError;
 
+/// `println!` for reports on standard output: a failed write (a full disk behind `>`) ends the
+/// command with [`CliError::Stdout`] instead of a panic. Use in functions returning
+/// `Result<_, CliError>`.
+macro_rules! outln {
+    ($($t:tt)*) => {
+        $crate::output::stdout_line(format_args!($($t)*))?
+    };
+}
+
+/// `eprintln!` that never panics: with standard error closed or full there is nowhere left to
+/// report to.
+macro_rules! errln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
+
+/// One line on standard output.
+pub fn stdout_line(line: std::fmt::Arguments<'_>) -> Result<(), CliError> {
+    let mut out = io::stdout().lock();
+    writeln!(out, "{line}").map_err(CliError::Stdout)
+}
+
+/// Text on standard output, as it is (no newline added).
+pub fn stdout_text(text: &str) -> Result<(), CliError> {
+    let mut out = io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(CliError::Stdout)
+}
+
 /// Where results go: a file (atomically replaced) or standard output.
 pub enum Output {
     File(AtomicFile),

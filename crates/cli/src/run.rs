@@ -2,7 +2,7 @@
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::time::{Duration, Instant};
 
 use clap::Args;
@@ -60,6 +60,41 @@ fn parse_shard(s: &str) -> Result<(u64, u64), String> {
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
+/// The first stopping signal's number (0: none).
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+/// SIGINT (Ctrl-C), SIGTERM (what Slurm and Kubernetes send at a time limit or preemption)
+/// and SIGHUP stop claiming chunks; the run finishes a valid file marked incomplete and exits
+/// with 128 + the signal's number. A second signal ends the process at once (its temporary
+/// file is then left, and removed by the next run writing the same path on this host).
+fn watch_signals() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        for sig in signals.forever() {
+            if STOP.swap(true, Ordering::SeqCst) {
+                std::process::exit(128 + sig);
+            }
+            SIGNAL.store(sig, Ordering::SeqCst);
+            let _ = writeln!(
+                std::io::stderr(),
+                "\nwsmap: {}: finishing the file (again to abort)",
+                signal_name(sig)
+            );
+        }
+    });
+}
+
+pub fn signal_name(sig: i32) -> &'static str {
+    match sig {
+        signal_hook::consts::SIGINT => "interrupted (SIGINT)",
+        signal_hook::consts::SIGTERM => "terminated (SIGTERM)",
+        signal_hook::consts::SIGHUP => "hung up (SIGHUP)",
+        _ => "stopped by a signal",
+    }
+}
 
 pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let (job, job_file, text, builtin) = match &args.job {
@@ -92,60 +127,53 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         mechanism_text: builtin.then_some(BUILTIN_MECHANISM),
         arch: None,
     };
-    // Ctrl-C: stop claiming chunks and finish a valid file marked incomplete.
-    let _ = ctrlc::set_handler(|| {
-        if STOP.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!("\nwsmap: interrupted: finishing the file (Ctrl-C again to abort)");
-    });
+    watch_signals();
     if builtin && !args.quiet {
-        eprintln!("wsmap: no job given: running the built-in example (UR5, 1,000,000 Sobol configurations)");
+        errln!("wsmap: no job given: running the built-in example (UR5, 1,000,000 Sobol configurations)");
     }
     let mut progress = Progress::new(args.quiet);
     let report = run_job(&job, &job_file, &text, &opts, &STOP, &mut |done, total| {
         progress.update(done, total)
     })?;
     progress.finish();
-    print_report(&report);
+    print_report(&report)?;
     if !report.complete {
-        return Err(CliError::Interrupted(report.path));
+        return Err(CliError::Interrupted {
+            path: report.path,
+            signal: SIGNAL.load(Ordering::SeqCst),
+        });
     }
     Ok(())
 }
 
-fn print_report(r: &wsmap_engine::RunReport) {
-    // A closed stdout (e.g. `| head`) must not turn into a panic: ignore write errors.
-    let mut out = std::io::stdout().lock();
+fn print_report(r: &wsmap_engine::RunReport) -> Result<(), CliError> {
+    // The file is written; a report that cannot be printed (stdout on a full disk) is still
+    // an error (exit 1), and a closed pipe ends quietly (see main).
     let s = &r.summary;
     let get = |k: &str| s.get(k).map(String::as_str).unwrap_or("-");
-    let _ = writeln!(
-        out,
+    outln!(
         "wsmap: {} in {:.2} s ({:.0} configurations/s, {})",
         counted(r.evaluated, "configuration", "configurations"),
         r.seconds,
         r.rate(),
         counted(get("threads"), "thread", "threads")
     );
-    let _ = writeln!(out, "  fraction singular   {}", get("fraction_singular"));
-    let _ = writeln!(out, "  fraction unstable   {}", get("fraction_unstable"));
-    let _ = writeln!(
-        out,
+    outln!("  fraction singular   {}", get("fraction_singular"));
+    outln!("  fraction unstable   {}", get("fraction_unstable"));
+    outln!(
         "  singularity types   I: {}  II: {}  III: {}",
         get("type_i"),
         get("type_ii"),
         get("type_iii")
     );
-    let _ = writeln!(
-        out,
+    outln!(
         "  mean / max w        {} / {}",
         get("mean_yoshikawa"),
         get("max_yoshikawa")
     );
-    let _ = writeln!(out, "  GCI (mean 1/κ)      {}", get("gci"));
+    outln!("  GCI (mean 1/κ)      {}", get("gci"));
     if let Some(v) = s.get("workspace_volume") {
-        let _ = writeln!(
-            out,
+        outln!(
             "  workspace volume    {v} m³ ({} voxels of {} m)",
             get("voxels"),
             get("voxel_resolution")
@@ -155,28 +183,26 @@ fn print_report(r: &wsmap_engine::RunReport) {
         .get("peak_memory_bytes")
         .and_then(|b| b.parse::<f64>().ok())
     {
-        let _ = writeln!(out, "  peak memory         {:.1} MiB", b / (1 << 20) as f64);
+        outln!("  peak memory         {:.1} MiB", b / (1 << 20) as f64);
     }
     if let Some(e) = s.get("first_error") {
-        let _ = writeln!(
-            out,
+        outln!(
             "  skipped             {} (first: {e})",
             counted(get("invalid"), "configuration", "configurations")
         );
     }
-    let _ = writeln!(
-        out,
+    outln!(
         "wrote {}{}",
         r.path.display(),
         if r.complete { "" } else { " (incomplete)" }
     );
     // The commands as this program was invoked: `wsmap` need not be on PATH.
     let path = shell_word(&r.path.to_string_lossy());
-    let _ = writeln!(
-        out,
+    outln!(
         "  open it in Foxglove, `{} inspect {path}`, or `python3 scripts/read_wsmap.py {path}`",
         program()
     );
+    Ok(())
 }
 
 /// A progress bar on a terminal, plain lines otherwise.
@@ -215,7 +241,7 @@ impl Progress {
         } else if self.plain && (self.last.elapsed() >= Duration::from_secs(2) || done == total) {
             self.last = Instant::now();
             let rate = done as f64 / self.started.elapsed().as_secs_f64().max(1e-9);
-            eprintln!(
+            errln!(
                 "wsmap: {done}/{total} configurations ({:.0}%, {rate:.0}/s)",
                 100.0 * done as f64 / total.max(1) as f64
             );

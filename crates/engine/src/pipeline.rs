@@ -60,6 +60,9 @@ pub struct Progress {
     pub complete: bool,
 }
 
+/// Stack of each helper worker thread.
+const WORKER_STACK: usize = 8 << 20;
+
 /// The worker threads could not be started (e.g. a process or memory limit).
 #[derive(Debug)]
 pub struct ThreadsUnavailable {
@@ -106,6 +109,9 @@ pub fn run<E: From<ThreadsUnavailable>>(
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(helpers)
             .thread_name(|i| format!("wsmap-worker-{}", i + 1))
+            // The main thread's 8 MiB, not a spawned thread's 2 MiB: unoptimised (dev) builds
+            // of the 8-lane kernels need more than 2 MiB of stack. Untouched pages cost nothing.
+            .stack_size(WORKER_STACK)
             .build()
             .map_err(|source| ThreadsUnavailable {
                 threads: plan.threads,

@@ -352,6 +352,17 @@ pub fn run_job(
         stride,
         job.maps.ellipsoids,
     );
+    // Slices first (small grids, held until written in their place after the maps), so an
+    // interrupted run still has the ones it evaluated.
+    let slices_started = Instant::now();
+    let mut slices = Vec::with_capacity(job.maps.slices.len());
+    for (i, s) in job.maps.slices.iter().enumerate() {
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            break;
+        }
+        slices.push(eval_slice(job_file, &prep, s, i, stop)?);
+    }
+    let slice_seconds = slices_started.elapsed().as_secs_f64();
     let plan = Plan::new(prep.range.clone(), job.chunk_size, prep.threads);
 
     // Reused conversion buffers for the raw batches.
@@ -393,7 +404,8 @@ pub fn run_job(
             Ok(())
         },
     )?;
-    let eval_seconds = started.elapsed().as_secs_f64();
+    // The maps' rate, as before slices moved ahead of them.
+    let eval_seconds = started.elapsed().as_secs_f64() - slice_seconds;
 
     if let Some(v) = &agg.voxels {
         write_voxels(&mut writer, v)?;
@@ -418,10 +430,8 @@ pub fn run_job(
         let ch = writer.add_scene_channel(wsmap_mcap::TOPIC_ELLIPSOIDS)?;
         writer.write_ellipsoids(ch, "velocity_ellipsoids", &ells)?;
     }
-    if progress.complete {
-        for (i, s) in job.maps.slices.iter().enumerate() {
-            write_slice(&mut writer, job_file, &prep, s, i, stop)?;
-        }
+    for (i, slice) in slices.iter().enumerate() {
+        write_slice(&mut writer, slice, i)?;
     }
 
     let summary = summarize(model, &agg, progress.complete, eval_seconds, prep.threads);
@@ -518,15 +528,25 @@ fn ellipsoids(
     Ok(out)
 }
 
-/// A 2-D slice: grid over two columns, the others fixed; written as a `foxglove.Grid`.
-fn write_slice(
-    writer: &mut MapWriter,
+/// An evaluated slice: cells in row-major order (`row_count` rows of `column_count`).
+struct SliceMap {
+    origin: [f64; 2],
+    cell_size: [f64; 2],
+    counts: [usize; 2],
+    yoshikawa: Vec<f32>,
+    inv_condition: Vec<f32>,
+    singularity_type: Vec<u8>,
+}
+
+/// A 2-D slice: grid over two columns, the others fixed. Stopped early, the cells not reached
+/// hold NaN and singularity type 255 (not evaluated, as for invalid configurations).
+fn eval_slice(
     job_file: &Path,
     prep: &Prepared,
     s: &SliceSpec,
     i: usize,
     stop: &AtomicBool,
-) -> Result<(), EngineError> {
+) -> Result<SliceMap, EngineError> {
     let model: &dyn Mechanism = &*prep.loaded.model;
     let cols = model.config_columns();
     let field = |f: &str, msg: String| EngineError::Job {
@@ -605,7 +625,12 @@ fn write_slice(
     let sampler = Sampler::Grid(grid);
     let n = sampler.len();
     let plan = Plan::new(0..n, 4096, prep.threads);
-    let (mut w, mut k, mut sing) = (vec![0f32; na * nb], vec![0f32; na * nb], vec![0u8; na * nb]);
+    let cells = na * nb;
+    let (mut w, mut k, mut sing) = (
+        vec![f32::NAN; cells],
+        vec![f32::NAN; cells],
+        vec![255u8; cells],
+    );
     pipeline::run(
         prep.evaluator(),
         &sampler,
@@ -636,19 +661,31 @@ fn write_slice(
         (hi_a - lo_a) / (na - 1) as f64,
         (hi_b - lo_b) / (nb - 1) as f64,
     );
+    Ok(SliceMap {
+        origin: [lo_a - 0.5 * da, lo_b - 0.5 * db],
+        cell_size: [da, db],
+        counts: [na, nb],
+        yoshikawa: w,
+        inv_condition: k,
+        singularity_type: sing,
+    })
+}
+
+/// Slice `i` as a `foxglove.Grid`.
+fn write_slice(writer: &mut MapWriter, s: &SliceMap, i: usize) -> Result<(), EngineError> {
     let ch = writer.add_grid_channel(&format!("{}/{}", wsmap_mcap::TOPIC_SLICE, i))?;
     writer.write_grid(
         ch,
         &GridData {
-            origin: [lo_a - 0.5 * da, lo_b - 0.5 * db, 0.0],
+            origin: [s.origin[0], s.origin[1], 0.0],
             orientation: [0.0, 0.0, 0.0, 1.0],
-            cell_size: [da, db],
-            column_count: na as u32,
-            row_count: nb as u32,
+            cell_size: s.cell_size,
+            column_count: s.counts[0] as u32,
+            row_count: s.counts[1] as u32,
             fields: &[
-                ScalarField::f32("yoshikawa", &w),
-                ScalarField::f32("inv_condition", &k),
-                ScalarField::u8("singularity_type", &sing),
+                ScalarField::f32("yoshikawa", &s.yoshikawa),
+                ScalarField::f32("inv_condition", &s.inv_condition),
+                ScalarField::u8("singularity_type", &s.singularity_type),
             ],
         },
     )?;
