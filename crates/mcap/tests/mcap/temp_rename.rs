@@ -47,7 +47,7 @@ fn nothing_at_final_path_until_finish() {
     );
     one_batch(&mut w);
     assert!(!path.exists(), "final path must not exist before finish");
-    assert_eq!(temps(&dir), [temp.clone()]);
+    assert_eq!(temps(&dir), std::slice::from_ref(&temp));
     let done = w.finish(true).unwrap();
     assert_eq!(done, path);
     assert!(path.exists());
