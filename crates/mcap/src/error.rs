@@ -116,6 +116,30 @@ pub enum Error {
         /// What is wrong.
         reason: String,
     },
+
+    /// The file is damaged, or not an MCAP file: a record, field or CRC at byte `offset` is
+    /// wrong (found by [`inspect`](crate::inspect)'s checks before anything is parsed).
+    #[error("{}: byte {offset}: {reason}", path.display())]
+    Corrupt {
+        /// The file being read.
+        path: PathBuf,
+        /// Where in the file the fault is.
+        offset: u64,
+        /// What is wrong, naming the record and field.
+        reason: String,
+    },
+
+    /// The file ends early: it is unfinished (its writer was interrupted before writing the
+    /// summary and footer) or was cut off.
+    #[error("{}: byte {offset}: {reason}", path.display())]
+    Truncated {
+        /// The file being read.
+        path: PathBuf,
+        /// Where the file ends, or the record it ends inside.
+        offset: u64,
+        /// What is missing.
+        reason: String,
+    },
 }
 
 /// Shorthand for results of this crate.

@@ -3,6 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use crate::check::Fault;
 use crate::error::{Error, Result};
 use crate::writer::{KEY_COMPLETE, METADATA_RUN};
 
@@ -38,6 +39,12 @@ pub struct Summary {
     pub statistics: Statistics,
     /// Distinct chunk compressions, sorted (`""` = uncompressed, `"zstd"`, `"lz4"`).
     pub compressions: Vec<String>,
+    /// CRCs computed and found to match (data section, summary, chunks, attachments).
+    pub verified_crcs: usize,
+    /// CRCs the file records as 0, "not computed" in the MCAP spec, so they could not be
+    /// verified: e.g. `"data section"`, `"chunk at byte 1234"`. Files written by
+    /// [`MapWriter`](crate::MapWriter) have none.
+    pub unverified_crcs: Vec<String>,
 }
 
 impl Summary {
@@ -63,20 +70,49 @@ impl Summary {
 
 /// Reads the summary section (channels, statistics, metadata) of the MCAP file at `path`.
 ///
-/// The file is read into memory; only the summary and the metadata records are parsed.
-/// Fails with [`Error::Read`] if it can't be read and [`Error::Invalid`] if it isn't a
-/// finished MCAP file.
+/// The file is read into memory and checked whole before anything in it is parsed: the magic
+/// at both ends, every record's length against the bytes left, every field of the records the
+/// summary is read from, the footer and section boundaries, every index entry against the
+/// record it points at, every CRC (data section, summary, each chunk after decompressing it,
+/// attachments), and the records inside each chunk. A CRC of 0 ("not computed", per the MCAP
+/// spec) is accepted and listed in [`Summary::unverified_crcs`].
+///
+/// Fails with [`Error::Read`] if the file can't be read, [`Error::Truncated`] if it ends early
+/// (an unfinished file, as an interrupted writer leaves, or a cut-off copy), [`Error::Corrupt`]
+/// (naming the byte, record and field) if it is damaged or not MCAP, and [`Error::Invalid`] if
+/// it is well-formed but has no summary the mcap crate accepts. Never panics; memory stays
+/// within the file's size plus one decompressed chunk.
 pub fn inspect(path: impl AsRef<Path>) -> Result<Summary> {
     let path = path.as_ref();
     let buf = std::fs::read(path).map_err(|source| Error::Read {
         path: path.to_owned(),
         source,
     })?;
+    inspect_bytes(path, &buf)
+}
+
+/// [`inspect`] of a file already in memory: `buf` holds its bytes, `path` names it in errors.
+pub fn inspect_bytes(path: impl AsRef<Path>, buf: &[u8]) -> Result<Summary> {
+    let path = path.as_ref();
     let invalid = |reason: String| Error::Invalid {
         path: path.to_owned(),
         reason,
     };
-    let summary = mcap::Summary::read(&buf)
+    let scan = crate::check::scan(buf).map_err(|fault| match fault {
+        Fault::Corrupt { offset, reason } => Error::Corrupt {
+            path: path.to_owned(),
+            offset,
+            reason,
+        },
+        Fault::Truncated { offset, reason } => Error::Truncated {
+            path: path.to_owned(),
+            offset,
+            reason,
+        },
+    })?;
+    // The scan has checked everything below reads: the crate's length-trusting parsers see only
+    // records whose every length fits.
+    let summary = mcap::Summary::read(buf)
         .map_err(|e| invalid(e.to_string()))?
         .ok_or_else(|| invalid("no summary section (was the file finished?)".to_owned()))?;
     let stats = summary.stats.clone().unwrap_or_default();
@@ -99,7 +135,7 @@ pub fn inspect(path: impl AsRef<Path>) -> Result<Summary> {
 
     let mut metadata = Vec::with_capacity(summary.metadata_indexes.len());
     for index in &summary.metadata_indexes {
-        let m = mcap::read::metadata(&buf, index).map_err(|e| invalid(e.to_string()))?;
+        let m = mcap::read::metadata(buf, index).map_err(|e| invalid(e.to_string()))?;
         metadata.push((m.name, m.metadata));
     }
 
@@ -125,5 +161,7 @@ pub fn inspect(path: impl AsRef<Path>) -> Result<Summary> {
             message_end_time: stats.message_end_time,
         },
         compressions,
+        verified_crcs: scan.verified,
+        unverified_crcs: scan.unverified,
     })
 }

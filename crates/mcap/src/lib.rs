@@ -73,6 +73,7 @@
 
 #![warn(missing_docs)]
 
+mod check;
 mod configurations;
 mod error;
 mod inspect;
@@ -86,7 +87,7 @@ pub use configurations::{
     FIRST_MEASURE_FIELD,
 };
 pub use error::{Error, Result};
-pub use inspect::{inspect, Statistics, Summary};
+pub use inspect::{inspect, inspect_bytes, Statistics, Summary};
 pub use maps::{
     rotation_to_quaternion, Ellipsoid, FieldValues, GridData, PointCloudData, ScalarField,
 };

@@ -246,7 +246,7 @@ fn inspect_reports_bad_files_by_path() {
     let garbage = dir.join("garbage.mcap");
     std::fs::write(&garbage, b"not an mcap file at all, just some bytes").unwrap();
     let err = inspect(&garbage).unwrap_err();
-    assert!(matches!(err, Error::Invalid { .. }), "{err:?}");
+    assert!(matches!(err, Error::Corrupt { offset: 0, .. }), "{err:?}");
     assert!(err.to_string().contains(&garbage.display().to_string()));
 
     // A truncated file (as a killed writer would leave) is rejected, not misread.
@@ -254,5 +254,7 @@ fn inspect_reports_bad_files_by_path() {
     let bytes = std::fs::read(&good).unwrap();
     let cut = dir.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-    assert!(matches!(inspect(&cut), Err(Error::Invalid { .. })));
+    let err = inspect(&cut).unwrap_err();
+    assert!(matches!(err, Error::Truncated { .. }), "{err:?}");
+    assert!(err.to_string().contains("truncated"), "{err}");
 }
