@@ -5,6 +5,7 @@
 
 mod common;
 
+mod corrupt;
 mod python_reader;
 mod roundtrip;
 mod temp_rename;
