@@ -28,6 +28,10 @@ pub enum CliError {
     Engine(wsmap_engine::EngineError),
     #[error(transparent)]
     Mcap(wsmap_mcap::Error),
+    /// An input MCAP file that is missing, unreadable, damaged or unfinished (exit status 2;
+    /// [`CliError::Mcap`] is for failures writing one).
+    #[error(transparent)]
+    McapInput(wsmap_mcap::Error),
     #[error("interrupted: {0} holds the configurations evaluated so far (marked incomplete)")]
     Interrupted(PathBuf),
 }

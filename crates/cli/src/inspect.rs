@@ -17,7 +17,7 @@ pub struct InspectArgs {
 }
 
 pub fn run(args: &InspectArgs) -> Result<(), CliError> {
-    let s = wsmap_mcap::inspect(&args.file).map_err(CliError::Mcap)?;
+    let s = wsmap_mcap::inspect(&args.file).map_err(CliError::McapInput)?;
     println!("{}", args.file.display());
     let run = s.metadata(wsmap_mcap::METADATA_RUN);
     if let Some(r) = run {
@@ -44,6 +44,16 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
         "statistics: {} messages, {} chunks",
         s.statistics.message_count, s.statistics.chunk_count
     );
+    if s.unverified_crcs.is_empty() {
+        println!("integrity: {} CRCs verified", s.verified_crcs);
+    } else {
+        // A CRC of 0 means "not computed" (MCAP spec): valid, but those bytes are unchecked.
+        println!(
+            "integrity: {} CRCs verified; not recorded (0), so not verified: {}",
+            s.verified_crcs,
+            s.unverified_crcs.join(", ")
+        );
+    }
     if let Some(sum) = s.metadata(wsmap_mcap::METADATA_SUMMARY) {
         println!("summary:");
         for (k, v) in sum {
