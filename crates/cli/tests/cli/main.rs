@@ -8,4 +8,5 @@ mod common;
 mod bench_svd;
 mod eval;
 mod faults;
+mod inspect;
 mod run;
