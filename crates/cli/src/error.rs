@@ -30,6 +30,8 @@ pub enum CliError {
     #[error(transparent)]
     Engine(wsmap_engine::EngineError),
     #[error(transparent)]
+    Sweep(wsmap_sweep::SweepError),
+    #[error(transparent)]
     Mcap(wsmap_mcap::Error),
     /// An input MCAP file that is missing, unreadable, damaged or unfinished (exit status 2;
     /// [`CliError::Mcap`] is for failures writing one).

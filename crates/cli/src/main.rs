@@ -13,6 +13,7 @@ mod eval;
 mod inspect;
 mod near_singular;
 mod run;
+mod sweep;
 
 pub use error::CliError;
 
@@ -35,6 +36,8 @@ enum Command {
     Run(run::RunArgs),
     /// Print an MCAP file's summary, channels, message counts and the job it came from.
     Inspect(inspect::InspectArgs),
+    /// Sweep a mechanism's dimensions and rank the designs by whole-workspace quality.
+    Sweep(sweep::SweepArgs),
     /// Measure map-job throughput (`wsmap bench`) or compare SVD backends (`wsmap bench svd`).
     Bench(bench::BenchArgs),
 }
@@ -53,6 +56,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run::run(&args),
         Command::Inspect(args) => inspect::run(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Sweep(args) => sweep::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -43,7 +43,7 @@ pub struct RunArgs {
     pub quiet: bool,
 }
 
-fn parse_shard(s: &str) -> Result<(u64, u64), String> {
+pub(crate) fn parse_shard(s: &str) -> Result<(u64, u64), String> {
     let (k, n) = s.split_once('/').ok_or("expected K/N, e.g. 0/4")?;
     let k: u64 = k
         .trim()
@@ -59,15 +59,15 @@ fn parse_shard(s: &str) -> Result<(u64, u64), String> {
     Ok((k, n))
 }
 
-static STOP: AtomicBool = AtomicBool::new(false);
+pub(crate) static STOP: AtomicBool = AtomicBool::new(false);
 /// The first stopping signal's number (0: none).
-static SIGNAL: AtomicI32 = AtomicI32::new(0);
+pub(crate) static SIGNAL: AtomicI32 = AtomicI32::new(0);
 
 /// SIGINT (Ctrl-C), SIGTERM (what Slurm and Kubernetes send at a time limit or preemption)
 /// and SIGHUP stop claiming chunks; the run finishes a valid file marked incomplete and exits
 /// with 128 + the signal's number. A second signal ends the process at once (its temporary
 /// file is then left, and removed by the next run writing the same path on this host).
-fn watch_signals() {
+pub(crate) fn watch_signals() {
     use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
     let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
         return;

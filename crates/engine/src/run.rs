@@ -106,7 +106,16 @@ fn parse_weight(job_file: &Path, w: Option<&str>) -> Result<Weighting, EngineErr
 
 /// Resolve a job: load its mechanism, build the analyzer and sampler.
 pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared, EngineError> {
-    let loaded = match opts.mechanism_text {
+    let loaded = load_job_mechanism(job, job_file, opts)?;
+    prepare_loaded(job, job_file, opts, loaded)
+}
+
+fn load_job_mechanism(
+    job: &Job,
+    job_file: &Path,
+    opts: &RunOptions,
+) -> Result<Loaded, EngineError> {
+    Ok(match opts.mechanism_text {
         Some(text) => wsmap_mechanism::load_mechanism_str(text, &job.mechanism)?,
         // The mechanism file itself unreadable: the job's field is what to fix.
         None => load_mechanism(&job.mechanism).map_err(|e| match e {
@@ -119,7 +128,16 @@ pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared
             },
             e => e.into(),
         })?,
-    };
+    })
+}
+
+/// [`prepare`] with the mechanism already loaded (a design of a sweep).
+pub fn prepare_loaded(
+    job: &Job,
+    job_file: &Path,
+    opts: &RunOptions,
+    loaded: Loaded,
+) -> Result<Prepared, EngineError> {
     let model: &dyn Mechanism = &*loaded.model;
     let analysis_err = |source| EngineError::Analysis {
         file: job_file.to_path_buf(),
@@ -692,7 +710,8 @@ fn write_slice(writer: &mut MapWriter, s: &SliceMap, i: usize) -> Result<(), Eng
     Ok(())
 }
 
-fn summarize(
+/// The global indices of a run, as written to the MCAP summary metadata.
+pub fn summarize(
     model: &dyn Mechanism,
     agg: &Aggregate,
     complete: bool,

@@ -1,0 +1,106 @@
+//! `wsmap sweep SWEEP.toml [-o OUT] [--shard K/N] [--threads N] [--quiet]`: design-space
+//! exploration (docs/sweep.md).
+
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+
+use clap::Args;
+use wsmap_sweep::{Sweep, SweepOptions};
+
+use crate::output::{fmt_f64, Output};
+use crate::run::{parse_shard, watch_signals, SIGNAL, STOP};
+use crate::CliError;
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// Sweep file (TOML; see docs/sweep.md).
+    pub sweep: PathBuf,
+    /// Output table (default: wsmap-out/<sweep>.csv); `.csv` is added when missing.
+    #[arg(short = 'o', long = "out")]
+    pub out: Option<PathBuf>,
+    /// Evaluate only designs `[K·len/N, (K+1)·len/N)` (single-stage sweeps).
+    #[arg(long, value_parser = parse_shard)]
+    pub shard: Option<(u64, u64)>,
+    /// Worker threads per design (0: all cores; overrides the job's `threads`).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress output.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+pub fn run(args: &SweepArgs) -> Result<(), CliError> {
+    let sweep = Sweep::load(&args.sweep).map_err(CliError::Sweep)?;
+    let out = match &args.out {
+        Some(p) if p.extension().is_some_and(|e| e == "csv") => p.clone(),
+        Some(p) => {
+            let mut s = p.clone().into_os_string();
+            s.push(".csv");
+            s.into()
+        }
+        None => wsmap_sweep::run::default_output(&args.sweep),
+    };
+    if let Some(dir) = out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty() && !d.exists())
+    {
+        std::fs::create_dir_all(dir).map_err(|source| CliError::Write {
+            path: out.clone(),
+            source,
+        })?;
+    }
+    // Checked before hours of designs: the path must be writable.
+    let mut file = Output::open(Some(&out))?;
+    watch_signals();
+    let opts = SweepOptions {
+        threads: args.threads,
+        shard: args.shard,
+    };
+    let quiet = args.quiet;
+    let rows = wsmap_sweep::run(&sweep, &opts, &STOP, &mut |done, total| {
+        if !quiet && (done == total || done % 10 == 0) {
+            errln!("wsmap: design {done}/{total}");
+        }
+    })
+    .map_err(CliError::Sweep)?;
+    let csv = wsmap_sweep::run::to_csv(&sweep, &rows);
+    std::io::Write::write_all(file.writer(), csv.as_bytes()).map_err(|source| CliError::Write {
+        path: out.clone(),
+        source,
+    })?;
+    file.commit()?;
+
+    let front = wsmap_sweep::run::front(&sweep, &rows);
+    let names: Vec<&str> = sweep.parameters.iter().map(|p| p.name.as_str()).collect();
+    let objs: Vec<&str> = sweep.objectives.iter().map(|o| o.index.as_str()).collect();
+    let invalid = rows.iter().filter(|r| r.invalid.is_some()).count();
+    outln!(
+        "wsmap: {} design evaluations ({invalid} invalid); Pareto front of the last stage ({} designs):",
+        rows.len(),
+        front.len()
+    );
+    let mut header = format!("  {:>8}", "design");
+    for n in names.iter().chain(&objs) {
+        header.push_str(&format!(" {n:>16}"));
+    }
+    outln!("{header}");
+    for r in &front {
+        let mut line = format!("  {:>8}", r.design);
+        for v in &r.values {
+            line.push_str(&format!(" {:>16}", fmt_f64(*v)));
+        }
+        for o in &objs {
+            let v = r.indices.get(*o).copied().unwrap_or(f64::NAN);
+            line.push_str(&format!(" {:>16}", fmt_f64(v)));
+        }
+        outln!("{line}");
+    }
+    outln!("wrote {}", out.display());
+    if STOP.load(Ordering::SeqCst) {
+        return Err(CliError::Interrupted {
+            path: out,
+            signal: SIGNAL.load(Ordering::SeqCst),
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,384 @@
+//! Evaluating designs: each design's mechanism is the base file with its parameters set, run
+//! in process through the batch engine on a prefix of the job's configuration sequence.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use wsmap_analysis::Measure;
+use wsmap_engine::chunk::flag;
+use wsmap_engine::maps::Aggregate;
+use wsmap_engine::run::{prepare_loaded, summarize};
+use wsmap_engine::{pipeline, ChunkBuf, EngineError, Job, Plan, RunOptions};
+
+use crate::designs::Designs;
+use crate::pareto;
+use crate::spec::Sweep;
+use crate::{path, SweepError};
+
+/// One design evaluated in one stage.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub design: u64,
+    pub stage: usize,
+    /// Parameter values, in the sweep's order.
+    pub values: Vec<f64>,
+    /// Global indices (see [`crate::spec::index_names`]); empty for an invalid design.
+    pub indices: BTreeMap<String, f64>,
+    /// Why the design could not be evaluated (it does not build, a derived value is undefined).
+    pub invalid: Option<String>,
+    pub feasible: bool,
+    /// Pareto rank among the stage's feasible valid designs (`None` otherwise).
+    pub rank: Option<usize>,
+}
+
+/// Options from the command line.
+#[derive(Clone, Debug, Default)]
+pub struct SweepOptions {
+    pub threads: Option<usize>,
+    /// Evaluate only designs `[K·len/N, (K+1)·len/N)` (single-stage sweeps).
+    pub shard: Option<(u64, u64)>,
+}
+
+/// The base mechanism, parsed once.
+struct Base {
+    doc: toml::Value,
+}
+
+/// Runs the sweep: every stage, every design kept so far. `on_design(done, total)` after each.
+pub fn run(
+    sweep: &Sweep,
+    opts: &SweepOptions,
+    stop: &AtomicBool,
+    on_design: &mut dyn FnMut(u64, u64),
+) -> Result<Vec<Row>, SweepError> {
+    let job = Job::from_str(&sweep.job_text, &sweep.job_file).map_err(SweepError::Engine)?;
+    let text = std::fs::read_to_string(&sweep.mechanism).map_err(|e| SweepError::Input {
+        file: sweep.file.clone(),
+        message: format!(
+            "field `mechanism`: cannot read {}: {e}",
+            sweep.mechanism.display()
+        ),
+    })?;
+    let doc: toml::Value = toml::from_str(&text).map_err(|e| SweepError::Input {
+        file: sweep.mechanism.clone(),
+        message: e.to_string(),
+    })?;
+    let base = Base { doc };
+    let designs = Designs::new(sweep)?;
+    let all = 0..designs.len();
+    let range = match opts.shard {
+        Some((k, n)) if sweep.stages.len() > 1 => {
+            return Err(SweepError::Input {
+                file: sweep.file.clone(),
+                message: format!(
+                    "--shard {k}/{n}: a sweep with stages ranks every design between stages; run it unsharded (or with one stage)"
+                ),
+            })
+        }
+        Some((k, n)) => wsmap_sampler::shard(all.end, k, n),
+        None => all,
+    };
+    let run_opts = RunOptions {
+        threads: opts.threads,
+        yes_large: true,
+        ..RunOptions::default()
+    };
+    // Fail on a bad thread count before the first design.
+    wsmap_engine::run::resolve_threads(&sweep.file, opts.threads, job.threads)
+        .map_err(SweepError::Engine)?;
+
+    let stages: Vec<(Option<u64>, f64)> = if sweep.stages.is_empty() {
+        vec![(None, 1.0)]
+    } else {
+        sweep
+            .stages
+            .iter()
+            .map(|s| (Some(s.configurations), s.keep))
+            .collect()
+    };
+    let mut rows = Vec::new();
+    let mut alive: Vec<u64> = range.collect();
+    for (stage, &(configs, keep)) in stages.iter().enumerate() {
+        let mut stage_rows = Vec::with_capacity(alive.len());
+        let total = alive.len() as u64;
+        for (done, &d) in alive.iter().enumerate() {
+            if stop.load(Ordering::Relaxed) {
+                break;
+            }
+            stage_rows.push(evaluate(
+                sweep, &job, &base, &designs, d, stage, configs, &run_opts, stop,
+            )?);
+            on_design(done as u64 + 1, total);
+        }
+        rank(sweep, &mut stage_rows);
+        let last = stage + 1 == stages.len();
+        if !last {
+            alive = survivors(sweep, &stage_rows, keep);
+        }
+        rows.extend(stage_rows);
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+    }
+    Ok(rows)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn evaluate(
+    sweep: &Sweep,
+    job: &Job,
+    base: &Base,
+    designs: &Designs,
+    d: u64,
+    stage: usize,
+    configs: Option<u64>,
+    opts: &RunOptions,
+    stop: &AtomicBool,
+) -> Result<Row, SweepError> {
+    let invalid = |values: Vec<f64>, why: String| Row {
+        design: d,
+        stage,
+        values,
+        indices: BTreeMap::new(),
+        invalid: Some(why),
+        feasible: false,
+        rank: None,
+    };
+    let values = match designs.design(d, &sweep.parameters) {
+        Ok(v) => v,
+        Err(why) => return Ok(invalid(vec![f64::NAN; sweep.parameters.len()], why)),
+    };
+    let mut doc = base.doc.clone();
+    for (p, &v) in sweep.parameters.iter().zip(&values) {
+        // A path that does not fit the base file is the sweep's error, not the design's.
+        path::set(&mut doc, &p.path, &p.steps, v).map_err(|e| SweepError::Input {
+            file: sweep.file.clone(),
+            message: format!("parameter {:?}: {e}", p.name),
+        })?;
+    }
+    let text = toml::to_string(&doc).expect("a parsed TOML document serialises");
+    let loaded = match wsmap_mechanism::load_mechanism_str(&text, &sweep.mechanism) {
+        Ok(l) => l,
+        Err(e) => return Ok(invalid(values, one_line(&e.to_string()))),
+    };
+    let prep = match prepare_loaded(job, &sweep.job_file, opts, loaded) {
+        Ok(p) => p,
+        // The design's mechanism does not fit the job (e.g. its task): the design is invalid.
+        Err(e @ (EngineError::Analysis { .. } | EngineError::Mechanism(_))) => {
+            return Ok(invalid(values, one_line(&e.to_string())))
+        }
+        Err(e) => return Err(SweepError::Engine(e)),
+    };
+    let len = prep.sampler.len();
+    let range: Range<u64> = 0..configs.map_or(len, |c| c.min(len));
+    let resolution = (job.maps.voxel_resolution > 0.0).then_some(job.maps.voxel_resolution);
+    let mut agg = Aggregate::new(resolution, 0, u64::MAX, 0);
+    let mut stats = MeasureStats::default();
+    let plan = Plan::new(range, job.chunk_size, prep.threads);
+    let progress = pipeline::run(
+        prep.evaluator(),
+        &prep.sampler,
+        &plan,
+        stop,
+        |c: &ChunkBuf| {
+            agg.add_chunk(c);
+            stats.add(c);
+            Ok::<(), EngineError>(())
+        },
+    )
+    .map_err(SweepError::Engine)?;
+    let model = &*prep.loaded.model;
+    let summary = summarize(model, &agg, progress.complete, 0.0, prep.threads);
+    let mut indices = BTreeMap::new();
+    for name in crate::spec::index_names() {
+        if let Some(v) = summary.get(&name).and_then(|v| v.parse::<f64>().ok()) {
+            indices.insert(name, v);
+        }
+    }
+    if resolution.is_none() {
+        indices.insert("workspace_volume".into(), f64::NAN);
+        indices.insert("voxels".into(), f64::NAN);
+    }
+    stats.write(&mut indices);
+    let feasible = sweep
+        .constraints
+        .iter()
+        .all(|c| indices.get(&c.index).is_some_and(|&x| c.holds(x)));
+    Ok(Row {
+        design: d,
+        stage,
+        values,
+        indices,
+        invalid: None,
+        feasible,
+        rank: None,
+    })
+}
+
+/// Mean, min and max of every measure over the valid configurations.
+#[derive(Default)]
+struct MeasureStats {
+    n: u64,
+    sum: [f64; Measure::COUNT],
+    min: [f64; Measure::COUNT],
+    max: [f64; Measure::COUNT],
+}
+
+impl MeasureStats {
+    fn add(&mut self, c: &ChunkBuf) {
+        for i in 0..c.count {
+            if c.flags[i] & flag::VALID == 0 {
+                continue;
+            }
+            if self.n == 0 {
+                self.min = [f64::INFINITY; Measure::COUNT];
+                self.max = [f64::NEG_INFINITY; Measure::COUNT];
+            }
+            self.n += 1;
+            for (k, m) in Measure::ALL.into_iter().enumerate() {
+                let x = c.measure(i, m);
+                self.sum[k] += x;
+                self.min[k] = self.min[k].min(x);
+                self.max[k] = self.max[k].max(x);
+            }
+        }
+    }
+
+    fn write(&self, out: &mut BTreeMap<String, f64>) {
+        for (k, m) in Measure::ALL.into_iter().enumerate() {
+            let (mean, min, max) = if self.n == 0 {
+                (f64::NAN, f64::NAN, f64::NAN)
+            } else {
+                (self.sum[k] / self.n as f64, self.min[k], self.max[k])
+            };
+            out.insert(format!("mean_{}", m.name()), mean);
+            out.insert(format!("min_{}", m.name()), min);
+            out.insert(format!("max_{}", m.name()), max);
+        }
+    }
+}
+
+fn one_line(s: &str) -> String {
+    let line = s.lines().next().unwrap_or("").trim();
+    let mut out: String = line.chars().take(300).collect();
+    if line.chars().count() > 300 {
+        out.push('…');
+    }
+    out
+}
+
+/// The objective vector of a row (all maximised).
+fn objectives(sweep: &Sweep, r: &Row) -> Vec<f64> {
+    sweep
+        .objectives
+        .iter()
+        .map(|o| {
+            let x = r.indices.get(&o.index).copied().unwrap_or(f64::NAN);
+            if o.maximize {
+                x
+            } else {
+                -x
+            }
+        })
+        .collect()
+}
+
+/// Pareto ranks among the stage's valid feasible designs.
+fn rank(sweep: &Sweep, rows: &mut [Row]) {
+    let idx: Vec<usize> = (0..rows.len())
+        .filter(|&i| rows[i].invalid.is_none() && rows[i].feasible)
+        .collect();
+    let pts: Vec<Vec<f64>> = idx.iter().map(|&i| objectives(sweep, &rows[i])).collect();
+    for (&i, r) in idx.iter().zip(pareto::ranks(&pts)) {
+        rows[i].rank = Some(r);
+    }
+}
+
+/// The designs a stage passes on: the best `keep` fraction (at least one) of its valid ones,
+/// feasible first, then by Pareto rank, then by the first objective (larger is better), then by
+/// design index.
+fn survivors(sweep: &Sweep, rows: &[Row], keep: f64) -> Vec<u64> {
+    let mut valid: Vec<&Row> = rows.iter().filter(|r| r.invalid.is_none()).collect();
+    let first = |r: &Row| {
+        let x = objectives(sweep, r)[0];
+        if x.is_nan() {
+            f64::NEG_INFINITY
+        } else {
+            x
+        }
+    };
+    valid.sort_by(|a, b| {
+        (!a.feasible, a.rank.unwrap_or(usize::MAX))
+            .cmp(&(!b.feasible, b.rank.unwrap_or(usize::MAX)))
+            .then(first(b).total_cmp(&first(a)))
+            .then(a.design.cmp(&b.design))
+    });
+    let n = ((valid.len() as f64 * keep).ceil() as usize).clamp(1.min(valid.len()), valid.len());
+    let mut kept: Vec<u64> = valid[..n].iter().map(|r| r.design).collect();
+    kept.sort_unstable();
+    kept
+}
+
+/// The table as CSV: one row per design and stage.
+pub fn to_csv(sweep: &Sweep, rows: &[Row]) -> String {
+    let names = crate::spec::index_names();
+    let mut out = String::from("design,stage");
+    for p in &sweep.parameters {
+        out.push(',');
+        out.push_str(&p.name);
+    }
+    for n in &names {
+        out.push(',');
+        out.push_str(n);
+    }
+    out.push_str(",pareto_rank,feasible,invalid\n");
+    for r in rows {
+        out.push_str(&format!("{},{}", r.design, r.stage));
+        for v in &r.values {
+            out.push_str(&format!(",{v:?}"));
+        }
+        for n in &names {
+            match r.indices.get(n) {
+                Some(v) => out.push_str(&format!(",{v:?}")),
+                None => out.push(','),
+            }
+        }
+        let rank = r.rank.map_or(String::new(), |k| k.to_string());
+        let why = r.invalid.as_deref().map_or(String::new(), csv_field);
+        out.push_str(&format!(",{rank},{},{why}\n", r.feasible));
+    }
+    out
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_owned()
+    }
+}
+
+/// The final stage's Pareto front, sorted by the first objective (best first).
+pub fn front<'a>(sweep: &Sweep, rows: &'a [Row]) -> Vec<&'a Row> {
+    let last = rows.iter().map(|r| r.stage).max().unwrap_or(0);
+    let mut f: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.stage == last && r.rank == Some(0))
+        .collect();
+    f.sort_by(|a, b| {
+        objectives(sweep, b)[0]
+            .total_cmp(&objectives(sweep, a)[0])
+            .then(a.design.cmp(&b.design))
+    });
+    f
+}
+
+/// Default output path: `wsmap-out/<sweep file stem>.csv`.
+pub fn default_output(sweep_file: &Path) -> std::path::PathBuf {
+    let stem = sweep_file
+        .file_stem()
+        .map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
+    Path::new("wsmap-out").join(format!("{stem}.csv"))
+}
