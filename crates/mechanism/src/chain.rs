@@ -68,6 +68,21 @@ impl Chain {
         t * self.tool
     }
 
+    /// A bound on the distance of the tool point from the world origin when each joint value
+    /// `q_i` lies in `ranges[i]`: rotations keep lengths, so it is the sum of every fixed
+    /// translation's length and of each prismatic joint's largest extension.
+    pub fn reach(&self, ranges: &[(f64, f64)]) -> f64 {
+        let t = |a: &DAffine3| a.translation.length();
+        let mut r = t(&self.base) + t(&self.tool);
+        for (j, &(lo, hi)) in self.joints.iter().zip(ranges) {
+            r += t(&j.pre) + t(&j.post);
+            if j.kind == JointKind::Prismatic {
+                r += (lo + j.offset).abs().max((hi + j.offset).abs());
+            }
+        }
+        r
+    }
+
     /// Tool pose only (allocation-free for chains up to 16 joints; longer chains allocate).
     pub fn tool_pose(&self, q: &[f64]) -> DAffine3 {
         let mut buf = [DAffine3::IDENTITY; 16];

@@ -183,6 +183,22 @@ pub struct ChainView<'a> {
 }
 
 impl ClosedMechanism {
+    /// A bound on the task point's distance from the origin ([`crate::Model::position_bound`]):
+    /// the fixed point, or the farthest chain tip (the centroid lies within that).
+    pub(crate) fn position_bound(&self, ranges: &[(f64, f64)]) -> f64 {
+        match self.task_point {
+            Some(p) => p.length(),
+            None => self
+                .chains
+                .iter()
+                .map(|a| {
+                    a.chain
+                        .reach(ranges.get(a.col..a.col + a.chain.dof()).unwrap_or(&[]))
+                })
+                .fold(0.0, f64::max),
+        }
+    }
+
     pub fn chains(&self) -> impl Iterator<Item = ChainView<'_>> + '_ {
         self.chains.iter().map(|a| ChainView {
             chain: &a.chain,

@@ -24,6 +24,30 @@ pub enum Model {
     Direct(DirectMechanism),
 }
 
+impl Model {
+    /// A bound on the distance of the task position (`Data::task_pose`'s translation) from
+    /// the world origin, for configurations whose column `i` lies in `ranges[i]`.
+    pub fn position_bound(&self, ranges: &[(f64, f64)]) -> f64 {
+        let big = |&(lo, hi): &(f64, f64)| f64::abs(lo).max(hi.abs());
+        match self {
+            Model::Serial(m) => m.chain().reach(ranges),
+            Model::Closed(m) => m.position_bound(ranges),
+            // The pose's translation is the first columns (x, y[, z]).
+            Model::Parallel(m) => {
+                let t = if m.is_planar() { 2 } else { 3 };
+                ranges
+                    .iter()
+                    .take(t)
+                    .map(|r| big(r).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            }
+            // The task pose stays at the origin.
+            Model::Direct(_) => 0.0,
+        }
+    }
+}
+
 impl Deref for Model {
     type Target = dyn Mechanism;
     fn deref(&self) -> &Self::Target {

@@ -5,7 +5,7 @@ use glam::DVec3;
 use serde::Deserialize;
 
 use super::serial::{dh_chain, Convention, DhJointSpec, PoseSpec};
-use crate::error::{Ctx, MechanismError};
+use crate::error::{Ctx, MechanismError, MAX_MAGNITUDE};
 use crate::model::closed::{Attachment, ClosedMechanism};
 
 /// Reference point of the body twist (the task point).
@@ -80,6 +80,9 @@ impl ClosedSpec {
                 &field,
                 ctx,
             )?;
+            if let Some(name) = &c.name {
+                ctx.name(format!("{field}.name"), name)?;
+            }
             let cname = c.name.clone().unwrap_or_else(|| format!("chain{}", i + 1));
             for j in &mut chain.joints {
                 j.name = format!("{cname}.{}", j.name);
@@ -87,7 +90,9 @@ impl ClosedSpec {
             let normal = match c.normal {
                 Some(n) => {
                     let v = DVec3::from_array(n);
-                    if !v.is_finite() || v.length() < 1e-12 {
+                    if !n.iter().all(|x| x.is_finite() && x.abs() <= MAX_MAGNITUDE)
+                        || v.length() < 1e-12
+                    {
                         return Err(ctx.field(
                             format!("{field}.normal"),
                             n,

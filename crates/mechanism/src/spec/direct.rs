@@ -26,11 +26,28 @@ pub struct DirectSpec {
     pub effort: Option<Vec<f64>>,
 }
 
+/// Most coordinates, and most constraint rows, of a `[direct]` table.
+const MAX_DIM: usize = 1024;
+
 impl DirectSpec {
     pub fn build(&self, name: &str, ctx: &Ctx) -> Result<DirectMechanism, MechanismError> {
         let n = self.coordinates.len();
         if n == 0 {
             return Err(ctx.field("direct.coordinates", "[]", "needs at least one coordinate"));
+        }
+        // Bounded so that a typo cannot ask for a matrix the size of the address space.
+        if n > MAX_DIM {
+            return Err(ctx.field("direct.coordinates", n, "at most 1024 coordinates"));
+        }
+        if self.constraint_rows > MAX_DIM {
+            return Err(ctx.field(
+                "direct.constraint_rows",
+                self.constraint_rows,
+                "must be between 0 and 1024",
+            ));
+        }
+        for (i, name) in self.coordinates.iter().enumerate() {
+            ctx.name(format!("direct.coordinates[{i}]"), name)?;
         }
         if self.active.len() != n {
             return Err(ctx.field(
@@ -63,7 +80,7 @@ impl DirectSpec {
                     Some(v) => v
                         .iter()
                         .enumerate()
-                        .map(|(i, &x)| ctx.positive(format!("{field}[{i}]"), x).map(Some))
+                        .map(|(i, &x)| ctx.rate(format!("{field}[{i}]"), x).map(Some))
                         .collect(),
                 }
             };

@@ -63,7 +63,7 @@ impl Loaded {
 /// Read and validate a mechanism file.
 pub fn load_mechanism(path: impl AsRef<Path>) -> Result<Loaded, MechanismError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|source| MechanismError::Io {
+    let text = crate::error::read_text(path).map_err(|source| MechanismError::Io {
         file: path.to_path_buf(),
         source,
     })?;
@@ -75,8 +75,9 @@ pub fn load_mechanism_str(text: &str, path: impl AsRef<Path>) -> Result<Loaded, 
     let ctx = Ctx::new(path.as_ref());
     let file: MechanismFile = toml::from_str(text).map_err(|e| MechanismError::Parse {
         file: ctx.file.clone(),
-        message: e.to_string(),
+        message: crate::error::toml_message(text, &e),
     })?;
+    ctx.name("name", &file.name)?;
     let present: Vec<&str> = [
         ("serial", file.serial.is_some()),
         ("urdf", file.urdf.is_some()),

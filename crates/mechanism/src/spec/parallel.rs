@@ -129,11 +129,11 @@ impl ParallelSpec {
         };
         let leg_velocity = self
             .leg_velocity
-            .map(|v| ctx.positive("parallel.leg_velocity", v))
+            .map(|v| ctx.rate("parallel.leg_velocity", v))
             .transpose()?;
         let leg_force = self
             .leg_force
-            .map(|v| ctx.positive("parallel.leg_force", v))
+            .map(|v| ctx.rate("parallel.leg_force", v))
             .transpose()?;
         let form = match self.form {
             FormName::Inverse => Form::Inverse,

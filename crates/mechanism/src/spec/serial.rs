@@ -97,10 +97,10 @@ impl Limits {
             (None, None) => {}
         }
         if let Some(v) = self.velocity {
-            ctx.positive(format!("{field}.velocity"), v)?;
+            ctx.rate(format!("{field}.velocity"), v)?;
         }
         if let Some(v) = self.effort {
-            ctx.positive(format!("{field}.effort"), v)?;
+            ctx.rate(format!("{field}.effort"), v)?;
         }
         Ok(self)
     }
@@ -122,6 +122,9 @@ impl DhJointSpec {
             ("offset", self.offset),
         ] {
             ctx.finite(format!("{field}.{k}"), v)?;
+        }
+        if let Some(name) = &self.name {
+            ctx.name(format!("{field}.name"), name)?;
         }
         let lim = Limits {
             lower: self.lower,

@@ -10,9 +10,14 @@ use serde::Deserialize;
 
 use super::serial::{Limits, PoseSpec};
 use crate::chain::{Chain, ChainJoint, JointKind};
-use crate::error::{Ctx, MechanismError};
+use crate::error::{clip, Ctx, MechanismError, MAX_MAGNITUDE, MAX_NAME};
 use crate::model::serial::{JacobianFrame, SerialMechanism};
 use crate::spatial::pose;
+
+/// `message` with each line cut by [`clip`] (urdf-rs quotes the XML it could not read).
+fn clip_lines(message: &str) -> String {
+    message.lines().map(clip).collect::<Vec<_>>().join("\n")
+}
 
 /// `[urdf]` table: a serial arm read from a URDF file.
 #[derive(Clone, Debug, Deserialize)]
@@ -38,11 +43,18 @@ impl UrdfSpec {
             file: path.clone(),
             message,
         };
-        let text = std::fs::read_to_string(&path).map_err(|source| MechanismError::Io {
-            file: path.clone(),
-            source,
+        // The mechanism file's field is what to fix.
+        let text = crate::error::read_text(&path).map_err(|e| {
+            ctx.field(
+                "urdf.file",
+                &self.file,
+                format!("cannot read {}: {e}", clip(&path.display().to_string())),
+            )
         })?;
-        let robot = urdf_rs::read_from_string(&text).map_err(|e| err(e.to_string()))?;
+        // Values read from the URDF are reported against it.
+        let urdf_ctx = Ctx::new(&path);
+        let robot =
+            urdf_rs::read_from_string(&text).map_err(|e| err(clip_lines(&e.to_string())))?;
         let by_child: HashMap<&str, &urdf_rs::Joint> = robot
             .joints
             .iter()
@@ -63,6 +75,13 @@ impl UrdfSpec {
                 break;
             }
             match by_child.get(link) {
+                // A path longer than the joint list has gone round a loop of joints.
+                Some(j) if path_joints.len() >= robot.joints.len() => {
+                    return Err(err(format!(
+                        "joint `{}`: the joints above tip_link form a loop",
+                        clip(&j.name)
+                    )));
+                }
                 Some(j) => {
                     path_joints.push(*j);
                     link = j.parent.link.as_str();
@@ -72,7 +91,7 @@ impl UrdfSpec {
                     return Err(ctx.field(
                         "urdf.base_link",
                         self.base_link.as_deref().unwrap_or_default(),
-                        format!("is not an ancestor of tip_link `{}`", self.tip_link),
+                        format!("is not an ancestor of tip_link `{}`", clip(&self.tip_link)),
                     ))
                 }
             }
@@ -82,8 +101,20 @@ impl UrdfSpec {
         let mut pending = DAffine3::IDENTITY;
         let mut joints = Vec::new();
         for j in path_joints {
+            let field = format!("joint `{}`", clip(&j.name));
+            if j.name.chars().count() > MAX_NAME || j.name.chars().any(char::is_control) {
+                return Err(err(format!(
+                    "{field}: a joint name may have at most {MAX_NAME} characters and no control characters"
+                )));
+            }
+            for (what, v) in [("xyz", j.origin.xyz.0), ("rpy", j.origin.rpy.0)] {
+                if !v.iter().all(|x| x.is_finite() && x.abs() <= MAX_MAGNITUDE) {
+                    return Err(err(format!(
+                        "{field}: <origin {what}> {v:?} must be finite numbers with |x| ≤ 1e6"
+                    )));
+                }
+            }
             let origin = pose(j.origin.xyz.0, j.origin.rpy.0);
-            let field = format!("joint `{}`", j.name);
             if j.mimic.is_some() {
                 return Err(err(format!("{field}: mimic joints are not supported")));
             }
@@ -103,31 +134,48 @@ impl UrdfSpec {
                 }
             };
             let axis = DVec3::from_array(j.axis.xyz.0);
-            if !axis.is_finite() || axis.length() < 1e-12 {
+            if !j
+                .axis
+                .xyz
+                .0
+                .iter()
+                .all(|x| x.is_finite() && x.abs() <= MAX_MAGNITUDE)
+                || axis.length() < 1e-12
+            {
                 return Err(err(format!(
                     "{field}: axis {:?} is not a usable direction",
                     j.axis.xyz.0
                 )));
             }
             let l = &j.limit;
-            let has_pos = j.joint_type != urdf_rs::JointType::Continuous
-                && l.lower.is_finite()
-                && l.upper.is_finite()
-                && l.lower != l.upper;
+            for (what, v) in [
+                ("lower", l.lower),
+                ("upper", l.upper),
+                ("velocity", l.velocity),
+                ("effort", l.effort),
+            ] {
+                if !v.is_finite() {
+                    return Err(err(format!(
+                        "{field}: <limit {what}> {v:?} must be a finite number"
+                    )));
+                }
+            }
+            let has_pos = j.joint_type != urdf_rs::JointType::Continuous && l.lower != l.upper;
             if j.joint_type != urdf_rs::JointType::Continuous && l.lower > l.upper {
                 return Err(err(format!(
-                    "{field}: limit lower {} is above upper {}",
+                    "{field}: limit lower {:?} is above upper {:?}",
                     l.lower, l.upper
                 )));
             }
-            let pos_or = |v: f64| (v.is_finite() && v > 0.0).then_some(v);
+            // URDF writes 0 for "not given".
+            let pos_or = |v: f64| (v > 0.0).then_some(v);
             let lim = Limits {
                 lower: has_pos.then_some(l.lower),
                 upper: has_pos.then_some(l.upper),
                 velocity: pos_or(l.velocity),
                 effort: pos_or(l.effort),
             }
-            .check(&field, ctx)?;
+            .check(&field, &urdf_ctx)?;
             joints.push(ChainJoint {
                 name: j.name.clone(),
                 kind,
@@ -147,7 +195,10 @@ impl UrdfSpec {
             return Err(ctx.field(
                 "urdf.tip_link",
                 &self.tip_link,
-                "the chain to this link has no moving joint",
+                format!(
+                    "the chain to this link in {} has no moving joint",
+                    clip(&path.display().to_string())
+                ),
             ));
         }
         let tool = match &self.tool {

@@ -13,3 +13,4 @@ mod alloc_count {
 mod batch;
 mod jacobians;
 mod parallel;
+mod validation;
