@@ -76,15 +76,69 @@ pub enum SamplerError {
     },
 }
 
+/// Longest piece of input text quoted in a message, in characters.
+pub const MAX_QUOTE: usize = 200;
+
+/// `s`, cut to [`MAX_QUOTE`] characters (with a note of its full length) so that an error
+/// never echoes a huge input line. (The same rule as `wsmap_mechanism::error::clip`; this crate
+/// does not depend on that one.)
+pub fn clip(s: &str) -> String {
+    match s.char_indices().nth(MAX_QUOTE) {
+        None => s.to_string(),
+        Some((end, _)) => format!("{}… ({} bytes in all)", &s[..end], s.len()),
+    }
+}
+
+/// A value as a message shows it: numbers in shortest round-trip form (`1e-300`, not 300
+/// digits), text cut by [`clip`].
+pub(crate) trait Shown {
+    fn shown(&self) -> String;
+}
+
+impl Shown for f64 {
+    fn shown(&self) -> String {
+        format!("{self:?}")
+    }
+}
+
+macro_rules! shown_display {
+    ($($t:ty),*) => {$(
+        impl Shown for $t {
+            fn shown(&self) -> String {
+                self.to_string()
+            }
+        }
+    )*};
+}
+shown_display!(i32, u64, usize);
+
+impl Shown for str {
+    fn shown(&self) -> String {
+        clip(self)
+    }
+}
+
+impl Shown for String {
+    fn shown(&self) -> String {
+        clip(self)
+    }
+}
+
+impl<T: Shown + ?Sized> Shown for &T {
+    fn shown(&self) -> String {
+        (**self).shown()
+    }
+}
+
 impl SamplerError {
     pub(crate) fn invalid(
         field: impl Into<String>,
-        value: impl ToString,
+        value: impl Shown,
         reason: impl Into<String>,
     ) -> Self {
         SamplerError::Invalid {
             field: field.into(),
-            value: value.to_string(),
+            value: value.shown(),
             reason: reason.into(),
         }
     }

@@ -105,7 +105,7 @@ impl Grid {
                     format!("sampler.axes[{j}].count"),
                     a.count,
                     format!(
-                        "column `{}` is fixed at {} (lower == upper), so its count must be 1",
+                        "column `{}` is fixed at {:?} (lower == upper), so its count must be 1",
                         a.axis.name, a.axis.lower
                     ),
                 ));

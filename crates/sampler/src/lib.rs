@@ -83,15 +83,19 @@ impl Axis {
     }
 }
 
-/// Checks the bounds of a sampler axis: finite, `lower <= upper`.
+/// Largest magnitude of a sampled value (a length in m or an angle in rad): the bound of every
+/// mechanism value (docs/mechanism-format.md), beyond which the kinematics could overflow.
+pub const MAX_VALUE: f64 = 1e6;
+
+/// Checks the bounds of a sampler axis: finite, within ±[`MAX_VALUE`], `lower <= upper`.
 pub(crate) fn check_axis(j: usize, axis: &Axis) -> Result<(), SamplerError> {
     for (what, v) in [("lower", axis.lower), ("upper", axis.upper)] {
-        if !v.is_finite() {
+        if !(v.is_finite() && v.abs() <= MAX_VALUE) {
             return Err(SamplerError::invalid(
                 format!("sampler.axes[{j}].{what}"),
                 v,
                 format!(
-                    "the bound of column `{}` must be a finite number",
+                    "the bound of column `{}` must be a finite number within ±1e6",
                     axis.name
                 ),
             ));
@@ -100,7 +104,7 @@ pub(crate) fn check_axis(j: usize, axis: &Axis) -> Result<(), SamplerError> {
     if axis.lower > axis.upper {
         return Err(SamplerError::invalid(
             format!("sampler.axes[{j}]"),
-            format!("{{ lower = {}, upper = {} }}", axis.lower, axis.upper),
+            format!("{{ lower = {:?}, upper = {:?} }}", axis.lower, axis.upper),
             format!("column `{}` needs lower < upper", axis.name),
         ));
     }
@@ -185,6 +189,23 @@ impl Sampler {
             Sampler::Sobol(s) => s.len(),
             Sampler::Halton(s) => s.len(),
             Sampler::List(s) => s.len(),
+        }
+    }
+
+    /// The smallest and largest value of each column over the whole set (for bounds such as
+    /// the voxel map's extent; a list is scanned once).
+    pub fn ranges(&self) -> Vec<(f64, f64)> {
+        let from = |axes: &[Axis]| axes.iter().map(|a| (a.lower, a.upper)).collect();
+        match self {
+            Sampler::Grid(s) => s
+                .axes()
+                .iter()
+                .map(|a| (a.axis.lower, a.axis.upper))
+                .collect(),
+            Sampler::Random(s) => from(s.axes()),
+            Sampler::Sobol(s) => from(s.axes()),
+            Sampler::Halton(s) => from(s.axes()),
+            Sampler::List(s) => s.ranges(),
         }
     }
 

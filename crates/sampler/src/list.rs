@@ -2,7 +2,25 @@
 
 use std::path::Path;
 
-use crate::SamplerError;
+use crate::error::clip;
+use crate::{SamplerError, MAX_VALUE};
+
+/// Read a text file; invalid UTF-8 is reported with its line and column. (The same rule as
+/// `wsmap_mechanism::error::read_text`.)
+fn read_text(path: &Path) -> Result<String, std::io::Error> {
+    let bytes = std::fs::read(path)?;
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let valid = &e.as_bytes()[..at];
+        let line = valid.iter().filter(|&&b| b == b'\n').count() + 1;
+        let line_start = valid.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let column = std::str::from_utf8(&valid[line_start..]).map_or(0, |s| s.chars().count()) + 1;
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("invalid UTF-8 at line {line}, column {column} (byte {at})"),
+        )
+    })
+}
 
 /// Configurations given row by row, read from CSV text (the `wsmap eval` CONFIGS.csv format).
 ///
@@ -87,7 +105,7 @@ impl ExplicitList {
     /// Reads and parses the CSV file at `path` (see [`ExplicitList::from_csv_str`]).
     pub fn from_file(path: impl AsRef<Path>, expected_dim: usize) -> Result<Self, SamplerError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| SamplerError::Io {
+        let text = read_text(path).map_err(|source| SamplerError::Io {
             path: path.display().to_string(),
             source,
         })?;
@@ -103,12 +121,13 @@ impl ExplicitList {
                 path: self.path.clone(),
                 line: line_no,
                 column: c + 1,
-                value: value.to_string(),
+                value: clip(value),
                 reason: reason.to_string(),
             };
             let x = match value.parse::<f64>() {
                 _ if value.is_empty() => return Err(error("empty field")),
-                Ok(x) if x.is_finite() => x,
+                Ok(x) if x.is_finite() && x.abs() <= MAX_VALUE => x,
+                Ok(x) if x.is_finite() => return Err(error("outside [-1e6, 1e6]")),
                 Ok(_) => return Err(error("not a finite number")),
                 Err(_) if first => {
                     return Err(error(
@@ -135,7 +154,7 @@ impl ExplicitList {
         let (column, value, reason) = if found > self.dim {
             (
                 self.dim + 1,
-                text(&fields[self.dim]).trim().to_string(),
+                clip(text(&fields[self.dim]).trim()),
                 format!("extra column: expected {} columns, found {found}", self.dim),
             )
         } else {
@@ -175,6 +194,18 @@ impl ExplicitList {
     /// Number of configuration columns.
     pub fn dim(&self) -> usize {
         self.dim
+    }
+
+    /// The smallest and largest value of each column.
+    pub fn ranges(&self) -> Vec<(f64, f64)> {
+        let mut r = vec![(f64::INFINITY, f64::NEG_INFINITY); self.dim];
+        for row in self.values.chunks_exact(self.dim) {
+            for ((lo, hi), &v) in r.iter_mut().zip(row) {
+                *lo = lo.min(v);
+                *hi = hi.max(v);
+            }
+        }
+        r
     }
 
     /// Number of configurations (data rows).

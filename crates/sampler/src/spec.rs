@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::clip;
 use crate::{
     count_for_step, Axis, ExplicitList, Grid, GridAxis, Halton, Limit, Sampler, SamplerError,
-    Sobol, UniformRandom,
+    Sobol, UniformRandom, MAX_VALUE,
 };
 
 /// Which sampler a `[sampler]` table describes (its `kind` field).
@@ -265,7 +266,7 @@ impl SamplerSpec {
                     return unused("count", v.to_string(), why);
                 }
                 if let Some(v) = self.step {
-                    return unused("step", v.to_string(), why);
+                    return unused("step", format!("{v:?}"), why);
                 }
                 if let Some(v) = self.seed {
                     return unused("seed", v.to_string(), why);
@@ -274,7 +275,7 @@ impl SamplerSpec {
                     return unused("axes", format!("[{} entries]", v.len()), why);
                 }
                 if let Some((name, v)) = self.fixed.iter().next() {
-                    return unused(&format!("fixed.{name}"), v.to_string(), why);
+                    return unused(&format!("fixed.{}", clip(name)), format!("{v:?}"), why);
                 }
                 if self.file.is_none() {
                     return Err(SamplerError::missing(
@@ -317,7 +318,7 @@ impl SamplerSpec {
             SamplerKind::Random | SamplerKind::Sobol | SamplerKind::Halton => {
                 let why = " (the total number of points is sampler.count)";
                 if let Some(v) = self.step {
-                    return unused("step", v.to_string(), why);
+                    return unused("step", format!("{v:?}"), why);
                 }
                 if let Some(v) = &self.file {
                     return unused("file", format!("{:?}", v.display().to_string()), "");
@@ -327,7 +328,7 @@ impl SamplerSpec {
                         return unused(&format!("axes[{j}].count"), v.to_string(), why);
                     }
                     if let Some(v) = a.step {
-                        return unused(&format!("axes[{j}].step"), v.to_string(), why);
+                        return unused(&format!("axes[{j}].step"), format!("{v:?}"), why);
                     }
                 }
                 if self.count.is_none() {
@@ -346,7 +347,7 @@ impl SamplerSpec {
         let dim = defaults.len();
         let names = || {
             let names: Vec<&str> = defaults.iter().map(|a| a.name.as_str()).collect();
-            names.join(", ")
+            clip(&names.join(", "))
         };
         if let Some(axes) = &self.axes {
             if axes.len() != dim {
@@ -362,13 +363,14 @@ impl SamplerSpec {
         }
         let mut fixed_by_name: Vec<Option<(f64, String)>> = vec![None; dim];
         for (name, &value) in &self.fixed {
-            let field = format!("sampler.fixed.{name}");
+            let field = format!("sampler.fixed.{}", clip(name));
             let Some(j) = defaults.iter().position(|a| a.name == *name) else {
                 return Err(SamplerError::invalid(
                     field,
                     value,
                     format!(
-                        "no configuration column is named `{name}`; the columns are {}",
+                        "no configuration column is named `{}`; the columns are {}",
+                        clip(name),
                         names()
                     ),
                 ));
@@ -409,8 +411,12 @@ impl SamplerSpec {
                 (None, by_name) => by_name,
             };
             if let Some((v, f)) = fixed {
-                if !v.is_finite() {
-                    return Err(SamplerError::invalid(f, v, "must be a finite number"));
+                if !(v.is_finite() && v.abs() <= MAX_VALUE) {
+                    return Err(SamplerError::invalid(
+                        f,
+                        v,
+                        "must be a finite number within ±1e6",
+                    ));
                 }
                 let set = [
                     ("lower", e.lower),
@@ -422,7 +428,7 @@ impl SamplerSpec {
                     return Err(SamplerError::invalid(
                         field(key),
                         x,
-                        format!("column `{}` is fixed at {v} by {f}; remove {key}", d.name),
+                        format!("column `{}` is fixed at {v:?} by {f}; remove {key}", d.name),
                     ));
                 }
                 columns.push(Column {
@@ -432,24 +438,23 @@ impl SamplerSpec {
                 });
                 continue;
             }
-            let bound = |key: &str, given: Option<f64>, default: f64| match given {
-                Some(v) if !v.is_finite() => Err(SamplerError::invalid(
-                    field(key),
-                    v,
-                    "must be a finite number",
-                )),
-                Some(v) => Ok(v),
-                None if !default.is_finite() => Err(SamplerError::invalid(
-                    field(key),
-                    default,
-                    format!(
-                        "column `{}` has no finite {key} joint limit; set {}",
-                        d.name,
-                        field(key)
+            let bound =
+                |key: &str, given: Option<f64>, default: f64| match given {
+                    Some(v) if !(v.is_finite() && v.abs() <= MAX_VALUE) => Err(
+                        SamplerError::invalid(field(key), v, "must be a finite number within ±1e6"),
                     ),
-                )),
-                None => Ok(default),
-            };
+                    Some(v) => Ok(v),
+                    None if !default.is_finite() => Err(SamplerError::invalid(
+                        field(key),
+                        default,
+                        format!(
+                            "column `{}` has no finite {key} joint limit; set {}",
+                            d.name,
+                            field(key)
+                        ),
+                    )),
+                    None => Ok(default),
+                };
             let lower = bound("lower", e.lower, d.lower)?;
             let upper = bound("upper", e.upper, d.upper)?;
             if lower >= upper {
@@ -461,7 +466,7 @@ impl SamplerSpec {
                 };
                 return Err(SamplerError::invalid(
                     format!("sampler.axes[{j}]"),
-                    format!("{{ lower = {lower}, upper = {upper} }}"),
+                    format!("{{ lower = {lower:?}, upper = {upper:?} }}"),
                     format!(
                         "column `{}` needs lower < upper{origin}; to hold it constant use `value = …` or sampler.fixed",
                         d.name
@@ -520,7 +525,7 @@ impl SamplerSpec {
                         SamplerError::Overflow {
                             field,
                             detail: format!(
-                                "axis `{}` with step {step} over [{}, {}]",
+                                "axis `{}` with step {step:?} over [{:?}, {:?}]",
                                 c.axis.name, c.axis.lower, c.axis.upper
                             ),
                         }
@@ -553,9 +558,10 @@ impl SamplerSpec {
                         path: list.path().to_string(),
                         line: list.header_line(),
                         column: c + 1,
-                        value: h.clone(),
+                        value: clip(h),
                         reason: format!(
-                            "the header names this column `{h}` but the mechanism's column {} is `{}`; fix the header's order or remove it",
+                            "the header names this column `{}` but the mechanism's column {} is `{}`; fix the header's order or remove it",
+                            clip(h),
                             c + 1,
                             d.name
                         ),

@@ -101,3 +101,32 @@ fn empty_lists_are_refused() {
         assert!(err.to_string().starts_with("e.csv: no configurations"));
     }
 }
+
+#[test]
+fn long_values_are_clipped_and_values_bounded() {
+    let long = "7".repeat(300_000);
+    let msg = ExplicitList::from_csv_str(&format!("1,x{long}\n"), "c.csv", 2)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.len() < 600 && msg.contains("300001 bytes in all"),
+        "{msg:.1000}"
+    );
+    let (line, column, _, reason) = csv_error("1,2\n3,1e7\n", 2);
+    assert_eq!(
+        (line, column, reason.as_str()),
+        (2, 2, "outside [-1e6, 1e6]")
+    );
+}
+
+#[test]
+fn invalid_utf8_is_reported_with_its_position() {
+    let p = std::env::temp_dir().join(format!("wsmap-sampler-utf8-{}.csv", std::process::id()));
+    std::fs::write(&p, b"1,2\n3,\xc3\xa94\xff\n").unwrap();
+    let msg = ExplicitList::from_file(&p, 2).unwrap_err().to_string();
+    let _ = std::fs::remove_file(&p);
+    assert!(
+        msg.contains("invalid UTF-8 at line 2, column 5 (byte 9)"),
+        "{msg}"
+    );
+}

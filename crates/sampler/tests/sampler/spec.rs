@@ -221,15 +221,28 @@ fn invalid_values_name_the_field_and_value() {
             "sampler.axes[2].count = 0:",
         ),
         (format!("kind = \"grid\"\ncount = 0\n{fixed_q4}"), "sampler.count = 0:"),
-        (format!("kind = \"grid\"\nstep = 0.0\n{fixed_q4}"), "sampler.step = 0:"),
+        (format!("kind = \"grid\"\nstep = 0.0\n{fixed_q4}"), "sampler.step = 0.0:"),
         (format!("kind = \"sobol\"\ncount = 0\n{fixed_q4}"), "sampler.count = 0:"),
         (
             "kind = \"sobol\"\ncount = 8\naxes = [{lower = nan}, {}, {}, {value = 0}, {}, {}]".into(),
             "sampler.axes[0].lower = NaN: must be a finite number",
         ),
+        // Numbers in shortest form, and bounded.
+        (
+            "kind = \"grid\"\ncount = 2\naxes = [{}, {step = -1e-300}, {}, {value = 0}, {}, {}]".into(),
+            "sampler.axes[1].step = -1e-300: must be a positive number",
+        ),
+        (
+            "kind = \"sobol\"\ncount = 8\naxes = [{upper = 1e7}, {}, {}, {value = 0}, {}, {}]".into(),
+            "sampler.axes[0].upper = 10000000.0: must be a finite number within ±1e6",
+        ),
+        (
+            "kind = \"sobol\"\ncount = 8\naxes = [{}, {}, {}, {value = -1e300}, {}, {}]".into(),
+            "sampler.axes[3].value = -1e300: must be a finite number within ±1e6",
+        ),
         (
             "kind = \"sobol\"\ncount = 8\naxes = [{}, {lower = 2.0}, {}, {value = 0}, {}, {}]".into(),
-            "sampler.axes[1] = { lower = 2, upper = 2 }: column `q2` needs lower < upper (upper from the joint limits)",
+            "sampler.axes[1] = { lower = 2.0, upper = 2.0 }: column `q2` needs lower < upper (upper from the joint limits)",
         ),
         (
             "kind = \"random\"\ncount = 8".into(),
@@ -241,16 +254,16 @@ fn invalid_values_name_the_field_and_value() {
         ),
         (
             "kind = \"random\"\ncount = 8\nfixed = { q7 = 1.0 }".into(),
-            "sampler.fixed.q7 = 1: no configuration column is named `q7`",
+            "sampler.fixed.q7 = 1.0: no configuration column is named `q7`",
         ),
         (
             "kind = \"random\"\ncount = 8\naxes = [{}, {}, {}, {value = 0.0}, {}, {}]\nfixed = { q4 = 1.0 }"
                 .into(),
-            "sampler.fixed.q4 = 1: column `q4` is also fixed by sampler.axes[3].value",
+            "sampler.fixed.q4 = 1.0: column `q4` is also fixed by sampler.axes[3].value",
         ),
         (
             "kind = \"grid\"\ncount = 2\naxes = [{}, {}, {}, {value = 0.0, lower = -1.0}, {}, {}]".into(),
-            "sampler.axes[3].lower = -1: column `q4` is fixed at 0",
+            "sampler.axes[3].lower = -1.0: column `q4` is fixed at 0.0",
         ),
         (
             "kind = \"grid\"\ncount = 2\naxes = [{}, {name = \"q3\"}, {}, {value = 0}, {}, {}]".into(),
