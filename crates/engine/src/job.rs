@@ -6,7 +6,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use wsmap_analysis::Tolerances;
+use wsmap_analysis::{PenaltyForm, TaskSelection, Tolerances};
+use wsmap_mechanism::error::{clip, read_text, toml_message, MAX_MAGNITUDE, MAX_NAME};
 use wsmap_sampler::SamplerSpec;
 
 use crate::EngineError;
@@ -59,6 +60,49 @@ pub struct TaskSpec {
     pub weight: Option<String>,
     /// Joint-limit penalty: `normalized` (default) or `tsai` (docs/theory.md §4).
     pub penalty: Option<String>,
+}
+
+impl TaskSpec {
+    /// The fields checked when the job is loaded, so that the messages name them.
+    fn check(&self, bad: &dyn Fn(&str, String, &str) -> EngineError) -> Result<(), EngineError> {
+        if let Some(rows) = &self.rows {
+            if let Err(e) = TaskSelection::parse(rows) {
+                let why = match e {
+                    wsmap_analysis::AnalysisError::Task { message, .. } => message,
+                    e => e.to_string(),
+                };
+                return Err(bad("task.rows", format!("{:?}", clip(rows)), &clip(&why)));
+            }
+        }
+        if let Some(l) = self.length {
+            if !(l.is_finite() && l > 0.0 && l <= MAX_MAGNITUDE) {
+                return Err(bad(
+                    "task.length",
+                    format!("{l:?}"),
+                    "the characteristic length must be a finite number of metres > 0 and ≤ 1e6",
+                ));
+            }
+        }
+        if let Some(w) = &self.weight {
+            if !["none", "velocity", "effort", "both"].contains(&w.as_str()) {
+                return Err(bad(
+                    "task.weight",
+                    format!("{:?}", clip(w)),
+                    "must be none, velocity, effort or both",
+                ));
+            }
+        }
+        if let Some(p) = &self.penalty {
+            if PenaltyForm::parse(p).is_none() {
+                return Err(bad(
+                    "task.penalty",
+                    format!("{:?}", clip(p)),
+                    "must be normalized or tsai",
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// `[maps]`: what to aggregate.
@@ -178,13 +222,40 @@ impl ToleranceSpec {
     }
 }
 
+/// Finest `maps.voxel_resolution` (m): far below any robot's repeatability, and coarse enough
+/// that a voxel key of any reachable position is exact.
+pub const MIN_VOXEL_RESOLUTION: f64 = 1e-6;
+/// Most voxels a map may ask for (each takes a 32-byte slot of a table at most half full):
+/// 16 777 216 voxels, 1 GiB.
+pub const MAX_VOXELS: u64 = 1 << 24;
+/// Longest path in a job file, in bytes (beyond any file system's limit).
+const MAX_PATH: usize = 1024;
+
 impl Job {
     /// Parse a job's text; `path` names it in errors and anchors relative paths.
     pub fn from_str(text: &str, path: &Path) -> Result<Self, EngineError> {
         let mut job: Job = toml::from_str(text).map_err(|e| EngineError::Job {
             file: path.to_path_buf(),
-            message: e.to_string(),
+            message: toml_message(text, &e),
         })?;
+        // Checked before the paths are joined to the job's directory: the message quotes them.
+        let long_path = [
+            ("mechanism", Some(&job.mechanism)),
+            ("sampler.file", job.sampler.file.as_ref()),
+            ("output.path", job.output.path.as_ref()),
+        ]
+        .into_iter()
+        .find_map(|(f, p)| p.filter(|p| p.as_os_str().len() > MAX_PATH).map(|p| (f, p)));
+        if let Some((field, p)) = long_path {
+            return Err(EngineError::Job {
+                file: path.to_path_buf(),
+                message: format!(
+                    "field `{field}`: a path may have at most {MAX_PATH} bytes (got {:?}, {} bytes)",
+                    clip(&p.to_string_lossy()),
+                    p.as_os_str().len()
+                ),
+            });
+        }
         let dir = path.parent().unwrap_or(Path::new(""));
         if job.mechanism.is_relative() {
             job.mechanism = dir.join(&job.mechanism);
@@ -202,26 +273,76 @@ impl Job {
             ));
         }
         let r = job.maps.voxel_resolution;
-        if !(r.is_finite() && r >= 0.0) {
+        if !(r == 0.0 || (MIN_VOXEL_RESOLUTION..=MAX_MAGNITUDE).contains(&r)) {
             return Err(bad(
                 "maps.voxel_resolution",
-                r.to_string(),
-                "must be a finite number ≥ 0 (0 turns it off)",
+                format!("{r:?}"),
+                "must be 0 (no map) or a number of metres between 1e-6 and 1e6",
             ));
         }
         if !["zstd", "lz4", "none"].contains(&job.output.compression.as_str()) {
             return Err(bad(
                 "output.compression",
-                job.output.compression.clone(),
+                format!("{:?}", clip(&job.output.compression)),
                 "must be zstd, lz4 or none",
             ));
         }
+        if job.svd.chars().count() > MAX_NAME {
+            return Err(bad(
+                "svd",
+                format!("{:?}", clip(&job.svd)),
+                "is not a backend name (`wsmap bench svd` lists them)",
+            ));
+        }
+        job.task.check(&bad)?;
+        for (name, value) in [
+            ("constraint", job.tolerances.constraint),
+            ("active", job.tolerances.active),
+            ("unstable", job.tolerances.unstable),
+            ("singular", job.tolerances.singular),
+        ] {
+            if let Some(v) = value.filter(|v| !(*v > 0.0 && *v < 1.0)) {
+                return Err(bad(
+                    &format!("tolerances.{name}"),
+                    format!("{v:?}"),
+                    "must be a number in (0, 1)",
+                ));
+            }
+        }
         for (i, s) in job.maps.slices.iter().enumerate() {
+            let names = s.columns.iter().chain(s.fixed.keys());
+            if let Some(name) = names.into_iter().find(|n| n.chars().count() > MAX_NAME) {
+                return Err(bad(
+                    &format!("maps.slices[{i}]"),
+                    format!("{:?}", clip(name)),
+                    "is not a column name (at most 200 characters)",
+                ));
+            }
             if s.columns[0] == s.columns[1] {
                 return Err(bad(
                     &format!("maps.slices[{i}].columns"),
                     format!("{:?}", s.columns),
                     "needs two different columns",
+                ));
+            }
+            let bounded = |v: f64| v.is_finite() && v.abs() <= MAX_MAGNITUDE;
+            if let Some(r) = s.ranges {
+                if !r
+                    .iter()
+                    .all(|[lo, hi]| bounded(*lo) && bounded(*hi) && lo < hi)
+                {
+                    return Err(bad(
+                        &format!("maps.slices[{i}].ranges"),
+                        format!("{r:?}"),
+                        "each must be [lo, hi] with lo < hi, finite, within ±1e6",
+                    ));
+                }
+            }
+            if let Some((name, v)) = s.fixed.iter().find(|(_, v)| !bounded(**v)) {
+                return Err(bad(
+                    &format!("maps.slices[{i}].fixed.{name}"),
+                    format!("{v:?}"),
+                    "must be a finite number within ±1e6",
                 ));
             }
             if s.counts.iter().any(|c| !(2..=10_000).contains(c)) {
@@ -235,8 +356,41 @@ impl Job {
         Ok(job)
     }
 
+    /// Refuses a voxel map that could take more than [`MAX_VOXELS`] voxels: at most one per
+    /// configuration, and at most the voxels of the cube that bounds the task positions the
+    /// `sampler`'s ranges can reach.
+    pub fn check_voxels(
+        &self,
+        file: &Path,
+        model: &wsmap_mechanism::Model,
+        sampler: &wsmap_sampler::Sampler,
+        configurations: u64,
+    ) -> Result<(), EngineError> {
+        let res = self.maps.voxel_resolution;
+        if res == 0.0 {
+            return Ok(());
+        }
+        let reach = model.position_bound(&sampler.ranges());
+        // A span of 2·reach meets at most ⌊2·reach/res⌋ + 2 cells per axis.
+        let per_axis = (2.0 * reach / res).floor() + 2.0;
+        let asks = (per_axis.powi(3)).min(configurations as f64);
+        if asks <= MAX_VOXELS as f64 {
+            return Ok(());
+        }
+        let coarsest = 2.0 * reach / ((MAX_VOXELS as f64).cbrt() - 2.0);
+        Err(EngineError::Job {
+            file: file.to_path_buf(),
+            message: format!(
+                "field `maps.voxel_resolution`: the map asks for up to {asks:.0} voxels at {res:?} m \
+                 ({configurations} configurations; task positions within {reach:.3e} m of the origin), \
+                 more than the limit of {MAX_VOXELS}: choose at least {:.2e} m, or 0 to turn the map off",
+                coarsest * (1.0 + 1e-9)
+            ),
+        })
+    }
+
     pub fn load(path: &Path) -> Result<(Self, String), EngineError> {
-        let text = std::fs::read_to_string(path).map_err(|e| EngineError::Job {
+        let text = read_text(path).map_err(|e| EngineError::Job {
             file: path.to_path_buf(),
             message: format!("cannot read: {e}"),
         })?;

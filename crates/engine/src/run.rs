@@ -199,6 +199,7 @@ pub fn prepare(job: &Job, job_file: &Path, opts: &RunOptions) -> Result<Prepared
         }
         None => 0..len,
     };
+    job.check_voxels(job_file, &loaded.model, &sampler, range.end - range.start)?;
     Ok(Prepared {
         loaded,
         analyzer,

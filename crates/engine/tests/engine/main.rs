@@ -10,5 +10,6 @@ mod alloc_count {
     pub use wsmap_test_support::allocations;
 }
 
+mod job;
 mod no_alloc;
 mod pipeline;
