@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
 use wsmap_analysis::{Analyzer, Evaluation, Measure, Settings, TaskSelection, Weighting};
+use wsmap_mechanism::error::{clip, read_text, MAX_MAGNITUDE};
 use wsmap_mechanism::{load_mechanism, Mechanism};
 use wsmap_svd::SvdBackend;
 
@@ -104,15 +105,32 @@ pub fn task_selection(
     file: &Path,
     length: Option<f64>,
 ) -> Result<TaskSelection, CliError> {
+    // The analysis' message quotes the task text: cut it to a readable length.
+    let clipped = |e: wsmap_analysis::AnalysisError| match e {
+        wsmap_analysis::AnalysisError::Task { value, message } => {
+            format!("task `{}`: {}", clip(&value), clip(&message))
+        }
+        e => e.to_string(),
+    };
     let task = match flag {
-        Some(t) => TaskSelection::parse(t)?,
+        Some(t) => {
+            TaskSelection::parse(t).map_err(|e| CliError::Usage(format!("--{}", clipped(e))))?
+        }
         None => TaskSelection::parse(loaded.default_task()).map_err(|e| CliError::Input {
             file: file.to_path_buf(),
-            message: format!("field `task`: {e}"),
+            message: format!("field `{}`", clipped(e)),
         })?,
     };
     Ok(match length {
-        Some(l) => task.with_characteristic_length(l)?,
+        Some(l) => {
+            // Checked here so that the message names the flag, not the task.
+            if !(l.is_finite() && l > 0.0 && l <= MAX_MAGNITUDE) {
+                return Err(CliError::Usage(format!(
+                    "--length {l:?}: the characteristic length must be a finite number of metres > 0 and ≤ 1e6"
+                )));
+            }
+            task.with_characteristic_length(l)?
+        }
         None => task,
     })
 }
@@ -126,7 +144,7 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
     settings.penalty = args.penalty.form();
     let analyzer = Analyzer::new(model, settings)?;
     let svd = backend(&args.svd)?;
-    let csv = std::fs::read_to_string(&args.configs).map_err(|e| CliError::Input {
+    let csv = read_text(&args.configs).map_err(|e| CliError::Input {
         file: args.configs.clone(),
         message: format!("cannot read: {e}"),
     })?;
@@ -258,7 +276,7 @@ pub fn read_configs(
                 format!(
                     "expected {} columns ({}), found {}",
                     cols.len(),
-                    names.join(","),
+                    clip(&names.join(",")),
                     cells.len()
                 ),
             ));
@@ -270,7 +288,7 @@ pub fn read_configs(
                 if *cell != col.name {
                     return Err(err(
                         lineno,
-                        format!("header column {} is `{cell}`, expected `{}` (the mechanism's column order)", k + 1, col.name),
+                        format!("header column {} is `{}`, expected `{}` (the mechanism's column order)", k + 1, clip(cell), col.name),
                     ));
                 }
             }
@@ -282,9 +300,10 @@ pub fn read_configs(
                 err(
                     lineno,
                     format!(
-                        "column {} (`{}`): `{cell}` is not a number",
+                        "column {} (`{}`): `{}` is not a number",
                         k + 1,
-                        cols[k].name
+                        cols[k].name,
+                        clip(cell)
                     ),
                 )
             })?;
@@ -292,7 +311,20 @@ pub fn read_configs(
                 return Err(err(
                     lineno,
                     format!(
-                        "column {} (`{}`): `{cell}` is not finite",
+                        "column {} (`{}`): `{}` is not finite",
+                        k + 1,
+                        cols[k].name,
+                        clip(cell)
+                    ),
+                ));
+            }
+            // The bound of every mechanism value (docs/mechanism-format.md): beyond it the
+            // kinematics could overflow.
+            if v.abs() > MAX_MAGNITUDE {
+                return Err(err(
+                    lineno,
+                    format!(
+                        "column {} (`{}`): {v:?} is outside [-1e6, 1e6]",
                         k + 1,
                         cols[k].name
                     ),

@@ -45,14 +45,18 @@ pub struct RunArgs {
 
 fn parse_shard(s: &str) -> Result<(u64, u64), String> {
     let (k, n) = s.split_once('/').ok_or("expected K/N, e.g. 0/4")?;
-    let k: u64 = k
-        .trim()
-        .parse()
-        .map_err(|_| format!("shard index `{k}` is not a number"))?;
-    let n: u64 = n
-        .trim()
-        .parse()
-        .map_err(|_| format!("shard count `{n}` is not a number"))?;
+    // Digits only: `u64::from_str` would take a sign, and a space is a quoting mistake.
+    let number = |t: &str, what: &str| -> Result<u64, String> {
+        let shown = wsmap_mechanism::error::clip(t);
+        if t.is_empty() || !t.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(format!(
+                "shard {what} `{shown}` is not a number (digits only)"
+            ));
+        }
+        t.parse()
+            .map_err(|_| format!("shard {what} `{shown}` is too large"))
+    };
+    let (k, n) = (number(k, "index")?, number(n, "count")?);
     if n == 0 || k >= n {
         return Err(format!("need 0 ≤ K < N, got {k}/{n}"));
     }

@@ -7,4 +7,5 @@ mod common;
 
 mod bench_svd;
 mod eval;
+mod messages;
 mod run;
