@@ -1062,20 +1062,25 @@ fn ur5_with_a_huge_tool_offset_gives_no_nan() {
     let text = read_robot("ur5.toml");
     let anchor = "[serial]\nconvention = \"dh\"\n";
     assert!(text.contains(anchor));
-    let text = text.replacen(
-        anchor,
-        &format!("{anchor}tool = {{ xyz = [0.0, 0.0, 1e160] }}\n"),
-        1,
-    );
+    let with_tool = |z: &str| {
+        text.replacen(
+            anchor,
+            &format!("{anchor}tool = {{ xyz = [0.0, 0.0, {z}] }}\n"),
+            1,
+        )
+    };
+    // Beyond the loader's bound (docs/mechanism-format.md) the file is refused, naming the field.
+    let e = load_mechanism_str(&with_tool("1e160"), "ur5_huge_tool.toml").unwrap_err();
+    assert!(e.to_string().contains("`serial.tool.xyz`"), "{e}");
     let dir = temp_dir("tool");
     let path = dir.join("ur5_huge_tool.toml");
-    std::fs::write(&path, text).unwrap();
+    std::fs::write(&path, with_tool("1e6")).unwrap();
     let loaded = load_mechanism(&path).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
-    // The tool point really is 1e160 m out.
+    // The tool point really is 1e6 m out (the arm adds about 1 m).
     let data = computed(&*loaded.model, &[0.1, -1.0, 1.2, 0.3, 0.8, -0.4]);
-    assert!(((data.task_pose.translation / 1e160).length() - 1.0).abs() < 1e-12);
-    assert_serial_no_nan(&*loaded.model, 1000, 17, "UR5 with a 1e160 m tool");
+    assert!(((data.task_pose.translation / 1e6).length() - 1.0).abs() < 1e-5);
+    assert_serial_no_nan(&*loaded.model, 1000, 17, "UR5 with a 1e6 m tool");
 }
 
 #[test]
@@ -1083,19 +1088,25 @@ fn urdf_with_a_huge_tool_origin_gives_no_nan() {
     let urdf = std::fs::read_to_string(robot("ur5.urdf")).unwrap();
     let flange = "<parent link=\"wrist_3_link\"/><child link=\"tool0\"/>\n    <origin xyz=\"0 0 0.0823\" rpy=\"0 0 0\"/>";
     assert!(urdf.contains(flange));
-    let urdf = urdf.replacen(
-        flange,
-        "<parent link=\"wrist_3_link\"/><child link=\"tool0\"/>\n    <origin xyz=\"0 0 1e150\" rpy=\"0 0 0\"/>",
-        1,
-    );
+    let with_tool = |z: &str| {
+        urdf.replacen(
+            flange,
+            &format!("<parent link=\"wrist_3_link\"/><child link=\"tool0\"/>\n    <origin xyz=\"0 0 {z}\" rpy=\"0 0 0\"/>"),
+            1,
+        )
+    };
     let dir = temp_dir("urdf");
-    std::fs::write(dir.join("ur5.urdf"), urdf).unwrap();
     std::fs::write(dir.join("ur5_urdf.toml"), read_robot("ur5_urdf.toml")).unwrap();
+    // Beyond the loader's bound the URDF is refused, naming the joint.
+    std::fs::write(dir.join("ur5.urdf"), with_tool("1e150")).unwrap();
+    let e = load_mechanism(dir.join("ur5_urdf.toml")).unwrap_err();
+    assert!(e.to_string().contains("<origin xyz>"), "{e}");
+    std::fs::write(dir.join("ur5.urdf"), with_tool("1e6")).unwrap();
     let loaded = load_mechanism(dir.join("ur5_urdf.toml")).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
     let data = computed(&*loaded.model, &[0.1, -1.0, 1.2, 0.3, 0.8, -0.4]);
-    assert!(((data.task_pose.translation / 1e150).length() - 1.0).abs() < 1e-12);
-    assert_serial_no_nan(&*loaded.model, 1000, 19, "UR5 URDF with a 1e150 m tool");
+    assert!(((data.task_pose.translation / 1e6).length() - 1.0).abs() < 1e-5);
+    assert_serial_no_nan(&*loaded.model, 1000, 19, "UR5 URDF with a 1e6 m tool");
 }
 
 #[test]
@@ -1104,7 +1115,11 @@ fn huge_joint_limits_give_a_finite_penalty() {
     let text = read_robot("planar_2r.toml");
     let limits = "lower = -3.141592653589793\nupper = 3.141592653589793";
     assert_eq!(text.matches(limits).count(), 2);
-    let big = 1.797e308;
+    // Beyond the loader's bound (|x| ≤ 1e6, docs/mechanism-format.md) limits are refused.
+    let refused = text.replacen(limits, "lower = -1.797e308\nupper = 1.797e308", 1);
+    let e = load_mechanism_str(&refused, "planar_2r_huge_limits.toml").unwrap_err();
+    assert!(e.to_string().contains("lower/upper"), "{e}");
+    let big = 1e6;
     // θ1's limits, and x(1 − x) of θ1 with x = (θ − l)/(u − l), in a form that cannot overflow.
     type Factor = fn(f64) -> f64;
     let variants: [(String, Factor); 2] = [
@@ -1112,15 +1127,15 @@ fn huge_joint_limits_give_a_finite_penalty() {
             format!("lower = -{big:e}\nupper = {big:e}"),
             // x = 1/2 + θ/(2L): x(1 − x) = (1/2 + t)(1/2 − t), t = θ/(2L).
             |t: f64| {
-                let t = t / 1.797e308 / 2.0;
+                let t = t / 1e6 / 2.0;
                 (0.5 + t) * (0.5 - t)
             },
         ),
         (
             format!("lower = -3.141592653589793\nupper = {big:e}"),
-            // x = (θ + π)/(U + π) ≈ 1e-308, 1 − x = (U − θ)/(U + π).
+            // x = (θ + π)/(U + π) ≈ 1e-6, 1 − x = (U − θ)/(U + π).
             |t: f64| {
-                let (u, pi) = (1.797e308, std::f64::consts::PI);
+                let (u, pi) = (1e6, std::f64::consts::PI);
                 let x = (t + pi) / u / (1.0 + pi / u);
                 x * ((1.0 - t / u) / (1.0 + pi / u))
             },
@@ -1151,12 +1166,7 @@ fn huge_joint_limits_give_a_finite_penalty() {
                 let f1 = c2 * x1(q[0]);
                 let f2 = c2 * (q[1] + pi) * (pi - q[1]) / (4.0 * pi * pi);
                 let expect = -(-100.0 * f1 * f2).exp_m1();
-                if k == 0 {
-                    assert!(rel_close(p, expect, 1e-12), "{what}: expected {expect}");
-                } else {
-                    // The true value is about 1e-306: anything in [0, 1e-300] is right.
-                    assert!(p <= 1e-300, "{what}: expected {expect:e}");
-                }
+                assert!(rel_close(p, expect, 1e-9), "{what}: expected {expect}");
                 assert!(ev.measures.penalized.is_finite(), "{what}");
                 let direct = joint_limit_penalty(
                     &data.joint_positions,
