@@ -7,5 +7,6 @@ mod common;
 
 mod bench_svd;
 mod eval;
+mod fuzz;
 mod messages;
 mod run;
