@@ -214,6 +214,7 @@ pub fn prepare_loaded(
         }
         None => 0..len,
     };
+    job.check_voxels(job_file, &loaded.model, &sampler, range.end - range.start)?;
     Ok(Prepared {
         loaded,
         analyzer,

@@ -9,4 +9,6 @@ mod bench_svd;
 mod eval;
 mod faults;
 mod inspect;
+mod fuzz;
+mod messages;
 mod run;
