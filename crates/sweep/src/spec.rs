@@ -336,9 +336,11 @@ impl Sweep {
             "list" => DesignKind::List(dir.join(d.file.clone().ok_or_else(|| {
                 bad("field `designs.file`: kind \"list\" needs a CSV file of designs".into())
             })?)),
-            other => return Err(bad(format!(
+            other => {
+                return Err(bad(format!(
                 "field `designs.kind`: must be grid, sobol, halton, random or list (got {other:?})"
-            ))),
+            )))
+            }
         };
         if !matches!(designs, DesignKind::Grid | DesignKind::List(_)) {
             for (i, p) in parameters.iter().enumerate() {

@@ -8,7 +8,7 @@ mod common;
 mod bench_svd;
 mod eval;
 mod faults;
-mod inspect;
 mod fuzz;
+mod inspect;
 mod messages;
 mod run;
