@@ -107,9 +107,13 @@ pub fn run(
             if stop.load(Ordering::Relaxed) {
                 break;
             }
-            stage_rows.push(evaluate(
+            // A design cut short by a stop is left out, not recorded on a shorter prefix.
+            match evaluate(
                 sweep, &job, &base, &designs, d, stage, configs, &run_opts, stop,
-            )?);
+            )? {
+                Some(row) => stage_rows.push(row),
+                None => break,
+            }
             on_design(done as u64 + 1, total);
         }
         rank(sweep, &mut stage_rows);
@@ -136,7 +140,7 @@ fn evaluate(
     configs: Option<u64>,
     opts: &RunOptions,
     stop: &AtomicBool,
-) -> Result<Row, SweepError> {
+) -> Result<Option<Row>, SweepError> {
     let invalid = |values: Vec<f64>, why: String| Row {
         design: d,
         stage,
@@ -148,7 +152,7 @@ fn evaluate(
     };
     let values = match designs.design(d, &sweep.parameters) {
         Ok(v) => v,
-        Err(why) => return Ok(invalid(vec![f64::NAN; sweep.parameters.len()], why)),
+        Err(why) => return Ok(Some(invalid(vec![f64::NAN; sweep.parameters.len()], why))),
     };
     let mut doc = base.doc.clone();
     for (p, &v) in sweep.parameters.iter().zip(&values) {
@@ -161,13 +165,13 @@ fn evaluate(
     let text = toml::to_string(&doc).expect("a parsed TOML document serialises");
     let loaded = match wsmap_mechanism::load_mechanism_str(&text, &sweep.mechanism) {
         Ok(l) => l,
-        Err(e) => return Ok(invalid(values, one_line(&e.to_string()))),
+        Err(e) => return Ok(Some(invalid(values, one_line(&e.to_string())))),
     };
     let prep = match prepare_loaded(job, &sweep.job_file, opts, loaded) {
         Ok(p) => p,
         // The design's mechanism does not fit the job (e.g. its task): the design is invalid.
         Err(e @ (EngineError::Analysis { .. } | EngineError::Mechanism(_))) => {
-            return Ok(invalid(values, one_line(&e.to_string())))
+            return Ok(Some(invalid(values, one_line(&e.to_string()))))
         }
         Err(e) => return Err(SweepError::Engine(e)),
     };
@@ -189,6 +193,9 @@ fn evaluate(
         },
     )
     .map_err(SweepError::Engine)?;
+    if !progress.complete {
+        return Ok(None);
+    }
     let model = &*prep.loaded.model;
     let summary = summarize(model, &agg, progress.complete, 0.0, prep.threads);
     let mut indices = BTreeMap::new();
@@ -206,7 +213,7 @@ fn evaluate(
         .constraints
         .iter()
         .all(|c| indices.get(&c.index).is_some_and(|&x| c.holds(x)));
-    Ok(Row {
+    Ok(Some(Row {
         design: d,
         stage,
         values,
@@ -214,7 +221,7 @@ fn evaluate(
         invalid: None,
         feasible,
         rank: None,
-    })
+    }))
 }
 
 /// Mean, min and max of every measure over the valid configurations.

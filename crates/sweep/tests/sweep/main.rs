@@ -153,7 +153,7 @@ fn bad_sweep_files_name_the_field() {
     let p = "[[parameters]]\nname = \"l1\"\npath = \"serial.joints[0].a\"\nrange = [0.5, 1.5]\ncount = 3\n[designs]\nkind = \"grid\"\n";
     for (body, needle) in [
         (format!("maximize = [\"nope\"]\n{p}"), "unknown index \"nope\""),
-        (format!("{p}"), "no objectives"),
+        (p.to_string(), "no objectives"),
         (
             format!("maximize = [\"gci\"]\nconstraints = [\"gci ~ 3\"]\n{p}"),
             "constraints[0]",
