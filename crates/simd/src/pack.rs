@@ -213,7 +213,14 @@ macro_rules! pack {
             }
             #[inline(always)]
             fn mask_andnot(a: $mask, b: $mask) -> $mask {
-                Self::mask_zip(a, b, |s, x, y| s.and_m64s(x, s.not_m64s(y)))
+                // No closure here: LLVM left this one out of line, compiled without the
+                // instruction set's features (every intrinsic in it a call).
+                let s = Self::token();
+                let mut r = a.0;
+                for k in 0..$k {
+                    r[k] = s.and_m64s(a.0[k], s.not_m64s(b.0[k]));
+                }
+                $mask(r)
             }
             #[inline(always)]
             fn mask_none() -> $mask {
