@@ -525,9 +525,7 @@ pub(crate) fn run<V: Lane, D: Dims>(
             if !V::any(m) {
                 continue;
             }
-            let (a, b) = (buf.s[j], buf.s[j + 1]);
-            buf.s[j] = V::select(m, b, a);
-            buf.s[j + 1] = V::select(m, a, b);
+            swap_masked(buf.s, j, j + 1, m);
             // The columns only matter for the factors (singular values alone are the common
             // case; its sort is then 2 blends per comparison instead of 2 + 2q).
             if plan.want_rb {
@@ -562,19 +560,16 @@ pub(crate) fn run<V: Lane, D: Dims>(
                 }
             }
         } else {
-            // Masked gather: row r of P U_W is row k of U_W where cperm[k] = r.
+            // Masked gather: row r of P U_W is row k of U_W where cperm[k] = r (built in a
+            // register, not by masked updates of the destination).
             for r in 0..q {
                 let rv = V::splat(r as f64);
-                for k in 0..q {
-                    let m = buf.cperm[k].eq(rv);
-                    for j in 0..q {
-                        let dst = &mut buf.rb[r * q + j];
-                        *dst = if k == 0 {
-                            V::select(m, buf.w[j * q], zero)
-                        } else {
-                            V::select(m, buf.w[j * q + k], *dst)
-                        };
+                for j in 0..q {
+                    let mut acc = zero;
+                    for k in 0..q {
+                        acc = V::select(buf.cperm[k].eq(rv), buf.w[j * q + k], acc);
                     }
+                    buf.rb[r * q + j] = acc;
                 }
             }
         }
@@ -622,16 +617,12 @@ pub(crate) fn run<V: Lane, D: Dims>(
             // Masked gather: row d of the result is row r of X where rperm[r] = d.
             for d in 0..p {
                 let dv = V::splat(d as f64);
-                for r in 0..p {
-                    let m = buf.rperm[r].eq(dv);
-                    for j in 0..c_cols {
-                        let dst = &mut buf.lb[d * c_cols + j];
-                        *dst = if r == 0 {
-                            V::select(m, buf.x[j * p], zero)
-                        } else {
-                            V::select(m, buf.x[j * p + r], *dst)
-                        };
+                for j in 0..c_cols {
+                    let mut acc = zero;
+                    for r in 0..p {
+                        acc = V::select(buf.rperm[r].eq(dv), buf.x[j * p + r], acc);
                     }
+                    buf.lb[d * c_cols + j] = acc;
                 }
             }
         }
@@ -831,10 +822,19 @@ fn rotate<V: Lane>(a: &mut [V], q: usize, i: usize, j: usize, c: V, s: V) {
     }
 }
 
+/// Placed between the loads and the stores of a masked update: LLVM would otherwise turn
+/// `*p = select(m, x, *p)` into a masked store (`vmaskmovpd` on AVX2), slow on AMD cores and
+/// not forwarded to the next load of `*p`. A compiler-only fence: it emits no instruction.
+#[inline(always)]
+fn keep_stores_plain() {
+    std::sync::atomic::compiler_fence(std::sync::atomic::Ordering::SeqCst);
+}
+
 /// Swaps `a[i]` and `a[j]` in the lanes selected by `m`.
 #[inline(always)]
 fn swap_masked<V: Lane>(a: &mut [V], i: usize, j: usize, m: V::Mask) {
     let (x, y) = (a[i], a[j]);
+    keep_stores_plain();
     a[i] = V::select(m, y, x);
     a[j] = V::select(m, x, y);
 }
@@ -845,6 +845,7 @@ fn swap_cols_masked<V: Lane>(a: &mut [V], q: usize, j: usize, m: V::Mask) {
     let (lo, hi) = a.split_at_mut((j + 1) * q);
     for (x, y) in lo[j * q..].iter_mut().zip(hi[..q].iter_mut()) {
         let (xv, yv) = (*x, *y);
+        keep_stores_plain();
         *x = V::select(m, yv, xv);
         *y = V::select(m, xv, yv);
     }
@@ -889,12 +890,16 @@ fn complete_basis<V: Lane>(u: &mut [V], s: &[V], tmp: &mut [V], q: usize) {
             let m = n2.gt(best_n2);
             best_n2 = V::select(m, n2, best_n2);
             for (b, &x) in best.iter_mut().zip(cand.iter()) {
-                *b = V::select(m, x, *b);
+                let old = *b;
+                keep_stores_plain();
+                *b = V::select(m, x, old);
             }
         }
         let inv = one / best_n2.sqrt();
         for (x, &b) in u[c * q..c * q + q].iter_mut().zip(best.iter()) {
-            *x = V::select(need, b * inv, *x);
+            let old = *x;
+            keep_stores_plain();
+            *x = V::select(need, b * inv, old);
         }
     }
 }
