@@ -30,7 +30,9 @@ use wsmap_simd::{Lane, LaneF32};
 /// Sweep limit. The maximum over 8 lanes averages 5.00 sweeps for Gaussian 6 × 6 and 6 × 7
 /// inputs and 4.27 for UR5 task Jacobians (`svd_quick`; 5.64, 5.76 and 5.02 before the
 /// quadratic stop, [`FINE`], skipped most checking sweeps); hitting the limit means
-/// non-convergence (an error).
+/// non-convergence (an error). One UR5 lane alone takes 4.04 on average (95.6% exactly 4,
+/// 4.4% 5; 65,536 random configurations): refilling converged lanes with new matrices
+/// could save at most 6% of the sweeps, before its own costs.
 pub(crate) const MAX_SWEEPS: usize = 40;
 
 /// Widest lane type (8 × f64).
