@@ -15,7 +15,8 @@ use crate::CliError;
 pub struct SweepArgs {
     /// Sweep file (TOML; see docs/sweep.md).
     pub sweep: PathBuf,
-    /// Output table (default: wsmap-out/<sweep>.csv); `.csv` is added when missing.
+    /// Output stem: writes OUT.csv and OUT.mcap (default: wsmap-out/<sweep>); a `.csv` or
+    /// `.mcap` extension given is replaced.
     #[arg(short = 'o', long = "out")]
     pub out: Option<PathBuf>,
     /// Evaluate only designs `[K·len/N, (K+1)·len/N)` (single-stage sweeps).
@@ -31,15 +32,18 @@ pub struct SweepArgs {
 
 pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     let sweep = Sweep::load(&args.sweep).map_err(CliError::Sweep)?;
-    let out = match &args.out {
-        Some(p) if p.extension().is_some_and(|e| e == "csv") => p.clone(),
-        Some(p) => {
-            let mut s = p.clone().into_os_string();
-            s.push(".csv");
-            s.into()
-        }
-        None => wsmap_sweep::run::default_output(&args.sweep),
+    let stem = match &args.out {
+        Some(p) if p.extension().is_some_and(|e| e == "csv" || e == "mcap") => p.with_extension(""),
+        Some(p) => p.clone(),
+        None => wsmap_sweep::run::default_output(&args.sweep).with_extension(""),
     };
+    let with_ext = |ext: &str| {
+        let mut s = stem.clone().into_os_string();
+        s.push(ext);
+        PathBuf::from(s)
+    };
+    let (out, mcap) = (with_ext(".csv"), with_ext(".mcap"));
+    let sweep_text = std::fs::read_to_string(&args.sweep).unwrap_or_default();
     if let Some(dir) = out
         .parent()
         .filter(|d| !d.as_os_str().is_empty() && !d.exists())
@@ -68,6 +72,9 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         path: out.clone(),
         source,
     })?;
+    let complete = !STOP.load(Ordering::SeqCst);
+    wsmap_sweep::output::write_mcap(&sweep, &sweep_text, &rows, complete, &mcap)
+        .map_err(CliError::Mcap)?;
     file.commit()?;
 
     let front = wsmap_sweep::run::front(&sweep, &rows);
@@ -95,7 +102,7 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         }
         outln!("{line}");
     }
-    outln!("wrote {}", out.display());
+    outln!("wrote {} and {}", out.display(), mcap.display());
     if STOP.load(Ordering::SeqCst) {
         return Err(CliError::Interrupted {
             path: out,

@@ -94,8 +94,8 @@ pub use maps::{
     rotation_to_quaternion, Ellipsoid, FieldValues, GridData, PointCloudData, ScalarField,
 };
 pub use writer::{
-    format_rfc3339, host_name, Compression, ConfigurationChannel, GridChannel, MapWriter,
-    PointCloudChannel, RunInfo, SceneChannel, WriterOptions, FORMAT, KEY_COMPLETE,
+    format_rfc3339, host_name, Compression, ConfigurationChannel, GridChannel, JsonChannel,
+    MapWriter, PointCloudChannel, RunInfo, SceneChannel, WriterOptions, FORMAT, KEY_COMPLETE,
     LOG_TIME_CONVENTION, METADATA_RUN, METADATA_SUMMARY, TOPIC_CONFIGURATIONS, TOPIC_ELLIPSOIDS,
     TOPIC_SINGULARITIES, TOPIC_SLICE, TOPIC_VOXELS,
 };

@@ -232,6 +232,9 @@ pub struct GridChannel(Handle);
 /// Handle of a `foxglove.SceneUpdate` channel (from [`MapWriter::add_scene_channel`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SceneChannel(Handle);
+/// Handle of a JSON channel (from [`MapWriter::add_json_channel`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct JsonChannel(Handle);
 
 /// Index into the writer's channel table plus the writer's identity, so a handle used with
 /// another writer is an error instead of silently writing to the wrong channel.
@@ -380,7 +383,7 @@ impl MapWriter {
         let handle = self.add_channel(
             topic,
             CONFIGURATION_BATCH_SCHEMA,
-            "protobuf",
+            ("protobuf", "protobuf"),
             &schema,
             &metadata,
             Some(layout),
@@ -397,6 +400,31 @@ impl MapWriter {
     /// Adds a `foxglove.Grid` channel (2-D map slices).
     pub fn add_grid_channel(&mut self, topic: &str) -> Result<GridChannel> {
         self.add_foxglove_channel::<Grid>(topic).map(GridChannel)
+    }
+
+    /// Adds a channel of JSON messages described by a JSON Schema (`schema_name`, e.g.
+    /// `wsmap.SweepDesign`): tables whose rows are records, readable by Foxglove as they are.
+    pub fn add_json_channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        json_schema: &str,
+    ) -> Result<JsonChannel> {
+        self.add_channel(
+            topic,
+            schema_name,
+            ("jsonschema", "json"),
+            json_schema.as_bytes(),
+            &BTreeMap::new(),
+            None,
+        )
+        .map(JsonChannel)
+    }
+
+    /// Writes one JSON message (a serialised object) on a JSON channel.
+    pub fn write_json(&mut self, channel: JsonChannel, json: &str) -> Result<()> {
+        let slot = self.slot(channel.0)?;
+        self.write_message(slot, json.as_bytes())
     }
 
     /// Adds a `foxglove.SceneUpdate` channel (ellipsoids).
@@ -542,7 +570,7 @@ impl MapWriter {
         self.add_channel(
             topic,
             &schema.name,
-            &schema.encoding,
+            (&schema.encoding, &schema.encoding),
             &schema.data,
             &BTreeMap::new(),
             None,
@@ -553,7 +581,7 @@ impl MapWriter {
         &mut self,
         topic: &str,
         schema_name: &str,
-        encoding: &str,
+        (schema_encoding, encoding): (&str, &str),
         schema_data: &[u8],
         metadata: &BTreeMap<String, String>,
         layout: Option<ConfigurationLayout>,
@@ -567,7 +595,7 @@ impl MapWriter {
         }
         let w = self.mcap.as_mut().expect("present until finished");
         let added = w
-            .add_schema(schema_name, encoding, schema_data)
+            .add_schema(schema_name, schema_encoding, schema_data)
             .and_then(|schema_id| w.add_channel(schema_id, topic, encoding, metadata));
         let id = added.map_err(|e| self.fail(e))?;
         self.channels.push(ChannelState {

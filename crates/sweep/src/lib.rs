@@ -7,6 +7,7 @@
 //! ([`pareto`]) → a table. See docs/sweep.md.
 
 pub mod designs;
+pub mod output;
 pub mod pareto;
 pub mod path;
 pub mod run;

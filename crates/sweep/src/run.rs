@@ -382,7 +382,7 @@ pub fn front<'a>(sweep: &Sweep, rows: &'a [Row]) -> Vec<&'a Row> {
     f
 }
 
-/// Default output path: `wsmap-out/<sweep file stem>.csv`.
+/// Default table path: `wsmap-out/<sweep file stem>.csv` (and `.mcap` beside it).
 pub fn default_output(sweep_file: &Path) -> std::path::PathBuf {
     let stem = sweep_file
         .file_stem()

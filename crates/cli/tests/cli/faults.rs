@@ -199,21 +199,7 @@ fn a_full_disk_is_exit_1_naming_the_file_and_leaves_nothing() {
             let mut cmd = Command::new(env!("CARGO_BIN_EXE_wsmap"));
             cmd.args(["run", "-o", s(&out), "--raw", "--quiet"])
                 .current_dir(root());
-            // SAFETY: only async-signal-safe calls between fork and exec.
-            unsafe {
-                use std::os::unix::process::CommandExt;
-                cmd.pre_exec(|| {
-                    libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
-                    let lim = libc::rlimit {
-                        rlim_cur: 1 << 20,
-                        rlim_max: 1 << 20,
-                    };
-                    if libc::setrlimit(libc::RLIMIT_FSIZE, &lim) != 0 {
-                        return Err(std::io::Error::last_os_error());
-                    }
-                    Ok(())
-                });
-            }
+            common::limit(&mut cmd, libc::RLIMIT_FSIZE as i32, 1 << 20, true);
             let o = cmd.output().unwrap();
             assert!(stderr(&o).contains("File too large"), "{}", stderr(&o));
             assert!(temps(&dir).is_empty());

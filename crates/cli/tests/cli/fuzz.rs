@@ -24,7 +24,7 @@ use wsmap_engine::{Job, RunOptions};
 use wsmap_mechanism::{load_mechanism, load_mechanism_str, Mechanism};
 use wsmap_test_support::Rng;
 
-use crate::common::{root, tmpdir};
+use crate::common::{limit, root, tmpdir, ADDRESS_SPACE};
 
 /// Longest stderr line accepted: a message with its file names, never a whole input line.
 const MAX_LINE: usize = 1024;
@@ -335,22 +335,7 @@ fn wsmap_limited(args: &[&str], dir: &Path) -> Output {
         .env_remove("RUST_BACKTRACE")
         .stdin(Stdio::null());
     #[cfg(unix)]
-    {
-        use std::os::unix::process::CommandExt;
-        // SAFETY: `setrlimit` is async-signal-safe and touches no memory of the parent.
-        unsafe {
-            cmd.pre_exec(|| {
-                let limit = libc::rlimit {
-                    rlim_cur: 4 << 30,
-                    rlim_max: 4 << 30,
-                };
-                if libc::setrlimit(libc::RLIMIT_AS, &limit) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                Ok(())
-            });
-        }
-    }
+    limit(&mut cmd, libc::RLIMIT_AS as i32, ADDRESS_SPACE, false);
     cmd.output().expect("run wsmap")
 }
 

@@ -16,22 +16,7 @@ fn inspect_limited(file: &Path) -> Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_wsmap"));
     cmd.arg("inspect").arg(file);
     #[cfg(unix)]
-    {
-        use std::os::unix::process::CommandExt;
-        // SAFETY: setrlimit is async-signal-safe; nothing else runs between fork and exec.
-        unsafe {
-            cmd.pre_exec(|| {
-                let limit = libc::rlimit {
-                    rlim_cur: 4 << 30,
-                    rlim_max: 4 << 30,
-                };
-                if libc::setrlimit(libc::RLIMIT_AS, &limit) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                Ok(())
-            });
-        }
-    }
+    limit(&mut cmd, libc::RLIMIT_AS as i32, ADDRESS_SPACE, false);
     cmd.output().expect("run wsmap inspect")
 }
 

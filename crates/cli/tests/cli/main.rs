@@ -12,3 +12,4 @@ mod fuzz;
 mod inspect;
 mod messages;
 mod run;
+mod sweep;

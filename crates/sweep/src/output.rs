@@ -1,0 +1,128 @@
+//! The sweep table in an MCAP file: one JSON message per design and stage on
+//! `/wsmap/sweep/designs` (schema `wsmap.SweepDesign`), the sweep file in the run metadata and
+//! the ranking settings in `wsmap_sweep` metadata.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde_json::{json, Map, Value};
+use wsmap_mcap::{MapWriter, RunInfo, WriterOptions};
+
+use crate::run::Row;
+use crate::spec::Sweep;
+
+/// Topic of the design table.
+pub const TOPIC_DESIGNS: &str = "/wsmap/sweep/designs";
+
+/// JSON Schema of one row.
+pub const DESIGN_SCHEMA: &str = r#"{
+  "title": "wsmap.SweepDesign",
+  "type": "object",
+  "properties": {
+    "design": {"type": "integer", "description": "design index (depends only on the sweep file)"},
+    "stage": {"type": "integer"},
+    "parameters": {"type": "object", "additionalProperties": {"type": ["number", "null"]}},
+    "indices": {"type": "object", "additionalProperties": {"type": ["number", "null"]}, "description": "null where undefined (NaN) or infinite"},
+    "pareto_rank": {"type": ["integer", "null"]},
+    "feasible": {"type": "boolean"},
+    "invalid": {"type": ["string", "null"], "description": "why the design could not be evaluated"}
+  },
+  "required": ["design", "stage", "parameters", "indices", "feasible"]
+}"#;
+
+fn num(x: f64) -> Value {
+    // JSON has no NaN or infinity.
+    serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)
+}
+
+/// One row as a JSON object.
+pub fn row_json(sweep: &Sweep, r: &Row) -> Value {
+    let params: Map<String, Value> = sweep
+        .parameters
+        .iter()
+        .zip(&r.values)
+        .map(|(p, &v)| (p.name.clone(), num(v)))
+        .collect();
+    let indices: Map<String, Value> = r
+        .indices
+        .iter()
+        .map(|(k, &v)| (k.clone(), num(v)))
+        .collect();
+    json!({
+        "design": r.design,
+        "stage": r.stage,
+        "parameters": params,
+        "indices": indices,
+        "pareto_rank": r.rank,
+        "feasible": r.feasible,
+        "invalid": r.invalid,
+    })
+}
+
+/// Writes `rows` to `path` (temporary file and rename, like every wsmap output).
+pub fn write_mcap(
+    sweep: &Sweep,
+    sweep_text: &str,
+    rows: &[Row],
+    complete: bool,
+    path: &Path,
+) -> Result<PathBuf, wsmap_mcap::Error> {
+    let mut run = RunInfo::now(sweep_text, "");
+    run.extra.insert("kind".into(), "sweep".into());
+    run.extra
+        .insert("sweep_file".into(), sweep.file.display().to_string());
+    run.extra
+        .insert("job_file".into(), sweep.job_file.display().to_string());
+    run.extra.insert("job_text".into(), sweep.job_text.clone());
+    run.extra
+        .insert("mechanism".into(), sweep.mechanism.display().to_string());
+    let mut w = MapWriter::create(
+        path,
+        WriterOptions {
+            run,
+            ..WriterOptions::default()
+        },
+    )?;
+    let ch = w.add_json_channel(TOPIC_DESIGNS, "wsmap.SweepDesign", DESIGN_SCHEMA)?;
+    for r in rows {
+        w.write_json(ch, &row_json(sweep, r).to_string())?;
+    }
+    let mut meta = BTreeMap::new();
+    let names = |f: &dyn Fn(&crate::spec::Objective) -> bool| {
+        sweep
+            .objectives
+            .iter()
+            .filter(|o| f(o))
+            .map(|o| o.index.clone())
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    meta.insert("maximize".into(), names(&|o| o.maximize));
+    meta.insert("minimize".into(), names(&|o| !o.maximize));
+    meta.insert(
+        "constraints".into(),
+        sweep
+            .constraints
+            .iter()
+            .map(|c| c.text.clone())
+            .collect::<Vec<_>>()
+            .join(";"),
+    );
+    meta.insert(
+        "parameters".into(),
+        sweep
+            .parameters
+            .iter()
+            .map(|p| format!("{}={}", p.name, p.path))
+            .collect::<Vec<_>>()
+            .join(","),
+    );
+    meta.insert("rows".into(), rows.len().to_string());
+    let front: Vec<String> = crate::run::front(sweep, rows)
+        .iter()
+        .map(|r| r.design.to_string())
+        .collect();
+    meta.insert("pareto_front".into(), front.join(","));
+    w.set_summary(meta);
+    w.finish(complete)
+}
