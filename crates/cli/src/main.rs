@@ -13,6 +13,7 @@ mod eval;
 mod inspect;
 mod near_singular;
 mod run;
+mod shard;
 mod sweep;
 
 pub use error::CliError;

@@ -10,6 +10,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use wsmap_engine::{run_job, EngineError, Job, RunOptions};
 
 use crate::output::{counted, program, shell_word};
+use crate::shard::ShardArg;
 use crate::CliError;
 
 /// The built-in example: `data/jobs/ur5.toml` with the UR5 model, compiled in.
@@ -32,35 +33,20 @@ pub struct RunArgs {
     /// Worker threads (0: all cores; overrides the job's `threads`).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Evaluate only shard K of N (`K/N`, 0-based); gives exactly the full run's rows for it.
-    #[arg(long, value_parser = parse_shard)]
-    pub shard: Option<(u64, u64)>,
+    /// Evaluate only shard K of N (`K/N`, 0-based; gives exactly the full run's rows for it),
+    /// or `auto`: K and N from a Slurm job array or a Kubernetes Indexed Job. Without `-o` the
+    /// output name gets `.shard-K-of-N`.
+    #[arg(long, value_parser = crate::shard::parse)]
+    pub shard: Option<ShardArg>,
+    /// The shard count for `--shard auto` under a Kubernetes Indexed Job (else `WSMAP_SHARDS`).
+    #[arg(long)]
+    pub shards: Option<u64>,
     /// Confirm a run larger than the sampler's limit.
     #[arg(long)]
     pub yes_large: bool,
     /// No progress output.
     #[arg(long, short)]
     pub quiet: bool,
-}
-
-pub(crate) fn parse_shard(s: &str) -> Result<(u64, u64), String> {
-    let (k, n) = s.split_once('/').ok_or("expected K/N, e.g. 0/4")?;
-    // Digits only: `u64::from_str` would take a sign, and a space is a quoting mistake.
-    let number = |t: &str, what: &str| -> Result<u64, String> {
-        let shown = wsmap_mechanism::error::clip(t);
-        if t.is_empty() || !t.bytes().all(|b| b.is_ascii_digit()) {
-            return Err(format!(
-                "shard {what} `{shown}` is not a number (digits only)"
-            ));
-        }
-        t.parse()
-            .map_err(|_| format!("shard {what} `{shown}` is too large"))
-    };
-    let (k, n) = (number(k, "index")?, number(n, "count")?);
-    if n == 0 || k >= n {
-        return Err(format!("need 0 ≤ K < N, got {k}/{n}"));
-    }
-    Ok((k, n))
 }
 
 pub(crate) static STOP: AtomicBool = AtomicBool::new(false);
@@ -121,12 +107,27 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     if let Some(name) = &args.svd {
         wsmap_svd::resolve(name).map_err(|e| CliError::Usage(format!("--svd {name}: {e}")))?;
     }
+    let shard = match args.shard {
+        Some(a) => Some(crate::shard::resolve(a, args.shards, &|k| {
+            std::env::var(k).ok()
+        })?),
+        None => None,
+    };
+    // Shards written side by side: the job's output name with the shard in it.
+    let output = match (&args.out, shard) {
+        (Some(p), _) => Some(p.clone()),
+        (None, Some(s)) => Some(crate::shard::shard_path(
+            &wsmap_engine::run::default_output(&job, &job_file),
+            s,
+        )),
+        (None, None) => None,
+    };
     let opts = RunOptions {
-        output: args.out.clone(),
+        output,
         raw: args.raw,
         svd: args.svd.clone(),
         threads: args.threads,
-        shard: args.shard,
+        shard,
         yes_large: args.yes_large,
         mechanism_text: builtin.then_some(BUILTIN_MECHANISM),
         arch: None,

@@ -8,7 +8,7 @@ use clap::Args;
 use wsmap_sweep::{Sweep, SweepOptions};
 
 use crate::output::{fmt_f64, Output};
-use crate::run::{parse_shard, watch_signals, SIGNAL, STOP};
+use crate::run::{watch_signals, SIGNAL, STOP};
 use crate::CliError;
 
 #[derive(Args, Debug)]
@@ -19,9 +19,13 @@ pub struct SweepArgs {
     /// `.mcap` extension given is replaced.
     #[arg(short = 'o', long = "out")]
     pub out: Option<PathBuf>,
-    /// Evaluate only designs `[K·len/N, (K+1)·len/N)` (single-stage sweeps).
-    #[arg(long, value_parser = parse_shard)]
-    pub shard: Option<(u64, u64)>,
+    /// Evaluate only designs `[K·len/N, (K+1)·len/N)` (single-stage sweeps), or `auto` (from
+    /// a Slurm job array or a Kubernetes Indexed Job, as `wsmap run`).
+    #[arg(long, value_parser = crate::shard::parse)]
+    pub shard: Option<crate::shard::ShardArg>,
+    /// The shard count for `--shard auto` under a Kubernetes Indexed Job (else `WSMAP_SHARDS`).
+    #[arg(long)]
+    pub shards: Option<u64>,
     /// Worker threads per design (0: all cores; overrides the job's `threads`).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -32,10 +36,22 @@ pub struct SweepArgs {
 
 pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     let sweep = Sweep::load(&args.sweep).map_err(CliError::Sweep)?;
+    let shard = match args.shard {
+        Some(a) => Some(crate::shard::resolve(a, args.shards, &|k| {
+            std::env::var(k).ok()
+        })?),
+        None => None,
+    };
     let stem = match &args.out {
         Some(p) if p.extension().is_some_and(|e| e == "csv" || e == "mcap") => p.with_extension(""),
         Some(p) => p.clone(),
-        None => wsmap_sweep::run::default_output(&args.sweep).with_extension(""),
+        None => {
+            let csv = wsmap_sweep::run::default_output(&args.sweep);
+            match shard {
+                Some(s) => crate::shard::shard_path(&csv, s).with_extension(""),
+                None => csv.with_extension(""),
+            }
+        }
     };
     let with_ext = |ext: &str| {
         let mut s = stem.clone().into_os_string();
@@ -58,7 +74,7 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     watch_signals();
     let opts = SweepOptions {
         threads: args.threads,
-        shard: args.shard,
+        shard,
     };
     let quiet = args.quiet;
     let rows = wsmap_sweep::run(&sweep, &opts, &STOP, &mut |done, total| {

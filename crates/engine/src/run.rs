@@ -299,8 +299,7 @@ pub fn run_job(
     let path = opts
         .output
         .clone()
-        .or_else(|| job.output.path.clone())
-        .unwrap_or_else(|| PathBuf::from("wsmap-out").join(default_name(job_file)));
+        .unwrap_or_else(|| default_output(job, job_file));
     let model: &dyn Mechanism = &*prep.loaded.model;
     let compression: Compression =
         job.output
@@ -465,11 +464,14 @@ pub fn run_job(
     })
 }
 
-fn default_name(job_file: &Path) -> String {
-    let stem = job_file
-        .file_stem()
-        .map_or("wsmap".into(), |s| s.to_string_lossy().into_owned());
-    format!("{stem}.mcap")
+/// Where a job writes without `-o`: its `output.path`, else `wsmap-out/<job file stem>.mcap`.
+pub fn default_output(job: &Job, job_file: &Path) -> PathBuf {
+    job.output.path.clone().unwrap_or_else(|| {
+        let stem = job_file
+            .file_stem()
+            .map_or("wsmap".into(), |s| s.to_string_lossy().into_owned());
+        PathBuf::from("wsmap-out").join(format!("{stem}.mcap"))
+    })
 }
 
 fn write_voxels(writer: &mut MapWriter, v: &VoxelMap) -> Result<(), EngineError> {

@@ -12,4 +12,5 @@ mod fuzz;
 mod inspect;
 mod messages;
 mod run;
+mod shard;
 mod sweep;
