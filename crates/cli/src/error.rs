@@ -48,16 +48,23 @@ pub enum CliError {
 impl CliError {
     /// 2 for bad input or usage, 1 for failures while running.
     pub fn exit_code(&self) -> u8 {
+        use wsmap_engine::EngineError;
+        // A path that can never be written (a directory, a device, a FIFO) is bad input; any
+        // other failure to write, or to get threads, happens while running.
+        let output = |e: &wsmap_mcap::Error| match e {
+            wsmap_mcap::Error::InvalidPath { .. } => 2,
+            _ => 1,
+        };
+        let engine = |e: &EngineError| match e {
+            EngineError::Output(e) => output(e),
+            EngineError::Resources(_) => 1,
+            _ => 2,
+        };
         match self {
             CliError::Write { .. } | CliError::Stdout(_) => 1,
-            // A path that can never be written (a directory, a device, a FIFO) is bad input.
-            CliError::Mcap(wsmap_mcap::Error::InvalidPath { .. }) => 2,
-            CliError::Engine(wsmap_engine::EngineError::Output(
-                wsmap_mcap::Error::InvalidPath { .. },
-            )) => 2,
-            CliError::Mcap(_) => 1,
-            CliError::Engine(wsmap_engine::EngineError::Resources(_)) => 1,
-            CliError::Engine(wsmap_engine::EngineError::Output(_)) => 1,
+            CliError::Mcap(e) => output(e),
+            CliError::Engine(e) => engine(e),
+            CliError::Sweep(wsmap_sweep::SweepError::Engine(e)) => engine(e),
             // 128 + the signal, as a shell reports a process it ended (SIGINT 130, SIGTERM 143).
             CliError::Interrupted { signal, .. } => match *signal {
                 s @ 1..=127 => 128 + s as u8,

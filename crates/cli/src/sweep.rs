@@ -89,8 +89,8 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         source,
     })?;
     let complete = !STOP.load(Ordering::SeqCst);
-    wsmap_sweep::output::write_mcap(&sweep, &sweep_text, &rows, complete, &mcap)
-        .map_err(CliError::Mcap)?;
+    wsmap_sweep::output::write_mcap(&sweep, &sweep_text, &rows, complete, &mcap, &opts, &STOP)
+        .map_err(CliError::Sweep)?;
     file.commit()?;
 
     let front = wsmap_sweep::run::front(&sweep, &rows);

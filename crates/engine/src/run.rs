@@ -347,11 +347,71 @@ pub fn run_job(
     )?;
 
     let raw = opts.raw || job.output.raw;
+    let maps = write_maps(
+        &mut writer,
+        "",
+        job,
+        job_file,
+        &prep,
+        raw,
+        stop,
+        on_progress,
+    )?;
+    let (agg, progress) = (maps.aggregate, maps.progress);
+    // The maps' rate, as before slices moved ahead of them.
+    let eval_seconds = (maps.evaluated_at - started).as_secs_f64() - maps.slice_seconds;
+
+    let summary = summarize(model, &agg, progress.complete, eval_seconds, prep.threads);
+    writer.set_summary(summary.clone());
+    let path = writer.finish(progress.complete)?;
+    Ok(RunReport {
+        path,
+        complete: progress.complete,
+        evaluated: agg.totals.evaluated,
+        seconds: started.elapsed().as_secs_f64(),
+        summary,
+    })
+}
+
+/// What [`write_maps`] evaluated.
+pub struct MapsOutcome {
+    pub aggregate: Aggregate,
+    pub progress: pipeline::Progress,
+    /// Time spent on the slices (evaluated before the maps).
+    pub slice_seconds: f64,
+    /// When the maps' evaluation ended (before writing them).
+    pub evaluated_at: Instant,
+}
+
+/// `topic` under `prefix`: `/wsmap/map/voxels` → `PREFIX/map/voxels` (unchanged for "").
+pub fn topic(prefix: &str, topic: &str) -> String {
+    if prefix.is_empty() {
+        topic.to_owned()
+    } else {
+        format!("{prefix}{}", topic.strip_prefix("/wsmap").unwrap_or(topic))
+    }
+}
+
+/// Evaluates `prep.range` and writes a job's maps to `writer`: raw records (with `raw`) as
+/// they come, then the voxels, singularities, ellipsoids and slices, on the standard topics
+/// moved under `prefix` (see [`topic`]; "" for a map file). `on_progress(done, total)` after
+/// each chunk.
+#[allow(clippy::too_many_arguments)]
+pub fn write_maps(
+    writer: &mut MapWriter,
+    prefix: &str,
+    job: &Job,
+    job_file: &Path,
+    prep: &Prepared,
+    raw: bool,
+    stop: &AtomicBool,
+    on_progress: &mut dyn FnMut(u64, u64),
+) -> Result<MapsOutcome, EngineError> {
     let m = prep.analyzer.task_dim();
     let dim_q = prep.sampler.dim();
     let raw_channel = if raw {
         Some(writer.add_configuration_channel(
-            wsmap_mcap::TOPIC_CONFIGURATIONS,
+            &topic(prefix, wsmap_mcap::TOPIC_CONFIGURATIONS),
             ConfigurationLayout::new(dim_q as u32, m as u32, &MEASURES),
         )?)
     } else {
@@ -378,7 +438,7 @@ pub fn run_job(
         if stop.load(std::sync::atomic::Ordering::Relaxed) {
             break;
         }
-        slices.push(eval_slice(job_file, &prep, s, i, stop)?);
+        slices.push(eval_slice(job_file, prep, s, i, stop)?);
     }
     let slice_seconds = slices_started.elapsed().as_secs_f64();
     let plan = Plan::new(prep.range.clone(), job.chunk_size, prep.threads);
@@ -422,14 +482,13 @@ pub fn run_job(
             Ok(())
         },
     )?;
-    // The maps' rate, as before slices moved ahead of them.
-    let eval_seconds = started.elapsed().as_secs_f64() - slice_seconds;
+    let evaluated_at = Instant::now();
 
     if let Some(v) = &agg.voxels {
-        write_voxels(&mut writer, v)?;
+        write_voxels(writer, prefix, v)?;
     }
     if job.maps.singularities {
-        let ch = writer.add_point_cloud_channel(wsmap_mcap::TOPIC_SINGULARITIES)?;
+        let ch = writer.add_point_cloud_channel(&topic(prefix, wsmap_mcap::TOPIC_SINGULARITIES))?;
         let pos: Vec<[f32; 3]> = agg
             .singular
             .iter()
@@ -444,23 +503,19 @@ pub fn run_job(
         writer.write_singularities(ch, &pos, &types, &[ScalarField::u32("index", &idx)])?;
     }
     if !agg.ellipsoids.is_empty() {
-        let ells = ellipsoids(model, &prep, &agg)?;
-        let ch = writer.add_scene_channel(wsmap_mcap::TOPIC_ELLIPSOIDS)?;
+        let ells = ellipsoids(&*prep.loaded.model, prep, &agg)?;
+        let ch = writer.add_scene_channel(&topic(prefix, wsmap_mcap::TOPIC_ELLIPSOIDS))?;
         writer.write_ellipsoids(ch, "velocity_ellipsoids", &ells)?;
     }
     for (i, slice) in slices.iter().enumerate() {
-        write_slice(&mut writer, slice, i)?;
+        write_slice(writer, prefix, slice, i)?;
     }
 
-    let summary = summarize(model, &agg, progress.complete, eval_seconds, prep.threads);
-    writer.set_summary(summary.clone());
-    let path = writer.finish(progress.complete)?;
-    Ok(RunReport {
-        path,
-        complete: progress.complete,
-        evaluated: agg.totals.evaluated,
-        seconds: started.elapsed().as_secs_f64(),
-        summary,
+    Ok(MapsOutcome {
+        aggregate: agg,
+        progress,
+        slice_seconds,
+        evaluated_at,
     })
 }
 
@@ -474,7 +529,7 @@ pub fn default_output(job: &Job, job_file: &Path) -> PathBuf {
     })
 }
 
-fn write_voxels(writer: &mut MapWriter, v: &VoxelMap) -> Result<(), EngineError> {
+fn write_voxels(writer: &mut MapWriter, prefix: &str, v: &VoxelMap) -> Result<(), EngineError> {
     let cells = v.sorted();
     let pos: Vec<[f32; 3]> = cells
         .iter()
@@ -492,7 +547,7 @@ fn write_voxels(writer: &mut MapWriter, v: &VoxelMap) -> Result<(), EngineError>
     let invk = col(&|s| s.best_inv_condition);
     let sing = col(&|s| s.fraction_singular());
     let unst = col(&|s| s.unstable as f64 / s.count as f64);
-    let ch = writer.add_point_cloud_channel(wsmap_mcap::TOPIC_VOXELS)?;
+    let ch = writer.add_point_cloud_channel(&topic(prefix, wsmap_mcap::TOPIC_VOXELS))?;
     writer.write_point_cloud(
         ch,
         &PointCloudData {
@@ -693,8 +748,14 @@ fn eval_slice(
 }
 
 /// Slice `i` as a `foxglove.Grid`.
-fn write_slice(writer: &mut MapWriter, s: &SliceMap, i: usize) -> Result<(), EngineError> {
-    let ch = writer.add_grid_channel(&format!("{}/{}", wsmap_mcap::TOPIC_SLICE, i))?;
+fn write_slice(
+    writer: &mut MapWriter,
+    prefix: &str,
+    s: &SliceMap,
+    i: usize,
+) -> Result<(), EngineError> {
+    let ch =
+        writer.add_grid_channel(&format!("{}/{}", topic(prefix, wsmap_mcap::TOPIC_SLICE), i))?;
     writer.write_grid(
         ch,
         &GridData {

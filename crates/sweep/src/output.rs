@@ -8,8 +8,11 @@ use std::path::{Path, PathBuf};
 use serde_json::{json, Map, Value};
 use wsmap_mcap::{MapWriter, RunInfo, WriterOptions};
 
-use crate::run::Row;
+use std::sync::atomic::AtomicBool;
+
+use crate::run::{Row, SweepOptions};
 use crate::spec::Sweep;
+use crate::SweepError;
 
 /// Topic of the design table.
 pub const TOPIC_DESIGNS: &str = "/wsmap/sweep/designs";
@@ -66,7 +69,10 @@ pub fn write_mcap(
     rows: &[Row],
     complete: bool,
     path: &Path,
-) -> Result<PathBuf, wsmap_mcap::Error> {
+    opts: &SweepOptions,
+    stop: &AtomicBool,
+) -> Result<PathBuf, SweepError> {
+    let mcap = |e| SweepError::Engine(wsmap_engine::EngineError::Output(e));
     let mut run = RunInfo::now(sweep_text, "");
     run.extra.insert("kind".into(), "sweep".into());
     run.extra
@@ -82,11 +88,20 @@ pub fn write_mcap(
             run,
             ..WriterOptions::default()
         },
-    )?;
-    let ch = w.add_json_channel(TOPIC_DESIGNS, "wsmap.SweepDesign", DESIGN_SCHEMA)?;
+    )
+    .map_err(mcap)?;
+    let ch = w
+        .add_json_channel(TOPIC_DESIGNS, "wsmap.SweepDesign", DESIGN_SCHEMA)
+        .map_err(mcap)?;
     for r in rows {
-        w.write_json(ch, &row_json(sweep, r).to_string())?;
+        w.write_json(ch, &row_json(sweep, r).to_string())
+            .map_err(mcap)?;
     }
+    let mapped = if sweep.keep_maps > 0 && complete {
+        crate::run::write_best_maps(sweep, rows, sweep.keep_maps, opts, &mut w, stop)?
+    } else {
+        Vec::new()
+    };
     let mut meta = BTreeMap::new();
     let names = |f: &dyn Fn(&crate::spec::Objective) -> bool| {
         sweep
@@ -123,6 +138,8 @@ pub fn write_mcap(
         .map(|r| r.design.to_string())
         .collect();
     meta.insert("pareto_front".into(), front.join(","));
+    let mapped: Vec<String> = mapped.iter().map(|d| d.to_string()).collect();
+    meta.insert("maps".into(), mapped.join(","));
     w.set_summary(meta);
-    w.finish(complete)
+    w.finish(complete).map_err(mcap)
 }

@@ -46,14 +46,7 @@ struct Base {
     doc: toml::Value,
 }
 
-/// Runs the sweep: every stage, every design kept so far. `on_design(done, total)` after each.
-pub fn run(
-    sweep: &Sweep,
-    opts: &SweepOptions,
-    stop: &AtomicBool,
-    on_design: &mut dyn FnMut(u64, u64),
-) -> Result<Vec<Row>, SweepError> {
-    let job = Job::from_str(&sweep.job_text, &sweep.job_file).map_err(SweepError::Engine)?;
+fn load_base(sweep: &Sweep) -> Result<Base, SweepError> {
     let text = std::fs::read_to_string(&sweep.mechanism).map_err(|e| SweepError::Input {
         file: sweep.file.clone(),
         message: format!(
@@ -65,7 +58,18 @@ pub fn run(
         file: sweep.mechanism.clone(),
         message: e.to_string(),
     })?;
-    let base = Base { doc };
+    Ok(Base { doc })
+}
+
+/// Runs the sweep: every stage, every design kept so far. `on_design(done, total)` after each.
+pub fn run(
+    sweep: &Sweep,
+    opts: &SweepOptions,
+    stop: &AtomicBool,
+    on_design: &mut dyn FnMut(u64, u64),
+) -> Result<Vec<Row>, SweepError> {
+    let job = Job::from_str(&sweep.job_text, &sweep.job_file).map_err(SweepError::Engine)?;
+    let base = load_base(sweep)?;
     let designs = Designs::new(sweep)?;
     let all = 0..designs.len();
     let range = match opts.shard {
@@ -154,26 +158,9 @@ fn evaluate(
         Ok(v) => v,
         Err(why) => return Ok(Some(invalid(vec![f64::NAN; sweep.parameters.len()], why))),
     };
-    let mut doc = base.doc.clone();
-    for (p, &v) in sweep.parameters.iter().zip(&values) {
-        // A path that does not fit the base file is the sweep's error, not the design's.
-        path::set(&mut doc, &p.path, &p.steps, v).map_err(|e| SweepError::Input {
-            file: sweep.file.clone(),
-            message: format!("parameter {:?}: {e}", p.name),
-        })?;
-    }
-    let text = toml::to_string(&doc).expect("a parsed TOML document serialises");
-    let loaded = match wsmap_mechanism::load_mechanism_str(&text, &sweep.mechanism) {
-        Ok(l) => l,
-        Err(e) => return Ok(Some(invalid(values, one_line(&e.to_string())))),
-    };
-    let prep = match prepare_loaded(job, &sweep.job_file, opts, loaded) {
+    let prep = match build(sweep, job, base, &values, opts)? {
         Ok(p) => p,
-        // The design's mechanism does not fit the job (e.g. its task): the design is invalid.
-        Err(e @ (EngineError::Analysis { .. } | EngineError::Mechanism(_))) => {
-            return Ok(Some(invalid(values, one_line(&e.to_string()))))
-        }
-        Err(e) => return Err(SweepError::Engine(e)),
+        Err(why) => return Ok(Some(invalid(values, why))),
     };
     let len = prep.sampler.len();
     let range: Range<u64> = 0..configs.map_or(len, |c| c.min(len));
@@ -222,6 +209,83 @@ fn evaluate(
         feasible,
         rank: None,
     }))
+}
+
+/// The engine's resolved job for a design's parameter values, or why the design is invalid.
+fn build(
+    sweep: &Sweep,
+    job: &Job,
+    base: &Base,
+    values: &[f64],
+    opts: &RunOptions,
+) -> Result<Result<wsmap_engine::run::Prepared, String>, SweepError> {
+    let mut doc = base.doc.clone();
+    for (p, &v) in sweep.parameters.iter().zip(values) {
+        // A path that does not fit the base file is the sweep's error, not the design's.
+        path::set(&mut doc, &p.path, &p.steps, v).map_err(|e| SweepError::Input {
+            file: sweep.file.clone(),
+            message: format!("parameter {:?}: {e}", p.name),
+        })?;
+    }
+    let text = toml::to_string(&doc).expect("a parsed TOML document serialises");
+    let loaded = match wsmap_mechanism::load_mechanism_str(&text, &sweep.mechanism) {
+        Ok(l) => l,
+        Err(e) => return Ok(Err(one_line(&e.to_string()))),
+    };
+    match prepare_loaded(job, &sweep.job_file, opts, loaded) {
+        Ok(p) => Ok(Ok(p)),
+        // The design's mechanism does not fit the job (e.g. its task): the design is invalid.
+        Err(e @ (EngineError::Analysis { .. } | EngineError::Mechanism(_))) => {
+            Ok(Err(one_line(&e.to_string())))
+        }
+        Err(e) => Err(SweepError::Engine(e)),
+    }
+}
+
+/// Writes the maps (voxels, singularities, ellipsoids, slices) of the final stage's best
+/// `k` designs — in the order stages pass designs on — to `writer`, under
+/// `/wsmap/sweep/design/<i>/…`, each evaluated on the final stage's prefix. Returns the designs.
+pub fn write_best_maps(
+    sweep: &Sweep,
+    rows: &[Row],
+    k: usize,
+    opts: &SweepOptions,
+    writer: &mut wsmap_mcap::MapWriter,
+    stop: &AtomicBool,
+) -> Result<Vec<u64>, SweepError> {
+    let last = rows.iter().map(|r| r.stage).max().unwrap_or(0);
+    let final_rows: Vec<Row> = rows.iter().filter(|r| r.stage == last).cloned().collect();
+    let best = survivors_ordered(sweep, &final_rows);
+    let job = Job::from_str(&sweep.job_text, &sweep.job_file).map_err(SweepError::Engine)?;
+    let base = load_base(sweep)?;
+    let run_opts = RunOptions {
+        threads: opts.threads,
+        yes_large: true,
+        ..RunOptions::default()
+    };
+    let configs = sweep.stages.last().map(|s| s.configurations);
+    let mut done = Vec::new();
+    for r in best.into_iter().take(k) {
+        let Ok(mut prep) = build(sweep, &job, &base, &r.values, &run_opts)? else {
+            continue;
+        };
+        let len = prep.sampler.len();
+        prep.range = 0..configs.map_or(len, |c| c.min(len));
+        let prefix = format!("/wsmap/sweep/design/{}", r.design);
+        wsmap_engine::run::write_maps(
+            writer,
+            &prefix,
+            &job,
+            &sweep.job_file,
+            &prep,
+            false,
+            stop,
+            &mut |_, _| {},
+        )
+        .map_err(SweepError::Engine)?;
+        done.push(r.design);
+    }
+    Ok(done)
 }
 
 /// Mean, min and max of every measure over the valid configurations.
@@ -307,6 +371,15 @@ fn rank(sweep: &Sweep, rows: &mut [Row]) {
 /// feasible first, then by Pareto rank, then by the first objective (larger is better), then by
 /// design index.
 fn survivors(sweep: &Sweep, rows: &[Row], keep: f64) -> Vec<u64> {
+    let valid = survivors_ordered(sweep, rows);
+    let n = ((valid.len() as f64 * keep).ceil() as usize).clamp(1.min(valid.len()), valid.len());
+    let mut kept: Vec<u64> = valid[..n].iter().map(|r| r.design).collect();
+    kept.sort_unstable();
+    kept
+}
+
+/// The valid designs of a stage, best first (see [`survivors`]).
+fn survivors_ordered<'a>(sweep: &Sweep, rows: &'a [Row]) -> Vec<&'a Row> {
     let mut valid: Vec<&Row> = rows.iter().filter(|r| r.invalid.is_none()).collect();
     let first = |r: &Row| {
         let x = objectives(sweep, r)[0];
@@ -322,10 +395,7 @@ fn survivors(sweep: &Sweep, rows: &[Row], keep: f64) -> Vec<u64> {
             .then(first(b).total_cmp(&first(a)))
             .then(a.design.cmp(&b.design))
     });
-    let n = ((valid.len() as f64 * keep).ceil() as usize).clamp(1.min(valid.len()), valid.len());
-    let mut kept: Vec<u64> = valid[..n].iter().map(|r| r.design).collect();
-    kept.sort_unstable();
-    kept
+    valid
 }
 
 /// The table as CSV: one row per design and stage.

@@ -23,6 +23,8 @@ struct SweepFile {
     constraints: Vec<String>,
     #[serde(default)]
     stages: Vec<StageFile>,
+    #[serde(default)]
+    keep_maps: usize,
 }
 
 #[derive(Debug, Deserialize)]
@@ -151,6 +153,8 @@ pub struct Sweep {
     pub constraints: Vec<Constraint>,
     /// Empty: one stage over the job's whole sampler.
     pub stages: Vec<Stage>,
+    /// Maps of this many of the final stage's best designs go into the MCAP file.
+    pub keep_maps: usize,
 }
 
 /// Indices a sweep can rank by: those of a map run's summary and the measure statistics.
@@ -439,6 +443,7 @@ impl Sweep {
             objectives,
             constraints,
             stages,
+            keep_maps: f.keep_maps,
         })
     }
 }

@@ -43,15 +43,47 @@ fn the_example_sweep_writes_the_same_table_as_csv_and_mcap() {
     }
 
     let buf = std::fs::read(dir.join("links.mcap")).unwrap();
+    let mut map_topics = std::collections::BTreeSet::new();
     let msgs: Vec<serde_json::Value> = mcap::MessageStream::new(&buf)
         .unwrap()
-        .map(|m| {
+        .filter_map(|m| {
             let m = m.unwrap();
-            assert_eq!(m.channel.topic, "/wsmap/sweep/designs");
+            if m.channel.topic != "/wsmap/sweep/designs" {
+                map_topics.insert(m.channel.topic.clone());
+                return None;
+            }
             assert_eq!(m.channel.message_encoding, "json");
-            serde_json::from_slice(&m.data).unwrap()
+            Some(serde_json::from_slice(&m.data).unwrap())
         })
         .collect();
+    // keep_maps = 2: the best two designs' maps, the first of them the front's best by GCI.
+    let best = out
+        .lines()
+        .skip_while(|l| l.split_whitespace().next() != Some("design"))
+        .nth(1)
+        .and_then(|l| l.split_whitespace().next())
+        .unwrap()
+        .to_string();
+    let designs: std::collections::BTreeSet<&str> = map_topics
+        .iter()
+        .map(|t| {
+            t.strip_prefix("/wsmap/sweep/design/")
+                .unwrap()
+                .split('/')
+                .next()
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(designs.len(), 2, "{map_topics:?}");
+    assert!(designs.contains(best.as_str()), "{best} {map_topics:?}");
+    for d in &designs {
+        for t in ["map/voxels", "singularities", "ellipsoids", "map/slice/0"] {
+            assert!(
+                map_topics.contains(&format!("/wsmap/sweep/design/{d}/{t}")),
+                "{t}: {map_topics:?}"
+            );
+        }
+    }
     assert_eq!(msgs.len(), rows.len());
     for (m, r) in msgs.iter().zip(&rows) {
         assert_eq!(m["design"].to_string(), r[col("design")]);
