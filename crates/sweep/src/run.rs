@@ -90,7 +90,7 @@ pub fn run(
         ..RunOptions::default()
     };
     // Fail on a bad thread count before the first design.
-    wsmap_engine::run::resolve_threads(&sweep.file, opts.threads, job.threads)
+    wsmap_engine::run::resolve_threads(&sweep.job_file, opts.threads, job.threads)
         .map_err(SweepError::Engine)?;
 
     let stages: Vec<(Option<u64>, f64)> = if sweep.stages.is_empty() {
