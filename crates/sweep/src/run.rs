@@ -33,6 +33,10 @@ pub struct Row {
     pub rank: Option<usize>,
 }
 
+/// Designs one process evaluates at most (each row, ≈ 40 indices, stays in memory until the
+/// table is written).
+pub const MAX_DESIGNS: u64 = 1_000_000;
+
 /// Options from the command line.
 #[derive(Clone, Debug, Default)]
 pub struct SweepOptions {
@@ -84,6 +88,16 @@ pub fn run(
         Some((k, n)) => wsmap_sampler::shard(all.end, k, n),
         None => all,
     };
+    if range.end - range.start > MAX_DESIGNS {
+        return Err(SweepError::Input {
+            file: sweep.file.clone(),
+            message: format!(
+                "[designs] gives {} designs{}; at most {MAX_DESIGNS} per process (their rows are held in memory): split it with --shard",
+                range.end - range.start,
+                if opts.shard.is_some() { " in this shard" } else { "" }
+            ),
+        });
+    }
     let run_opts = RunOptions {
         threads: opts.threads,
         yes_large: true,

@@ -180,6 +180,35 @@ fn bad_sweep_files_name_the_field() {
         let e = Sweep::load(&file).unwrap_err().to_string();
         assert!(e.contains("bad.toml") && e.contains(needle), "{needle}: {e}");
     }
+    // Too many designs for one process: an error naming the count, not an allocation failure.
+    let file = d.join("big.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "job = {{ mechanism = {}, sampler = {{ kind = \"sobol\", count = 64 }} }}\nmaximize = [\"gci\"]\n{}{}",
+            mech(),
+            p.replace("count = 3", "count = 100000"),
+            "[[parameters]]\nname = \"l2\"\npath = \"serial.joints[1].a\"\nrange = [0.5, 1.5]\ncount = 100000\n"
+        ),
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(&file).unwrap();
+    // The second parameter must come before [designs]: rebuild the file in that order.
+    let text = text.replace("[designs]\nkind = \"grid\"\n", "") + "[designs]\nkind = \"grid\"\n";
+    std::fs::write(&file, text).unwrap();
+    let s = Sweep::load(&file).unwrap();
+    let e = run(
+        &s,
+        &SweepOptions::default(),
+        &AtomicBool::new(false),
+        &mut |_, _| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("10000000000 designs") && e.contains("--shard"),
+        "{e}"
+    );
     // A path that does not fit the base file stops the sweep with the parameter named.
     let file = d.join("path.toml");
     std::fs::write(
