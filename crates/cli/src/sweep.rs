@@ -119,6 +119,9 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         outln!("{line}");
     }
     outln!("wrote {} and {}", out.display(), mcap.display());
+    for png in pictures(&sweep, &rows, &stem)? {
+        outln!("wrote {}", png.display());
+    }
     if STOP.load(Ordering::SeqCst) {
         return Err(CliError::Interrupted {
             path: out,
@@ -126,4 +129,83 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         });
     }
     Ok(())
+}
+
+/// `OUT-designs.png` (two swept parameters, coloured by the first objective at the first
+/// stage, the final front ringed) and `OUT-pareto.png` (the first two objectives of the final
+/// stage, coloured by Pareto rank, the front ringed), where there are two of each.
+fn pictures(
+    sweep: &Sweep,
+    rows: &[wsmap_sweep::Row],
+    stem: &std::path::Path,
+) -> Result<Vec<PathBuf>, CliError> {
+    use wsmap_plot::{scatter, Point, Scatter};
+    let mut out = Vec::new();
+    let front: std::collections::BTreeSet<u64> = wsmap_sweep::run::front(sweep, rows)
+        .iter()
+        .map(|r| r.design)
+        .collect();
+    let name = |suffix: &str| {
+        let mut s = stem.as_os_str().to_owned();
+        s.push(suffix);
+        PathBuf::from(s)
+    };
+    let plot_err = |e: wsmap_plot::PlotError| CliError::Usage(e.to_string());
+    let obj0 = &sweep.objectives[0].index;
+    if sweep.parameters.len() >= 2 {
+        let pts: Vec<Point> = rows
+            .iter()
+            .filter(|r| r.stage == 0)
+            .map(|r| Point {
+                x: r.values[0],
+                y: r.values[1],
+                value: r.indices.get(obj0).copied(),
+                highlight: front.contains(&r.design),
+            })
+            .collect();
+        let path = name("-designs.png");
+        let title = format!("{obj0} of each design (first stage)");
+        scatter(
+            &path,
+            &Scatter {
+                title: &title,
+                x_label: &sweep.parameters[0].name,
+                y_label: &sweep.parameters[1].name,
+                value_label: obj0,
+                highlight_label: "Pareto front (final stage)",
+                points: &pts,
+            },
+        )
+        .map_err(plot_err)?;
+        out.push(path);
+    }
+    if sweep.objectives.len() >= 2 {
+        let last = rows.iter().map(|r| r.stage).max().unwrap_or(0);
+        let obj1 = &sweep.objectives[1].index;
+        let pts: Vec<Point> = rows
+            .iter()
+            .filter(|r| r.stage == last && r.invalid.is_none())
+            .map(|r| Point {
+                x: r.indices.get(obj0).copied().unwrap_or(f64::NAN),
+                y: r.indices.get(obj1).copied().unwrap_or(f64::NAN),
+                value: r.rank.map(|k| k as f64),
+                highlight: r.rank == Some(0),
+            })
+            .collect();
+        let path = name("-pareto.png");
+        scatter(
+            &path,
+            &Scatter {
+                title: "objectives of the final stage (hollow: infeasible)",
+                x_label: obj0,
+                y_label: obj1,
+                value_label: "Pareto rank",
+                highlight_label: "front (rank 0)",
+                points: &pts,
+            },
+        )
+        .map_err(plot_err)?;
+        out.push(path);
+    }
+    Ok(out)
 }

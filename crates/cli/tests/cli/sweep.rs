@@ -101,6 +101,11 @@ fn the_example_sweep_writes_the_same_table_as_csv_and_mcap() {
             );
         }
     }
+    for png in ["links-designs.png", "links-pareto.png"] {
+        let bytes = std::fs::read(dir.join(png)).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png}");
+        assert!(out.contains(png), "{out}");
+    }
     let ins = wsmap(&["inspect", s(&dir.join("links.mcap"))]);
     assert!(
         ins.status.success(),
