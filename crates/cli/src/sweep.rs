@@ -59,7 +59,6 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         PathBuf::from(s)
     };
     let (out, mcap) = (with_ext(".csv"), with_ext(".mcap"));
-    let sweep_text = std::fs::read_to_string(&args.sweep).unwrap_or_default();
     if let Some(dir) = out
         .parent()
         .filter(|d| !d.as_os_str().is_empty() && !d.exists())
@@ -89,7 +88,7 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         source,
     })?;
     let complete = !STOP.load(Ordering::SeqCst);
-    wsmap_sweep::output::write_mcap(&sweep, &sweep_text, &rows, complete, &mcap, &opts, &STOP)
+    wsmap_sweep::output::write_mcap(&sweep, &rows, complete, &mcap, &opts, &STOP)
         .map_err(CliError::Sweep)?;
     file.commit()?;
 

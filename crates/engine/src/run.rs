@@ -350,10 +350,12 @@ pub fn run_job(
     let maps = write_maps(
         &mut writer,
         "",
-        job,
-        job_file,
-        &prep,
-        raw,
+        MapJob {
+            job,
+            job_file,
+            prep: &prep,
+            raw,
+        },
         stop,
         on_progress,
     )?;
@@ -371,6 +373,17 @@ pub fn run_job(
         seconds: started.elapsed().as_secs_f64(),
         summary,
     })
+}
+
+/// The job whose maps [`write_maps`] evaluates and writes.
+#[derive(Clone, Copy)]
+pub struct MapJob<'a> {
+    pub job: &'a Job,
+    /// The job file (named in errors).
+    pub job_file: &'a Path,
+    pub prep: &'a Prepared,
+    /// Also write every configuration's record.
+    pub raw: bool,
 }
 
 /// What [`write_maps`] evaluated.
@@ -396,17 +409,19 @@ pub fn topic(prefix: &str, topic: &str) -> String {
 /// they come, then the voxels, singularities, ellipsoids and slices, on the standard topics
 /// moved under `prefix` (see [`topic`]; "" for a map file). `on_progress(done, total)` after
 /// each chunk.
-#[allow(clippy::too_many_arguments)]
 pub fn write_maps(
     writer: &mut MapWriter,
     prefix: &str,
-    job: &Job,
-    job_file: &Path,
-    prep: &Prepared,
-    raw: bool,
+    maps: MapJob<'_>,
     stop: &AtomicBool,
     on_progress: &mut dyn FnMut(u64, u64),
 ) -> Result<MapsOutcome, EngineError> {
+    let MapJob {
+        job,
+        job_file,
+        prep,
+        raw,
+    } = maps;
     let m = prep.analyzer.task_dim();
     let dim_q = prep.sampler.dim();
     let raw_channel = if raw {

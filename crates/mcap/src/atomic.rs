@@ -57,13 +57,8 @@ impl AtomicOutput {
                 return Err(invalid(kind_of(&meta.file_type())));
             }
         }
-        let name = if target == path {
-            name.to_os_string()
-        } else {
-            target
-                .file_name()
-                .map_or(name.to_os_string(), |n| n.to_os_string())
-        };
+        // A symbolic link's target is what gets replaced: its name anchors the temporary.
+        let name = target.file_name().unwrap_or(name);
         let prefix = format!("{}.{}-", name.to_string_lossy(), host_tag());
         remove_stale(&target, &prefix);
         let pid = std::process::id();

@@ -249,7 +249,9 @@ impl BatchWorkspace {
         self.run_on(Some(input))
     }
 
-    fn run_on(&mut self, input: Option<&[f64]>) -> Result<usize, SvdError> {
+    /// The kernel's inputs and outputs (`input`: the caller's matrices, else the workspace's)
+    /// and its arena.
+    fn io<'a>(&'a mut self, input: Option<&'a [f64]>) -> (Io<'a>, &'a mut [Block]) {
         let io = Io {
             plan: &self.plan,
             pairs: &self.pairs,
@@ -260,10 +262,13 @@ impl BatchWorkspace {
             s: &mut self.s,
             u: &mut self.u,
         };
-        let r = self.arch.dispatch(RunBatch {
-            io,
-            arena: &mut self.arena,
-        });
+        (io, &mut self.arena)
+    }
+
+    fn run_on(&mut self, input: Option<&[f64]>) -> Result<usize, SvdError> {
+        let arch = self.arch;
+        let (io, arena) = self.io(input);
+        let r = arch.dispatch(RunBatch { io, arena });
         let (m, n) = (self.m, self.n);
         self.sweeps = r.map_err(|e| map_err(e, m, n))?;
         Ok(self.sweeps)
@@ -280,18 +285,9 @@ impl BatchWorkspace {
             return Err(SvdError::Shape("count > lanes()"));
         }
         self.pad_lanes(count);
-        let io = Io {
-            plan: &self.plan,
-            pairs: &self.pairs,
-            tall: self.tall,
-            m: self.m,
-            n: self.n,
-            input: &self.input,
-            s: &mut self.s,
-            u: &mut self.u,
-        };
+        let (io, arena) = self.io(None);
         Counting::take();
-        let r = run_lanes::<Counting>(io, Counting::view(&mut self.arena));
+        let r = run_lanes::<Counting>(io, Counting::view(arena));
         let flops = Counting::take();
         let (m, n) = (self.m, self.n);
         r.map_err(|e| map_err(e, m, n))?;

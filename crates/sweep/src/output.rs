@@ -65,7 +65,6 @@ pub fn row_json(sweep: &Sweep, r: &Row) -> Value {
 /// Writes `rows` to `path` (temporary file and rename, like every wsmap output).
 pub fn write_mcap(
     sweep: &Sweep,
-    sweep_text: &str,
     rows: &[Row],
     complete: bool,
     path: &Path,
@@ -73,7 +72,7 @@ pub fn write_mcap(
     stop: &AtomicBool,
 ) -> Result<PathBuf, SweepError> {
     let mcap = |e| SweepError::Engine(wsmap_engine::EngineError::Output(e));
-    let mut run = RunInfo::now(sweep_text, "");
+    let mut run = RunInfo::now(sweep.text.clone(), "");
     run.extra.insert("kind".into(), "sweep".into());
     run.extra
         .insert("sweep_file".into(), sweep.file.display().to_string());

@@ -10,7 +10,7 @@ use wsmap_analysis::Measure;
 use wsmap_engine::chunk::flag;
 use wsmap_engine::maps::Aggregate;
 use wsmap_engine::run::{prepare_loaded, summarize};
-use wsmap_engine::{pipeline, ChunkBuf, EngineError, Job, Plan, RunOptions};
+use wsmap_engine::{pipeline, ChunkBuf, EngineError, Plan, RunOptions};
 
 use crate::designs::Designs;
 use crate::pareto;
@@ -72,8 +72,7 @@ pub fn run(
     stop: &AtomicBool,
     on_design: &mut dyn FnMut(u64, u64),
 ) -> Result<Vec<Row>, SweepError> {
-    let job = Job::from_str(&sweep.job_text, &sweep.job_file).map_err(SweepError::Engine)?;
-    let base = load_base(sweep)?;
+    let job = &sweep.job;
     let designs = Designs::new(sweep)?;
     let all = 0..designs.len();
     let range = match opts.shard {
@@ -98,11 +97,7 @@ pub fn run(
             ),
         });
     }
-    let run_opts = RunOptions {
-        threads: opts.threads,
-        yes_large: true,
-        ..RunOptions::default()
-    };
+    let ctx = Context::new(sweep, opts)?;
     // Fail on a bad thread count before the first design.
     wsmap_engine::run::resolve_threads(&sweep.job_file, opts.threads, job.threads)
         .map_err(SweepError::Engine)?;
@@ -126,9 +121,7 @@ pub fn run(
                 break;
             }
             // A design cut short by a stop is left out, not recorded on a shorter prefix.
-            match evaluate(
-                sweep, &job, &base, &designs, d, stage, configs, &run_opts, stop,
-            )? {
+            match ctx.evaluate(&designs, d, stage, configs, stop)? {
                 Some(row) => stage_rows.push(row),
                 None => break,
             }
@@ -147,112 +140,128 @@ pub fn run(
     Ok(rows)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn evaluate(
-    sweep: &Sweep,
-    job: &Job,
-    base: &Base,
-    designs: &Designs,
-    d: u64,
-    stage: usize,
-    configs: Option<u64>,
-    opts: &RunOptions,
-    stop: &AtomicBool,
-) -> Result<Option<Row>, SweepError> {
-    let invalid = |values: Vec<f64>, why: String| Row {
-        design: d,
-        stage,
-        values,
-        indices: BTreeMap::new(),
-        invalid: Some(why),
-        feasible: false,
-        rank: None,
-    };
-    let values = match designs.design(d, &sweep.parameters) {
-        Ok(v) => v,
-        Err(why) => return Ok(Some(invalid(vec![f64::NAN; sweep.parameters.len()], why))),
-    };
-    let prep = match build(sweep, job, base, &values, opts)? {
-        Ok(p) => p,
-        Err(why) => return Ok(Some(invalid(values, why))),
-    };
-    let len = prep.sampler.len();
-    let range: Range<u64> = 0..configs.map_or(len, |c| c.min(len));
-    let resolution = (job.maps.voxel_resolution > 0.0).then_some(job.maps.voxel_resolution);
-    let mut agg = Aggregate::new(resolution, 0, u64::MAX, 0);
-    let mut stats = MeasureStats::default();
-    let plan = Plan::new(range, job.chunk_size, prep.threads);
-    let progress = pipeline::run(
-        prep.evaluator(),
-        &prep.sampler,
-        &plan,
-        stop,
-        |c: &ChunkBuf| {
-            agg.add_chunk(c);
-            stats.add(c);
-            Ok::<(), EngineError>(())
-        },
-    )
-    .map_err(SweepError::Engine)?;
-    if !progress.complete {
-        return Ok(None);
-    }
-    let model = &*prep.loaded.model;
-    let summary = summarize(model, &agg, progress.complete, 0.0, prep.threads);
-    let mut indices = BTreeMap::new();
-    for name in crate::spec::index_names() {
-        if let Some(v) = summary.get(&name).and_then(|v| v.parse::<f64>().ok()) {
-            indices.insert(name, v);
-        }
-    }
-    if resolution.is_none() {
-        indices.insert("workspace_volume".into(), f64::NAN);
-        indices.insert("voxels".into(), f64::NAN);
-    }
-    stats.write(&mut indices);
-    let feasible = sweep
-        .constraints
-        .iter()
-        .all(|c| indices.get(&c.index).is_some_and(|&x| c.holds(x)));
-    Ok(Some(Row {
-        design: d,
-        stage,
-        values,
-        indices,
-        invalid: None,
-        feasible,
-        rank: None,
-    }))
+/// What every design's evaluation shares: the sweep, its base mechanism, the engine options.
+struct Context<'a> {
+    sweep: &'a Sweep,
+    base: Base,
+    opts: RunOptions,
 }
 
-/// The engine's resolved job for a design's parameter values, or why the design is invalid.
-fn build(
-    sweep: &Sweep,
-    job: &Job,
-    base: &Base,
-    values: &[f64],
-    opts: &RunOptions,
-) -> Result<Result<wsmap_engine::run::Prepared, String>, SweepError> {
-    let mut doc = base.doc.clone();
-    for (p, &v) in sweep.parameters.iter().zip(values) {
-        // A path that does not fit the base file is the sweep's error, not the design's.
-        path::set(&mut doc, &p.path, &p.steps, v).map_err(|e| SweepError::Input {
-            file: sweep.file.clone(),
-            message: format!("parameter {:?}: {e}", p.name),
-        })?;
+impl<'a> Context<'a> {
+    fn new(sweep: &'a Sweep, opts: &SweepOptions) -> Result<Self, SweepError> {
+        Ok(Self {
+            sweep,
+            base: load_base(sweep)?,
+            opts: RunOptions {
+                threads: opts.threads,
+                yes_large: true,
+                ..RunOptions::default()
+            },
+        })
     }
-    let text = toml::to_string(&doc).expect("a parsed TOML document serialises");
-    let loaded = match wsmap_mechanism::load_mechanism_str(&text, &sweep.mechanism) {
-        Ok(l) => l,
-        Err(e) => return Ok(Err(one_line(&e.to_string()))),
-    };
-    match prepare_loaded(job, &sweep.job_file, opts, loaded) {
-        Ok(p) => Ok(Ok(p)),
-        // The design's mechanism does not fit the job (e.g. its task): the design is invalid.
-        Err(e @ (EngineError::Analysis { .. } | EngineError::Mechanism(_))) => {
-            Ok(Err(one_line(&e.to_string())))
+
+    fn evaluate(
+        &self,
+        designs: &Designs,
+        d: u64,
+        stage: usize,
+        configs: Option<u64>,
+        stop: &AtomicBool,
+    ) -> Result<Option<Row>, SweepError> {
+        let (sweep, job) = (self.sweep, &self.sweep.job);
+        let invalid = |values: Vec<f64>, why: String| Row {
+            design: d,
+            stage,
+            values,
+            indices: BTreeMap::new(),
+            invalid: Some(why),
+            feasible: false,
+            rank: None,
+        };
+        let values = match designs.design(d, &sweep.parameters) {
+            Ok(v) => v,
+            Err(why) => return Ok(Some(invalid(vec![f64::NAN; sweep.parameters.len()], why))),
+        };
+        let prep = match self.build(&values)? {
+            Ok(p) => p,
+            Err(why) => return Ok(Some(invalid(values, why))),
+        };
+        let len = prep.sampler.len();
+        let range: Range<u64> = 0..configs.map_or(len, |c| c.min(len));
+        let resolution = (job.maps.voxel_resolution > 0.0).then_some(job.maps.voxel_resolution);
+        let mut agg = Aggregate::new(resolution, 0, u64::MAX, 0);
+        let mut stats = MeasureStats::default();
+        let plan = Plan::new(range, job.chunk_size, prep.threads);
+        let progress = pipeline::run(
+            prep.evaluator(),
+            &prep.sampler,
+            &plan,
+            stop,
+            |c: &ChunkBuf| {
+                agg.add_chunk(c);
+                stats.add(c);
+                Ok::<(), EngineError>(())
+            },
+        )
+        .map_err(SweepError::Engine)?;
+        if !progress.complete {
+            return Ok(None);
         }
-        Err(e) => Err(SweepError::Engine(e)),
+        let model = &*prep.loaded.model;
+        let summary = summarize(model, &agg, progress.complete, 0.0, prep.threads);
+        let mut indices = BTreeMap::new();
+        for name in crate::spec::index_names() {
+            if let Some(v) = summary.get(&name).and_then(|v| v.parse::<f64>().ok()) {
+                indices.insert(name, v);
+            }
+        }
+        if resolution.is_none() {
+            indices.insert("workspace_volume".into(), f64::NAN);
+            indices.insert("voxels".into(), f64::NAN);
+        }
+        stats.write(&mut indices);
+        let feasible = sweep
+            .constraints
+            .iter()
+            .all(|c| indices.get(&c.index).is_some_and(|&x| c.holds(x)));
+        Ok(Some(Row {
+            design: d,
+            stage,
+            values,
+            indices,
+            invalid: None,
+            feasible,
+            rank: None,
+        }))
+    }
+
+    /// The engine's resolved job for a design's parameter values, or why the design is invalid.
+    fn build(
+        &self,
+        values: &[f64],
+    ) -> Result<Result<wsmap_engine::run::Prepared, String>, SweepError> {
+        let sweep = self.sweep;
+        let mut doc = self.base.doc.clone();
+        for (p, &v) in sweep.parameters.iter().zip(values) {
+            // A path that does not fit the base file is the sweep's error, not the design's.
+            path::set(&mut doc, &p.path, &p.steps, v).map_err(|e| SweepError::Input {
+                file: sweep.file.clone(),
+                message: format!("parameter {:?}: {e}", p.name),
+            })?;
+        }
+        let text = toml::to_string(&doc).expect("a parsed TOML document serialises");
+        let loaded = match wsmap_mechanism::load_mechanism_str(&text, &sweep.mechanism) {
+            Ok(l) => l,
+            Err(e) => return Ok(Err(one_line(&e.to_string()))),
+        };
+        match prepare_loaded(&sweep.job, &sweep.job_file, &self.opts, loaded) {
+            Ok(p) => Ok(Ok(p)),
+            // The design's mechanism does not fit the job (e.g. its task): the design is invalid.
+            Err(e @ (EngineError::Analysis { .. } | EngineError::Mechanism(_))) => {
+                Ok(Err(one_line(&e.to_string())))
+            }
+            Err(e) => Err(SweepError::Engine(e)),
+        }
     }
 }
 
@@ -270,17 +279,11 @@ pub fn write_best_maps(
     let last = rows.iter().map(|r| r.stage).max().unwrap_or(0);
     let final_rows: Vec<Row> = rows.iter().filter(|r| r.stage == last).cloned().collect();
     let best = survivors_ordered(sweep, &final_rows);
-    let job = Job::from_str(&sweep.job_text, &sweep.job_file).map_err(SweepError::Engine)?;
-    let base = load_base(sweep)?;
-    let run_opts = RunOptions {
-        threads: opts.threads,
-        yes_large: true,
-        ..RunOptions::default()
-    };
+    let ctx = Context::new(sweep, opts)?;
     let configs = sweep.stages.last().map(|s| s.configurations);
     let mut done = Vec::new();
     for r in best.into_iter().take(k) {
-        let Ok(mut prep) = build(sweep, &job, &base, &r.values, &run_opts)? else {
+        let Ok(mut prep) = ctx.build(&r.values)? else {
             continue;
         };
         let len = prep.sampler.len();
@@ -289,10 +292,12 @@ pub fn write_best_maps(
         wsmap_engine::run::write_maps(
             writer,
             &prefix,
-            &job,
-            &sweep.job_file,
-            &prep,
-            false,
+            wsmap_engine::run::MapJob {
+                job: &sweep.job,
+                job_file: &sweep.job_file,
+                prep: &prep,
+                raw: false,
+            },
             stop,
             &mut |_, _| {},
         )

@@ -142,9 +142,13 @@ pub struct Stage {
 #[derive(Clone, Debug)]
 pub struct Sweep {
     pub file: PathBuf,
+    /// The sweep file's text (kept in the MCAP metadata).
+    pub text: String,
     /// The job's text and the file it is read from (or the sweep file for an inline job).
     pub job_text: String,
     pub job_file: PathBuf,
+    /// The job, parsed and checked once.
+    pub job: wsmap_engine::Job,
     /// The base mechanism file (the job's `mechanism` unless the sweep names one).
     pub mechanism: PathBuf,
     pub parameters: Vec<Parameter>,
@@ -435,8 +439,10 @@ impl Sweep {
         }
         Ok(Sweep {
             file: path.to_owned(),
+            text: text.to_owned(),
             job_text,
             job_file,
+            job,
             mechanism,
             parameters,
             designs,

@@ -181,56 +181,41 @@ fn bad_sweep_files_name_the_field() {
         assert!(e.contains("bad.toml") && e.contains(needle), "{needle}: {e}");
     }
     // Too many designs for one process: an error naming the count, not an allocation failure.
-    let file = d.join("big.toml");
-    std::fs::write(
-        &file,
-        format!(
-            "job = {{ mechanism = {}, sampler = {{ kind = \"sobol\", count = 64 }} }}\nmaximize = [\"gci\"]\n{}{}",
-            mech(),
-            p.replace("count = 3", "count = 100000"),
-            "[[parameters]]\nname = \"l2\"\npath = \"serial.joints[1].a\"\nrange = [0.5, 1.5]\ncount = 100000\n"
-        ),
-    )
-    .unwrap();
-    let text = std::fs::read_to_string(&file).unwrap();
-    // The second parameter must come before [designs]: rebuild the file in that order.
-    let text = text.replace("[designs]\nkind = \"grid\"\n", "") + "[designs]\nkind = \"grid\"\n";
-    std::fs::write(&file, text).unwrap();
-    let s = Sweep::load(&file).unwrap();
-    let e = run(
-        &s,
-        &SweepOptions::default(),
-        &AtomicBool::new(false),
-        &mut |_, _| {},
-    )
-    .unwrap_err()
-    .to_string();
+    let two = format!(
+        "{}[[parameters]]\nname = \"l2\"\npath = \"serial.joints[1].a\"\nrange = [0.5, 1.5]\ncount = 100000\n[designs]\nkind = \"grid\"\n",
+        p.replace("count = 3", "count = 100000").replace("[designs]\nkind = \"grid\"\n", "")
+    );
+    let e = run_error(&d, "big.toml", &two);
     assert!(
         e.contains("10000000000 designs") && e.contains("--shard"),
         "{e}"
     );
     // A path that does not fit the base file stops the sweep with the parameter named.
-    let file = d.join("path.toml");
+    let e = run_error(&d, "path.toml", &p.replace("joints[0]", "joints[7]"));
+    assert!(
+        e.contains("parameter \"l1\"") && e.contains("no [7]"),
+        "{e}"
+    );
+}
+
+/// The error of running a sweep (over a 64-configuration job) whose file ends in `body`.
+fn run_error(d: &Path, name: &str, body: &str) -> String {
+    let file = d.join(name);
     std::fs::write(
         &file,
         format!(
-            "job = {{ mechanism = {}, sampler = {{ kind = \"sobol\", count = 64 }} }}\nmaximize = [\"gci\"]\n{}",
-            mech(),
-            p.replace("joints[0]", "joints[7]")
+            "job = {{ mechanism = {}, sampler = {{ kind = \"sobol\", count = 64 }} }}\nmaximize = [\"gci\"]\n{body}",
+            mech()
         ),
     )
     .unwrap();
     let s = Sweep::load(&file).unwrap();
-    let e = run(
+    run(
         &s,
         &SweepOptions::default(),
         &AtomicBool::new(false),
         &mut |_, _| {},
     )
     .unwrap_err()
-    .to_string();
-    assert!(
-        e.contains("parameter \"l1\"") && e.contains("no [7]"),
-        "{e}"
-    );
+    .to_string()
 }
