@@ -14,7 +14,7 @@ use crate::common::{root, tmpdir, wsmap};
 
 const SHARDS: usize = 4;
 /// For the array and the merge job together; they take a few seconds.
-const TIMEOUT: Duration = Duration::from_secs(180);
+const TIMEOUT: Duration = Duration::from_secs(120);
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -304,6 +304,11 @@ fn array_shards_merged_after_the_array_equal_one_run() {
     }
     let log = std::fs::read_to_string(dir.join(format!("out/slurm/ur5-merge-{merge}.out")))
         .unwrap_or_default();
+    assert!(
+        log.contains(&format!("{SHARDS} of {SHARDS} shards")),
+        "the merge job did not find the {SHARDS} shards: {log}\n{}",
+        why()
+    );
     assert!(
         merge_state == "COMPLETED",
         "merge job {merge}: {merge_state} ({log})\n{}",
