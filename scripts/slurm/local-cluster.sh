@@ -21,7 +21,11 @@ usage() {
 }
 [ $# -eq 2 ] || usage
 cmd=$1
-mkdir -p -- "$2"
+if [ "$cmd" = start ]; then
+  mkdir -p -- "$2"
+elif [ ! -d "$2" ]; then
+  exit 0 # nothing was started there
+fi
 dir=$(cd -- "$2" && pwd -P)
 conf=$dir/slurm.conf
 export SLURM_CONF=$conf

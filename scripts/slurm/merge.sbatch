@@ -35,4 +35,5 @@ if [ ${#shards[@]} -eq 0 ]; then
   exit 2
 fi
 echo "wsmap-merge: job ${SLURM_JOB_ID:-?}: $((n - missing)) of $n shards -> $out" >&2
-exec "$wsmap" merge "${shards[@]}" -o "$out" "${partial[@]}"
+# ${a[@]+…}: an empty array under set -u in bash before 4.4.
+exec "$wsmap" merge "${shards[@]}" -o "$out" ${partial[@]+"${partial[@]}"}

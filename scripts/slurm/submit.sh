@@ -20,7 +20,8 @@
 #   -- OPTIONS     more sbatch options for both jobs (--partition, --account, --signal=B:TERM@60…)
 #
 # Paths are made absolute here; OUT's directory must be on a file system that every node sees.
-# Prints `array_job=ID` and `merge_job=ID` on standard output.
+# Prints `array_job=ID` and `merge_job=ID` on standard output. (Empty arrays are expanded as
+# ${a[@]+"${a[@]}"}: bash before 4.4, still on some clusters, calls "${a[@]}" unbound under set -u.)
 set -euo pipefail
 
 here=$(cd -- "$(dirname -- "${BASH_SOURCE[0]}")" && pwd -P)
@@ -72,7 +73,7 @@ opts=()
 [ -n "$time_limit" ] && opts+=(--time="$time_limit")
 # --parsable prints ID or ID;CLUSTER.
 array_job=$(sbatch --parsable --job-name="wsmap-$stem" --array="0-$((n - 1))" \
-  --cpus-per-task="$cpus" --output="$dir/slurm/$stem-%A_%a.out" "${opts[@]}" "${extra[@]}" \
+  --cpus-per-task="$cpus" --output="$dir/slurm/$stem-%A_%a.out" ${opts[@]+"${opts[@]}"} ${extra[@]+"${extra[@]}"} \
   "$here/array.sbatch" "$wsmap" "$job" "$out")
 array_job=${array_job%%;*}
 
@@ -83,7 +84,7 @@ else
 fi
 merge_job=$(sbatch --parsable --job-name="wsmap-$stem-merge" --dependency="$dep:$array_job" \
   --kill-on-invalid-dep=yes --cpus-per-task=1 --output="$dir/slurm/$stem-merge-%j.out" \
-  "${extra[@]}" "$here/merge.sbatch" "$wsmap" "$out" "$n" "${merge_args[@]}") || {
+  ${extra[@]+"${extra[@]}"} "$here/merge.sbatch" "$wsmap" "$out" "$n" ${merge_args[@]+"${merge_args[@]}"}) || {
   echo "submit.sh: the merge job was not submitted: cancelling the array $array_job" >&2
   scancel "$array_job" || true
   exit 1
