@@ -11,6 +11,7 @@ mod bench_svd;
 mod error;
 mod eval;
 mod inspect;
+mod merge;
 mod near_singular;
 mod run;
 mod shard;
@@ -37,6 +38,8 @@ enum Command {
     Run(run::RunArgs),
     /// Print an MCAP file's summary, channels, message counts and the job it came from.
     Inspect(inspect::InspectArgs),
+    /// Merge the shard files of one job (`run --shard K/N`) into the file of one run.
+    Merge(merge::MergeArgs),
     /// Sweep a mechanism's dimensions and rank the designs by whole-workspace quality.
     Sweep(sweep::SweepArgs),
     /// Measure map-job throughput (`wsmap bench`) or compare SVD backends (`wsmap bench svd`).
@@ -56,6 +59,7 @@ fn main() -> ExitCode {
         Command::Eval(args) => eval::run(&args),
         Command::Run(args) => run::run(&args),
         Command::Inspect(args) => inspect::run(&args),
+        Command::Merge(args) => merge::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Sweep(args) => sweep::run(&args),
     };

@@ -24,6 +24,13 @@ pub enum EngineError {
     },
     #[error(transparent)]
     Output(#[from] wsmap_mcap::Error),
+    /// An input MCAP file that cannot be read, is damaged or unfinished (a merge's input).
+    #[error(transparent)]
+    Input(wsmap_mcap::Error),
+    /// Inputs of a merge that do not belong together, or lack what a merge needs; the
+    /// message names the files.
+    #[error("{0}")]
+    Merge(String),
     /// A thread count out of bounds.
     #[error("{0}")]
     Threads(String),

@@ -9,10 +9,13 @@
 pub mod bench;
 pub mod chunk;
 mod error;
+pub mod exact;
 pub mod job;
 pub mod maps;
+pub mod merge;
 pub mod pipeline;
 pub mod run;
+pub mod state;
 mod voxels;
 
 pub use chunk::{ChunkBuf, EvalError, Evaluator, Worker, MEASURES};

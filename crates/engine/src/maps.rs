@@ -2,6 +2,7 @@
 //! (and so every number written) are the same for any thread count.
 
 use crate::chunk::{flag, ChunkBuf, EvalError};
+use crate::exact::ExactSum;
 pub use crate::voxels::{Sample, VoxelStats, VoxelTable};
 use wsmap_analysis::Measure;
 use wsmap_simd::Arch;
@@ -94,8 +95,9 @@ pub struct EllipsoidSample {
     pub position: [f64; 3],
 }
 
-/// Whole-run indices.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// Whole-run indices. The sums are exact (order-independent): shards merge into the totals
+/// of one run.
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Totals {
     pub evaluated: u64,
     pub invalid: u64,
@@ -105,9 +107,9 @@ pub struct Totals {
     pub type_ii: u64,
     pub type_iii: u64,
     pub finite_w: u64,
-    pub sum_yoshikawa: f64,
+    pub sum_yoshikawa: ExactSum,
     pub max_yoshikawa: f64,
-    pub sum_inv_condition: f64,
+    pub sum_inv_condition: ExactSum,
 }
 
 impl Totals {
@@ -118,7 +120,7 @@ impl Totals {
         if self.finite_w == 0 {
             0.0
         } else {
-            self.sum_yoshikawa / self.finite_w as f64
+            self.sum_yoshikawa.value() / self.finite_w as f64
         }
     }
     /// Global conditioning index over the sampled configurations: mean 1/κ (Gosselin &
@@ -127,7 +129,7 @@ impl Totals {
         if self.valid() == 0 {
             0.0
         } else {
-            self.sum_inv_condition / self.valid() as f64
+            self.sum_inv_condition.value() / self.valid() as f64
         }
     }
 }
@@ -204,10 +206,10 @@ impl Aggregate {
             }
             if w.is_finite() {
                 t.finite_w += 1;
-                t.sum_yoshikawa += w;
+                t.sum_yoshikawa.add(w);
                 t.max_yoshikawa = t.max_yoshikawa.max(w);
             }
-            t.sum_inv_condition += inv_k;
+            t.sum_inv_condition.add(inv_k);
             let p = c.position[i];
             if let Some(v) = &mut self.voxels {
                 v.batch.push(Sample {

@@ -17,8 +17,9 @@ use wsmap_svd::{BatchJacobi, SvdBackend};
 
 use crate::chunk::{flag, ChunkBuf, Evaluator, MEASURES};
 use crate::job::{Job, SliceSpec};
-use crate::maps::{Aggregate, VoxelMap};
+use crate::maps::{Aggregate, EllipsoidSample, Totals, VoxelStats};
 use crate::pipeline::{self, Plan};
+use crate::state::{MapState, SliceMap, STATE_ENCODING, STATE_SCHEMA, TOPIC_STATE};
 use crate::EngineError;
 
 /// Command-line overrides of a job.
@@ -300,7 +301,6 @@ pub fn run_job(
         .output
         .clone()
         .unwrap_or_else(|| default_output(job, job_file));
-    let model: &dyn Mechanism = &*prep.loaded.model;
     let compression: Compression =
         job.output
             .compression
@@ -328,6 +328,18 @@ pub fn run_job(
         "range".into(),
         format!("{}..{}", prep.range.start, prep.range.end),
     );
+    run_info.extra.insert(
+        "configurations_in_job".into(),
+        prep.sampler.len().to_string(),
+    );
+    let raw = opts.raw || job.output.raw;
+    run_info.extra.insert(
+        "job_hash".into(),
+        job_hash(job, job_file, job_text, opts, &prep, raw)?,
+    );
+    if let Some((k, n)) = opts.shard {
+        run_info.extra.insert("shard".into(), format!("{k}/{n}"));
+    }
     if let Some(dir) = path
         .parent()
         .filter(|d| !d.as_os_str().is_empty() && !d.exists())
@@ -346,7 +358,6 @@ pub fn run_job(
         },
     )?;
 
-    let raw = opts.raw || job.output.raw;
     let maps = write_maps(
         &mut writer,
         "",
@@ -355,21 +366,24 @@ pub fn run_job(
             job_file,
             prep: &prep,
             raw,
+            shard_state: opts.shard.is_some(),
         },
         stop,
         on_progress,
     )?;
-    let (agg, progress) = (maps.aggregate, maps.progress);
+    let progress = maps.progress;
     // The maps' rate, as before slices moved ahead of them.
     let eval_seconds = (maps.evaluated_at - started).as_secs_f64() - maps.slice_seconds;
 
-    let summary = summarize(model, &agg, progress.complete, eval_seconds, prep.threads);
+    let summary = maps
+        .state
+        .summarize(progress.complete, eval_seconds, prep.threads);
     writer.set_summary(summary.clone());
     let path = writer.finish(progress.complete)?;
     Ok(RunReport {
         path,
         complete: progress.complete,
-        evaluated: agg.totals.evaluated,
+        evaluated: maps.state.totals.evaluated,
         seconds: started.elapsed().as_secs_f64(),
         summary,
     })
@@ -384,11 +398,15 @@ pub struct MapJob<'a> {
     pub prep: &'a Prepared,
     /// Also write every configuration's record.
     pub raw: bool,
+    /// Also write what `wsmap merge` needs (see [`crate::state`]): a shard of a job.
+    pub shard_state: bool,
 }
 
 /// What [`write_maps`] evaluated.
 pub struct MapsOutcome {
     pub aggregate: Aggregate,
+    /// What the map messages were made of.
+    pub state: MapState,
     pub progress: pipeline::Progress,
     /// Time spent on the slices (evaluated before the maps).
     pub slice_seconds: f64,
@@ -421,6 +439,7 @@ pub fn write_maps(
         job_file,
         prep,
         raw,
+        shard_state,
     } = maps;
     let m = prep.analyzer.task_dim();
     let dim_q = prep.sampler.dim();
@@ -434,10 +453,16 @@ pub fn write_maps(
     };
     let resolution = (job.maps.voxel_resolution > 0.0).then_some(job.maps.voxel_resolution);
     let total = prep.range.end - prep.range.start;
+    // A shard's stride is the whole job's: the shards draw the ellipsoids of one run.
+    let over = if shard_state {
+        prep.sampler.len()
+    } else {
+        total
+    };
     let stride = if job.maps.ellipsoids == 0 {
         u64::MAX
     } else {
-        (total / job.maps.ellipsoids as u64).max(1)
+        (over / job.maps.ellipsoids as u64).max(1)
     };
     let mut agg = Aggregate::new(
         resolution,
@@ -499,39 +524,121 @@ pub fn write_maps(
     )?;
     let evaluated_at = Instant::now();
 
-    if let Some(v) = &agg.voxels {
-        write_voxels(writer, prefix, v)?;
+    let ellipsoids = if agg.ellipsoids.is_empty() {
+        Vec::new()
+    } else {
+        ellipsoids(&*prep.loaded.model, prep, &agg)?
+    };
+    let model: &dyn Mechanism = &*prep.loaded.model;
+    let state = MapState {
+        totals: agg.totals.clone(),
+        first_error: agg
+            .first_error
+            .as_ref()
+            .map(|(i, e)| (*i, e.describe(model))),
+        voxel_resolution: agg.voxels.as_ref().map(|v| v.resolution),
+        voxels: agg.voxels.as_ref().map(|v| v.sorted()).unwrap_or_default(),
+        singular: agg.singular.clone(),
+        ellipsoids,
+        slices,
+    };
+    write_map_messages(writer, prefix, job, &state)?;
+    if shard_state {
+        let ch =
+            writer.add_binary_channel(&topic(prefix, TOPIC_STATE), STATE_SCHEMA, STATE_ENCODING)?;
+        for record in state.encode() {
+            writer.write_binary(ch, &record)?;
+        }
+    }
+
+    Ok(MapsOutcome {
+        aggregate: agg,
+        state,
+        progress,
+        slice_seconds,
+        evaluated_at,
+    })
+}
+
+/// Writes a job's map messages from `state`: the voxels, singularities, ellipsoids and slices
+/// (the same bytes from a run and from a merge of its shards).
+pub fn write_map_messages(
+    writer: &mut MapWriter,
+    prefix: &str,
+    job: &Job,
+    state: &MapState,
+) -> Result<(), EngineError> {
+    if let Some(res) = state.voxel_resolution {
+        write_voxels(writer, prefix, res, &state.voxels)?;
     }
     if job.maps.singularities {
         let ch = writer.add_point_cloud_channel(&topic(prefix, wsmap_mcap::TOPIC_SINGULARITIES))?;
-        let pos: Vec<[f32; 3]> = agg
+        let pos: Vec<[f32; 3]> = state
             .singular
             .iter()
             .map(|p| p.position.map(|x| x as f32))
             .collect();
-        let types: Vec<u8> = agg.singular.iter().map(|p| p.kind).collect();
-        let idx: Vec<u32> = agg
+        let types: Vec<u8> = state.singular.iter().map(|p| p.kind).collect();
+        let idx: Vec<u32> = state
             .singular
             .iter()
             .map(|p| p.index.min(u32::MAX as u64) as u32)
             .collect();
         writer.write_singularities(ch, &pos, &types, &[ScalarField::u32("index", &idx)])?;
     }
-    if !agg.ellipsoids.is_empty() {
-        let ells = ellipsoids(&*prep.loaded.model, prep, &agg)?;
+    if !state.ellipsoids.is_empty() {
+        let ells: Vec<Ellipsoid> = state.ellipsoids.iter().filter_map(|(_, e)| *e).collect();
         let ch = writer.add_scene_channel(&topic(prefix, wsmap_mcap::TOPIC_ELLIPSOIDS))?;
         writer.write_ellipsoids(ch, "velocity_ellipsoids", &ells)?;
     }
-    for (i, slice) in slices.iter().enumerate() {
+    for (i, slice) in state.slices.iter().enumerate() {
         write_slice(writer, prefix, slice, i)?;
     }
+    Ok(())
+}
 
-    Ok(MapsOutcome {
-        aggregate: agg,
-        progress,
-        slice_seconds,
-        evaluated_at,
-    })
+/// A job's identity, as `wsmap merge` checks it: FNV-1a (64 bits) over the job text, the
+/// mechanism file's text, the SVD backend, the sampler's size and whether raw records are
+/// written — everything that decides the numbers of a map but the shard. (Files the mechanism
+/// file names, such as a URDF, are not read into it.)
+fn job_hash(
+    job: &Job,
+    job_file: &Path,
+    job_text: &str,
+    opts: &RunOptions,
+    prep: &Prepared,
+    raw: bool,
+) -> Result<String, EngineError> {
+    let mechanism = match opts.mechanism_text {
+        Some(text) => text.to_owned(),
+        None => std::fs::read_to_string(&job.mechanism).map_err(|e| EngineError::Job {
+            file: job_file.to_path_buf(),
+            message: format!(
+                "field `mechanism`: cannot read {}: {e}",
+                job.mechanism.display()
+            ),
+        })?,
+    };
+    let len = prep.sampler.len().to_string();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for part in [
+        job_text,
+        &mechanism,
+        &prep.svd_name,
+        &len,
+        if raw { "raw" } else { "" },
+    ] {
+        // Length-prefixed, so that parts cannot run into each other.
+        for b in (part.len() as u64)
+            .to_le_bytes()
+            .iter()
+            .chain(part.as_bytes())
+        {
+            h ^= *b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    Ok(format!("{h:016x}"))
 }
 
 /// Where a job writes without `-o`: its `output.path`, else `wsmap-out/<job file stem>.mcap`.
@@ -544,13 +651,18 @@ pub fn default_output(job: &Job, job_file: &Path) -> PathBuf {
     })
 }
 
-fn write_voxels(writer: &mut MapWriter, prefix: &str, v: &VoxelMap) -> Result<(), EngineError> {
-    let cells = v.sorted();
+/// The voxel map from its cells, sorted by key.
+fn write_voxels(
+    writer: &mut MapWriter,
+    prefix: &str,
+    resolution: f64,
+    cells: &[([i64; 3], VoxelStats)],
+) -> Result<(), EngineError> {
     let pos: Vec<[f32; 3]> = cells
         .iter()
-        .map(|(k, _)| v.centre(*k).map(|x| x as f32))
+        .map(|(k, _)| k.map(|i| ((i as f64 + 0.5) * resolution) as f32))
         .collect();
-    let col = |f: &dyn Fn(&crate::maps::VoxelStats) -> f64| -> Vec<f32> {
+    let col = |f: &dyn Fn(&VoxelStats) -> f64| -> Vec<f32> {
         cells.iter().map(|(_, s)| f(s) as f32).collect()
     };
     let count: Vec<u32> = cells
@@ -580,19 +692,20 @@ fn write_voxels(writer: &mut MapWriter, prefix: &str, v: &VoxelMap) -> Result<()
     Ok(())
 }
 
-/// Translational velocity ellipsoids of the decimated subset (re-evaluated with axes).
+/// Translational velocity ellipsoids of the decimated subset (re-evaluated with axes), each
+/// sample with its ellipsoid or `None` where none can be drawn.
 fn ellipsoids(
     model: &dyn Mechanism,
     prep: &Prepared,
     agg: &Aggregate,
-) -> Result<Vec<Ellipsoid>, EngineError> {
+) -> Result<Vec<(EllipsoidSample, Option<Ellipsoid>)>, EngineError> {
     let settings = Settings {
         task: TaskSelection::parse("trans").expect("valid"),
         axes: true,
         ..prep.analyzer.settings().clone()
     };
     let Ok(an) = Analyzer::new(model, settings) else {
-        return Ok(Vec::new());
+        return Ok(agg.ellipsoids.iter().map(|e| (*e, None)).collect());
     };
     let mut data = model.new_data();
     let mut ws = an.workspace(prep.svd);
@@ -600,33 +713,18 @@ fn ellipsoids(
     let mut out = Vec::new();
     for e in &agg.ellipsoids {
         prep.sampler.fill(e.index, &mut q);
-        if model.compute(&q, &mut data).is_err() {
-            continue;
-        }
-        let Ok(ev) = an.evaluate(&data, &mut ws, prep.svd) else {
-            continue;
-        };
-        if ev.unbounded > 0 {
-            continue;
-        }
-        let axes = [0, 1, 2].map(|i| [ev.axes[i][0], ev.axes[i][1], ev.axes[i][2]]);
-        out.push(Ellipsoid::new(
-            e.position,
-            axes,
-            [ev.sigma[0], ev.sigma[1], ev.sigma[2]],
-        ));
+        let drawn = model
+            .compute(&q, &mut data)
+            .ok()
+            .and_then(|()| an.evaluate(&data, &mut ws, prep.svd).ok())
+            .filter(|ev| ev.unbounded == 0)
+            .map(|ev| {
+                let axes = [0, 1, 2].map(|i| [ev.axes[i][0], ev.axes[i][1], ev.axes[i][2]]);
+                Ellipsoid::new(e.position, axes, [ev.sigma[0], ev.sigma[1], ev.sigma[2]])
+            });
+        out.push((*e, drawn));
     }
     Ok(out)
-}
-
-/// An evaluated slice: cells in row-major order (`row_count` rows of `column_count`).
-struct SliceMap {
-    origin: [f64; 2],
-    cell_size: [f64; 2],
-    counts: [usize; 2],
-    yoshikawa: Vec<f32>,
-    inv_condition: Vec<f32>,
-    singularity_type: Vec<u8>,
 }
 
 /// A 2-D slice: grid over two columns, the others fixed. Stopped early, the cells not reached
@@ -791,13 +889,13 @@ fn write_slice(
 
 /// The global indices of a run, as written to the MCAP summary metadata.
 pub fn summarize(
-    model: &dyn Mechanism,
-    agg: &Aggregate,
+    t: &Totals,
+    voxels: Option<(usize, f64)>,
+    first_error: Option<(u64, &str)>,
     complete: bool,
     seconds: f64,
     threads: usize,
 ) -> BTreeMap<String, String> {
-    let t = &agg.totals;
     let valid = t.valid().max(1) as f64;
     let mut s = BTreeMap::new();
     let mut put = |k: &str, v: String| {
@@ -822,10 +920,10 @@ pub fn summarize(
     put("mean_yoshikawa", format!("{:?}", t.mean_yoshikawa()));
     put("max_yoshikawa", format!("{:?}", t.max_yoshikawa));
     put("gci", format!("{:?}", t.gci()));
-    if let Some(v) = &agg.voxels {
-        put("voxels", v.cells.len().to_string());
-        put("voxel_resolution", format!("{:?}", v.resolution));
-        put("workspace_volume", format!("{:?}", v.volume()));
+    if let Some((n, res)) = voxels {
+        put("voxels", n.to_string());
+        put("voxel_resolution", format!("{res:?}"));
+        put("workspace_volume", format!("{:?}", n as f64 * res.powi(3)));
     }
     put("seconds", format!("{seconds:.3}"));
     put("threads", threads.to_string());
@@ -836,11 +934,8 @@ pub fn summarize(
         "configurations_per_second",
         format!("{:.0}", t.evaluated as f64 / seconds.max(1e-9)),
     );
-    if let Some((i, e)) = &agg.first_error {
-        put(
-            "first_error",
-            format!("configuration {i}: {}", e.describe(model)),
-        );
+    if let Some((i, e)) = first_error {
+        put("first_error", format!("configuration {i}: {e}"));
     }
     s
 }

@@ -10,23 +10,24 @@
 //! the sum, the best values as `f32`, which is what the map stores): two per cache line, so
 //! the 31k voxels of the UR5 map fit a core's L2. The rest — unstable and non-finite counts,
 //! and the high part of a count past `u32::MAX` — lives in a side map touched only by the
-//! samples that need it. Keys outside the packed range (a tiny resolution over a huge
+//! samples that need it, and so does a sum's exact spill (see [`crate::exact`]). Keys outside the packed range (a tiny resolution over a huge
 //! workspace) go to a plain hash map: correct, only slower.
 //!
-//! Updates are applied in the order given, so sums are bitwise those of any other map fed in
-//! the same order.
+//! Sums are exact, so a voxel's statistics are the same whatever the order of its samples:
+//! shards of a job merge into the map of one run.
 
+use crate::exact::{BigSum, ExactSum, Window};
 use rustc_hash::FxHashMap;
 
 /// Statistics of one voxel of the task-position map.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct VoxelStats {
     pub count: u64,
     pub singular: u64,
     pub unstable: u64,
     /// Over configurations with finite w.
     pub finite: u64,
-    pub sum_yoshikawa: f64,
+    pub sum_yoshikawa: ExactSum,
     /// Best values rounded to `f32` (the map's precision): the maximum of the rounded values
     /// is the rounded maximum.
     pub best_yoshikawa: f64,
@@ -38,11 +39,22 @@ impl VoxelStats {
         if self.finite == 0 {
             0.0
         } else {
-            self.sum_yoshikawa / self.finite as f64
+            self.sum_yoshikawa.value() / self.finite as f64
         }
     }
     pub fn fraction_singular(&self) -> f64 {
         self.singular as f64 / self.count as f64
+    }
+
+    /// Adds `other`'s samples (a merge of two maps' voxels).
+    pub fn merge(&mut self, other: &VoxelStats) {
+        self.count += other.count;
+        self.singular += other.singular;
+        self.unstable += other.unstable;
+        self.finite += other.finite;
+        self.sum_yoshikawa.add_sum(&other.sum_yoshikawa);
+        self.best_yoshikawa = self.best_yoshikawa.max(other.best_yoshikawa);
+        self.best_inv_condition = self.best_inv_condition.max(other.best_inv_condition);
     }
 
     #[inline(always)]
@@ -52,7 +64,7 @@ impl VoxelStats {
         self.unstable += s.unstable as u64;
         if s.w.is_finite() {
             self.finite += 1;
-            self.sum_yoshikawa += s.w;
+            self.sum_yoshikawa.add(s.w);
             self.best_yoshikawa = self.best_yoshikawa.max(s.w as f32 as f64);
         }
         self.best_inv_condition = self.best_inv_condition.max(s.inv_k as f32 as f64);
@@ -105,35 +117,38 @@ fn unpack(packed: u64) -> [i64; 3] {
     [2, 1, 0].map(|shift| ((packed >> (shift * AXIS_BITS)) & mask) as i64 - AXIS_OFFSET)
 }
 
-/// Half a cache line: the packed key and the statistics every sample updates.
+/// A cache line: the packed key and the statistics every sample updates.
 #[derive(Clone, Copy, Debug)]
-#[repr(C, align(32))]
+#[repr(C, align(64))]
 struct Slot {
     key: u64,
     count: u32,
     singular: u32,
-    sum_yoshikawa: f64,
     best_yoshikawa: f32,
     best_inv_condition: f32,
+    /// The cheap tier of the exact sum of w; what does not fit spills into `Rare::spill`.
+    sum_yoshikawa: Window,
 }
 
 const EMPTY_SLOT: Slot = Slot {
     key: EMPTY,
     count: 0,
     singular: 0,
-    sum_yoshikawa: 0.0,
+    sum_yoshikawa: Window::ZERO,
     best_yoshikawa: 0.0,
     best_inv_condition: 0.0,
 };
 
 /// What a few samples update: kept out of the slots.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 struct Rare {
     unstable: u64,
     nonfinite: u64,
     /// Carried out of the slot's 32-bit counts.
     count: u64,
     singular: u64,
+    /// What the slot's sum window could not hold.
+    spill: Option<Box<BigSum>>,
 }
 
 /// Voxel key → [`VoxelStats`].
@@ -214,14 +229,15 @@ impl VoxelTable {
 
     /// A slot's full statistics.
     fn stats(&self, s: &Slot) -> VoxelStats {
-        let r = self.rare.get(&s.key).copied().unwrap_or_default();
+        let none = Rare::default();
+        let r = self.rare.get(&s.key).unwrap_or(&none);
         let count = r.count + s.count as u64;
         VoxelStats {
             count,
             singular: r.singular + s.singular as u64,
             unstable: r.unstable,
             finite: count - r.nonfinite,
-            sum_yoshikawa: s.sum_yoshikawa,
+            sum_yoshikawa: ExactSum::from_parts(s.sum_yoshikawa, r.spill.as_deref()),
             best_yoshikawa: s.best_yoshikawa as f64,
             best_inv_condition: s.best_inv_condition as f64,
         }
@@ -234,7 +250,7 @@ impl VoxelTable {
                 let s = &self.slots[probe(&self.slots, p, self.hash(p))];
                 (s.key == p).then(|| self.stats(s))
             }
-            None => self.overflow.get(&key).copied(),
+            None => self.overflow.get(&key).cloned(),
         }
     }
 
@@ -295,7 +311,17 @@ impl VoxelTable {
                     slot.count += 1;
                     slot.singular += s.singular as u32;
                     if finite {
-                        slot.sum_yoshikawa += s.w;
+                        if !slot.sum_yoshikawa.try_add(s.w) {
+                            let r = self.rare.entry(p).or_default();
+                            let big = r.spill.get_or_insert_with(Box::default);
+                            if s.w < 0.0 {
+                                big.add_f64(s.w);
+                            } else {
+                                slot.sum_yoshikawa.spill(big);
+                                let fits = slot.sum_yoshikawa.try_add(s.w);
+                                debug_assert!(fits);
+                            }
+                        }
                         slot.best_yoshikawa = slot.best_yoshikawa.max(s.w as f32);
                     }
                     slot.best_inv_condition = slot.best_inv_condition.max(s.inv_k as f32);
@@ -312,7 +338,7 @@ impl VoxelTable {
             .iter()
             .filter(|s| s.key != EMPTY)
             .map(|s| (unpack(s.key), self.stats(s)))
-            .chain(self.overflow.iter().map(|(k, v)| (*k, *v)))
+            .chain(self.overflow.iter().map(|(k, v)| (*k, v.clone())))
     }
 }
 
@@ -410,10 +436,10 @@ mod tests {
                 prop_assert_eq!(gs.singular, ws.singular);
                 prop_assert_eq!(gs.unstable, ws.unstable);
                 prop_assert_eq!(gs.finite, ws.finite);
-                prop_assert_eq!(gs.sum_yoshikawa.to_bits(), ws.sum_yoshikawa.to_bits());
+                prop_assert_eq!(gs.sum_yoshikawa.value().to_bits(), ws.sum_yoshikawa.value().to_bits());
                 prop_assert_eq!(gs.best_yoshikawa.to_bits(), ws.best_yoshikawa.to_bits());
                 prop_assert_eq!(gs.best_inv_condition.to_bits(), ws.best_inv_condition.to_bits());
-                prop_assert_eq!(t.get(*gk), Some(*gs));
+                prop_assert_eq!(t.get(*gk).map(|s| s.mean_yoshikawa().to_bits()), Some(gs.mean_yoshikawa().to_bits()));
             }
             prop_assert_eq!(t.get([7, 7, 7]), None);
         }

@@ -289,9 +289,171 @@ impl ConfigurationBatch<'_> {
     }
 }
 
+/// A decoded batch of records (owned columns), for reading raw records back (`wsmap merge`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct OwnedBatch {
+    /// Global configuration indices.
+    pub index: Vec<u64>,
+    /// Joint values, row-major.
+    pub q: Vec<f64>,
+    /// Singular values, row-major.
+    pub sigma: Vec<f64>,
+    /// One column per layout measure.
+    pub measures: Vec<Vec<f64>>,
+    /// Flag bits (or empty).
+    pub flags: Vec<u32>,
+    /// Case numbers (or empty).
+    pub case: Vec<u32>,
+    /// Singularity types (or empty).
+    pub singularity_type: Vec<u32>,
+}
+
+impl OwnedBatch {
+    /// An empty batch with `measures` measure columns.
+    pub fn new(measures: usize) -> Self {
+        Self {
+            measures: vec![Vec::new(); measures],
+            ..Self::default()
+        }
+    }
+
+    /// Configurations in the batch.
+    pub fn len(&self) -> usize {
+        self.index.len()
+    }
+
+    /// No configurations.
+    pub fn is_empty(&self) -> bool {
+        self.index.is_empty()
+    }
+
+    /// Empties every column (keeping their memory).
+    pub fn clear(&mut self) {
+        self.index.clear();
+        self.q.clear();
+        self.sigma.clear();
+        for m in &mut self.measures {
+            m.clear();
+        }
+        self.flags.clear();
+        self.case.clear();
+        self.singularity_type.clear();
+    }
+
+    /// Borrowed view, for [`crate::MapWriter::write_configurations`].
+    pub fn view<'a>(&'a self, measures: &'a mut Vec<&'a [f64]>) -> ConfigurationBatch<'a> {
+        measures.clear();
+        measures.extend(self.measures.iter().map(|m| &m[..]));
+        ConfigurationBatch {
+            index: &self.index,
+            q: &self.q,
+            sigma: &self.sigma,
+            measures,
+            flags: &self.flags,
+            case: &self.case,
+            singularity_type: &self.singularity_type,
+        }
+    }
+
+    /// Appends rows `rows` of `other` (a batch of the same layout).
+    pub fn extend_rows(
+        &mut self,
+        other: &OwnedBatch,
+        rows: std::ops::Range<usize>,
+        layout: &ConfigurationLayout,
+    ) {
+        let (dq, ds) = (layout.dim_q as usize, layout.dim_sigma as usize);
+        self.index.extend_from_slice(&other.index[rows.clone()]);
+        self.q
+            .extend_from_slice(&other.q[rows.start * dq..rows.end * dq]);
+        self.sigma
+            .extend_from_slice(&other.sigma[rows.start * ds..rows.end * ds]);
+        for (m, o) in self.measures.iter_mut().zip(&other.measures) {
+            m.extend_from_slice(&o[rows.clone()]);
+        }
+        // Optional columns: present in both, or in neither.
+        for (mine, theirs) in [
+            (&mut self.flags, &other.flags),
+            (&mut self.case, &other.case),
+            (&mut self.singularity_type, &other.singularity_type),
+        ] {
+            if !theirs.is_empty() {
+                mine.extend_from_slice(&theirs[rows.clone()]);
+            }
+        }
+    }
+
+    /// Decodes a message of a channel with `layout` into `self` (cleared first); says what
+    /// is wrong with a damaged one.
+    pub fn decode_into(&mut self, data: &[u8], layout: &ConfigurationLayout) -> Result<(), String> {
+        self.clear();
+        self.measures.resize(layout.measures.len(), Vec::new());
+        let mut r = wire::Reader::new(data);
+        let (mut dim_q, mut dim_sigma) = (0u32, 0u32);
+        while let Some((field, wire_type)) = r.key()? {
+            match (field, wire_type) {
+                (FIELD_DIM_Q, wire::VARINT) => dim_q = r.varint()? as u32,
+                (FIELD_DIM_SIGMA, wire::VARINT) => dim_sigma = r.varint()? as u32,
+                (FIELD_INDEX, wire::LEN) => r.packed_varints(&mut self.index, |v| v)?,
+                (FIELD_FLAGS, wire::LEN) => r.packed_varints(&mut self.flags, |v| v as u32)?,
+                (FIELD_CASE, wire::LEN) => r.packed_varints(&mut self.case, |v| v as u32)?,
+                (FIELD_SINGULARITY_TYPE, wire::LEN) => {
+                    r.packed_varints(&mut self.singularity_type, |v| v as u32)?
+                }
+                (FIELD_Q, wire::LEN) => r.packed_f64s(&mut self.q)?,
+                (FIELD_SIGMA, wire::LEN) => r.packed_f64s(&mut self.sigma)?,
+                (f, wire::LEN)
+                    if f >= FIRST_MEASURE_FIELD
+                        && ((f - FIRST_MEASURE_FIELD) as usize) < layout.measures.len() =>
+                {
+                    r.packed_f64s(&mut self.measures[(f - FIRST_MEASURE_FIELD) as usize])?
+                }
+                (f, t) => return Err(format!("unexpected field {f} (wire type {t})")),
+            }
+        }
+        if (dim_q, dim_sigma) != (layout.dim_q, layout.dim_sigma) {
+            return Err(format!(
+                "dimensions {dim_q}×{dim_sigma}, the channel says {}×{}",
+                layout.dim_q, layout.dim_sigma
+            ));
+        }
+        let mut measures = Vec::new();
+        self.view(&mut measures).validate(layout)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn batches_decode_to_what_was_encoded() {
+        let layout = ConfigurationLayout::new(2, 1, &["yoshikawa", "inv_condition"]);
+        let (a, b) = ([0.5, f64::NAN], [1.0, -0.0]);
+        let cols: [&[f64]; 2] = [&a, &b];
+        let batch = ConfigurationBatch {
+            index: &[7, u64::MAX],
+            q: &[1.0, 2.0, 3.0, 4.0],
+            sigma: &[0.25, f64::INFINITY],
+            measures: &cols,
+            flags: &[1, 0],
+            case: &[],
+            singularity_type: &[0, 3],
+        };
+        let bytes = batch.encode(&layout);
+        let mut back = OwnedBatch::new(2);
+        back.decode_into(&bytes, &layout).expect("decodes");
+        let mut m = Vec::new();
+        assert_eq!(back.view(&mut m).encode(&layout), bytes);
+        assert_eq!(back.index, [7, u64::MAX]);
+        assert!(back.case.is_empty());
+        for cut in 0..bytes.len() {
+            let _ = back.decode_into(&bytes[..cut], &layout);
+        }
+        assert!(back
+            .decode_into(&bytes[..bytes.len() - 1], &layout)
+            .is_err());
+    }
 
     #[test]
     fn json_names_follow_protoc() {

@@ -79,14 +79,15 @@ mod configurations;
 mod error;
 mod inspect;
 mod maps;
+pub mod stream;
 mod wire;
 mod writer;
 
 pub use atomic::{AtomicOutput, TEMP_SUFFIX};
 pub use configurations::{
-    ConfigurationBatch, ConfigurationLayout, CONFIGURATION_BATCH_SCHEMA, FIELD_CASE, FIELD_DIM_Q,
-    FIELD_DIM_SIGMA, FIELD_FLAGS, FIELD_INDEX, FIELD_Q, FIELD_SIGMA, FIELD_SINGULARITY_TYPE,
-    FIRST_MEASURE_FIELD,
+    ConfigurationBatch, ConfigurationLayout, OwnedBatch, CONFIGURATION_BATCH_SCHEMA, FIELD_CASE,
+    FIELD_DIM_Q, FIELD_DIM_SIGMA, FIELD_FLAGS, FIELD_INDEX, FIELD_Q, FIELD_SIGMA,
+    FIELD_SINGULARITY_TYPE, FIRST_MEASURE_FIELD,
 };
 pub use error::{Error, Result};
 pub use inspect::{inspect, inspect_bytes, Statistics, Summary};
@@ -94,8 +95,8 @@ pub use maps::{
     rotation_to_quaternion, Ellipsoid, FieldValues, GridData, PointCloudData, ScalarField,
 };
 pub use writer::{
-    format_rfc3339, host_name, Compression, ConfigurationChannel, GridChannel, JsonChannel,
-    MapWriter, PointCloudChannel, RunInfo, SceneChannel, WriterOptions, FORMAT, KEY_COMPLETE,
-    LOG_TIME_CONVENTION, METADATA_RUN, METADATA_SUMMARY, TOPIC_CONFIGURATIONS, TOPIC_ELLIPSOIDS,
-    TOPIC_SINGULARITIES, TOPIC_SLICE, TOPIC_VOXELS,
+    format_rfc3339, host_name, BinaryChannel, Compression, ConfigurationChannel, GridChannel,
+    JsonChannel, MapWriter, PointCloudChannel, RunInfo, SceneChannel, WriterOptions, FORMAT,
+    KEY_COMPLETE, LOG_TIME_CONVENTION, METADATA_RUN, METADATA_SUMMARY, TOPIC_CONFIGURATIONS,
+    TOPIC_ELLIPSOIDS, TOPIC_SINGULARITIES, TOPIC_SLICE, TOPIC_VOXELS,
 };

@@ -5,9 +5,9 @@
 //! field is just a length-prefixed run of values, so the few primitives needed live here.
 
 /// Wire type of varint-encoded scalars.
-const VARINT: u32 = 0;
+pub(crate) const VARINT: u32 = 0;
 /// Wire type of length-delimited records (packed repeated fields).
-const LEN: u32 = 2;
+pub(crate) const LEN: u32 = 2;
 
 /// Appends `v` as a base-128 varint.
 pub(crate) fn put_varint(buf: &mut Vec<u8>, mut v: u64) {
@@ -92,6 +92,73 @@ pub(crate) fn packed_varint_len<T: Copy + Into<u64>>(field: u32, values: &[T]) -
     }
     let body: usize = values.iter().map(|&v| varint_len(v.into())).sum();
     key_len(field) + varint_len(body as u64) + body
+}
+
+/// Reads the wire format back, every length checked.
+pub(crate) struct Reader<'a> {
+    bytes: &'a [u8],
+}
+
+impl<'a> Reader<'a> {
+    pub(crate) fn new(bytes: &'a [u8]) -> Self {
+        Self { bytes }
+    }
+
+    pub(crate) fn varint(&mut self) -> Result<u64, String> {
+        let mut v = 0u64;
+        for (i, &b) in self.bytes.iter().enumerate().take(10) {
+            v |= ((b & 0x7f) as u64) << (7 * i);
+            if b & 0x80 == 0 {
+                self.bytes = &self.bytes[i + 1..];
+                return Ok(v);
+            }
+        }
+        Err("a truncated or over-long varint".to_owned())
+    }
+
+    /// The next field's number and wire type, or `None` at the end.
+    pub(crate) fn key(&mut self) -> Result<Option<(u32, u32)>, String> {
+        if self.bytes.is_empty() {
+            return Ok(None);
+        }
+        let k = self.varint()?;
+        Ok(Some(((k >> 3) as u32, (k & 7) as u32)))
+    }
+
+    fn body(&mut self) -> Result<&'a [u8], String> {
+        let n = self.varint()?;
+        let n = usize::try_from(n)
+            .ok()
+            .filter(|&n| n <= self.bytes.len())
+            .ok_or("a field longer than the message")?;
+        let (head, rest) = self.bytes.split_at(n);
+        self.bytes = rest;
+        Ok(head)
+    }
+
+    pub(crate) fn packed_varints<T>(
+        &mut self,
+        out: &mut Vec<T>,
+        conv: impl Fn(u64) -> T,
+    ) -> Result<(), String> {
+        let mut inner = Reader::new(self.body()?);
+        while !inner.bytes.is_empty() {
+            out.push(conv(inner.varint()?));
+        }
+        Ok(())
+    }
+
+    pub(crate) fn packed_f64s(&mut self, out: &mut Vec<f64>) -> Result<(), String> {
+        let body = self.body()?;
+        if body.len() % 8 != 0 {
+            return Err("a packed double field of a length not a multiple of 8".to_owned());
+        }
+        out.extend(
+            body.chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().expect("8"))),
+        );
+        Ok(())
+    }
 }
 
 #[cfg(test)]

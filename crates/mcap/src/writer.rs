@@ -236,6 +236,10 @@ pub struct SceneChannel(Handle);
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct JsonChannel(Handle);
 
+/// Handle of a channel of opaque binary messages (see [`MapWriter::add_binary_channel`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BinaryChannel(Handle);
+
 /// Index into the writer's channel table plus the writer's identity, so a handle used with
 /// another writer is an error instead of silently writing to the wrong channel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -282,6 +286,8 @@ pub struct MapWriter {
     frame_id: String,
     run: RunInfo,
     summary: Option<BTreeMap<String, String>>,
+    /// Further metadata records (name, map), written before the summary.
+    metadata: Vec<(String, BTreeMap<String, String>)>,
     /// The first error, after which every call fails fast.
     poisoned: Option<String>,
 }
@@ -327,6 +333,7 @@ impl MapWriter {
             frame_id: options.frame_id,
             run: options.run,
             summary: None,
+            metadata: Vec::new(),
             poisoned: None,
         };
         // 8 MiB buffer: batches are written in large pieces; fewer syscalls.
@@ -358,6 +365,13 @@ impl MapWriter {
     /// (the engine's global indices, as strings). Replaces any earlier summary.
     pub fn set_summary(&mut self, summary: BTreeMap<String, String>) {
         self.summary = Some(summary);
+    }
+
+    /// Adds a metadata record `name` written by [`finish`](Self::finish) (e.g. the run
+    /// records of the shards a merge read). The names [`METADATA_RUN`] and
+    /// [`METADATA_SUMMARY`] are the writer's own.
+    pub fn add_metadata(&mut self, name: &str, metadata: BTreeMap<String, String>) {
+        self.metadata.push((name.to_owned(), metadata));
     }
 
     /// Adds a per-configuration channel (schema `wsmap.ConfigurationBatch`, encoding
@@ -425,6 +439,31 @@ impl MapWriter {
     pub fn write_json(&mut self, channel: JsonChannel, json: &str) -> Result<()> {
         let slot = self.slot(channel.0)?;
         self.write_message(slot, json.as_bytes())
+    }
+
+    /// Adds a channel of messages in wsmap's own binary encoding `encoding` (no schema data:
+    /// the format is documented, not self-describing), e.g. a shard's merge state.
+    pub fn add_binary_channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        encoding: &str,
+    ) -> Result<BinaryChannel> {
+        self.add_channel(
+            topic,
+            schema_name,
+            ("", encoding),
+            &[],
+            &BTreeMap::new(),
+            None,
+        )
+        .map(BinaryChannel)
+    }
+
+    /// Writes one message on a binary channel.
+    pub fn write_binary(&mut self, channel: BinaryChannel, data: &[u8]) -> Result<()> {
+        let slot = self.slot(channel.0)?;
+        self.write_message(slot, data)
     }
 
     /// Adds a `foxglove.SceneUpdate` channel (ellipsoids).
@@ -548,6 +587,9 @@ impl MapWriter {
         w: &mut mcap::Writer<Sink>,
         complete: bool,
     ) -> std::result::Result<(), McapError> {
+        for (name, metadata) in std::mem::take(&mut self.metadata) {
+            w.write_metadata(&Metadata { name, metadata })?;
+        }
         if let Some(summary) = self.summary.take() {
             w.write_metadata(&Metadata {
                 name: METADATA_SUMMARY.to_owned(),

@@ -208,7 +208,18 @@ impl<'a> Context<'a> {
             return Ok(None);
         }
         let model = &*prep.loaded.model;
-        let summary = summarize(model, &agg, progress.complete, 0.0, prep.threads);
+        let error = agg
+            .first_error
+            .as_ref()
+            .map(|(i, e)| (*i, e.describe(model)));
+        let summary = summarize(
+            &agg.totals,
+            agg.voxels.as_ref().map(|v| (v.cells.len(), v.resolution)),
+            error.as_ref().map(|(i, e)| (*i, e.as_str())),
+            progress.complete,
+            0.0,
+            prep.threads,
+        );
         let mut indices = BTreeMap::new();
         for name in crate::spec::index_names() {
             if let Some(v) = summary.get(&name).and_then(|v| v.parse::<f64>().ok()) {
@@ -297,6 +308,7 @@ pub fn write_best_maps(
                 job_file: &sweep.job_file,
                 prep: &prep,
                 raw: false,
+                shard_state: false,
             },
             stop,
             &mut |_, _| {},

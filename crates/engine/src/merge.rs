@@ -1,0 +1,490 @@
+//! `wsmap merge`: the shard files of one job back into the file of one run.
+//!
+//! Each shard (`wsmap run --shard K/N`) writes, beside its maps, what it aggregated
+//! ([`crate::state`]): counts, exact sums, best values, its first singular points and
+//! ellipsoid samples. Merging adds the counts and sums, takes the maxima, concatenates the
+//! lists in index order within their caps and writes the maps with the code a run writes them
+//! with — so the merged map messages are those of one run, byte for byte. Raw records are
+//! streamed from the shards in index order and cut at the run's chunk boundaries. Memory holds
+//! the merged state and one chunk of records.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use wsmap_mcap::stream::{stream, Record};
+use wsmap_mcap::{
+    Compression, ConfigurationLayout, MapWriter, OwnedBatch, RunInfo, WriterOptions, METADATA_RUN,
+    METADATA_SUMMARY, TOPIC_CONFIGURATIONS,
+};
+
+use crate::job::Job;
+use crate::maps::VoxelStats;
+use crate::run::write_map_messages;
+use crate::state::{MapState, TOPIC_STATE};
+use crate::EngineError;
+
+/// What [`merge`] did.
+#[derive(Clone, Debug)]
+pub struct MergeReport {
+    pub path: PathBuf,
+    /// Every shard present and complete.
+    pub complete: bool,
+    /// The job's shard count.
+    pub shards: u64,
+    /// Shards not given (with `partial`).
+    pub missing: Vec<u64>,
+    /// Inputs that were interrupted (with `partial`).
+    pub incomplete: Vec<PathBuf>,
+    pub configurations: u64,
+    pub summary: BTreeMap<String, String>,
+}
+
+/// One input, read.
+struct Shard {
+    path: PathBuf,
+    run: BTreeMap<String, String>,
+    summary: BTreeMap<String, String>,
+    state: MapState,
+    k: u64,
+    n: u64,
+    range: std::ops::Range<u64>,
+    complete: bool,
+    /// The raw records' layout, when the shard has them.
+    raw: Option<ConfigurationLayout>,
+}
+
+fn merge_error(message: String) -> EngineError {
+    EngineError::Merge(message)
+}
+
+fn parse_range(s: &str) -> Option<std::ops::Range<u64>> {
+    let (a, b) = s.split_once("..")?;
+    Some(a.parse().ok()?..b.parse().ok()?)
+}
+
+fn layout_of(metadata: &BTreeMap<String, String>) -> Option<ConfigurationLayout> {
+    let num = |k: &str| metadata.get(k)?.parse::<u32>().ok();
+    let measures: Vec<&str> = metadata.get("measures")?.split(',').collect();
+    Some(ConfigurationLayout::new(
+        num("dim_q")?,
+        num("dim_sigma")?,
+        &measures,
+    ))
+}
+
+/// Reads an input's metadata and state (the raw records are read later, in order).
+fn read_shard(path: &Path) -> Result<Shard, EngineError> {
+    let shown = path.display();
+    let mut topics: BTreeMap<u16, String> = BTreeMap::new();
+    let mut records: Vec<Vec<u8>> = Vec::new();
+    let mut run = None;
+    let mut summary = BTreeMap::new();
+    let mut raw = None;
+    stream(path, |r| -> Result<(), EngineError> {
+        match r {
+            Record::Channel {
+                id,
+                topic,
+                metadata,
+                ..
+            } => {
+                if topic == TOPIC_CONFIGURATIONS {
+                    raw = Some(layout_of(&metadata).ok_or_else(|| {
+                        merge_error(format!(
+                            "{shown}: channel {topic} has no usable layout in its metadata"
+                        ))
+                    })?);
+                }
+                topics.insert(id, topic.to_owned());
+            }
+            Record::Message { channel_id, data } => {
+                if topics.get(&channel_id).map(String::as_str) == Some(TOPIC_STATE) {
+                    records.push(data.to_vec());
+                }
+            }
+            Record::Metadata { name, metadata } => {
+                if name == METADATA_RUN {
+                    run = Some(metadata);
+                } else if name == METADATA_SUMMARY {
+                    summary = metadata;
+                }
+            }
+        }
+        Ok(())
+    })
+    .map_err(|e| match e {
+        EngineError::Output(e) => EngineError::Input(e),
+        e => e,
+    })?;
+    let run = run.ok_or_else(|| {
+        merge_error(format!(
+            "{shown}: not a wsmap map file (no `{METADATA_RUN}` metadata)"
+        ))
+    })?;
+    let field = |k: &str| -> Result<&String, EngineError> {
+        run.get(k).ok_or_else(|| {
+            merge_error(format!(
+                "{shown}: not a shard of a job: no `{k}` in its `{METADATA_RUN}` metadata \
+                 (write shards with `wsmap run JOB --shard K/N`)"
+            ))
+        })
+    };
+    let shard = field("shard")?;
+    let (k, n) = shard
+        .split_once('/')
+        .and_then(|(k, n)| Some((k.parse::<u64>().ok()?, n.parse::<u64>().ok()?)))
+        .filter(|(k, n)| k < n)
+        .ok_or_else(|| merge_error(format!("{shown}: shard `{shard}` is not K/N")))?;
+    let range = parse_range(field("range")?)
+        .ok_or_else(|| merge_error(format!("{shown}: a damaged `range` in its metadata")))?;
+    field("job_hash")?;
+    field("configurations_in_job")?;
+    let complete = run.get(wsmap_mcap::KEY_COMPLETE).map(String::as_str) == Some("true");
+    if records.is_empty() {
+        return Err(merge_error(format!(
+            "{shown}: shard {k}/{n} has no merge state (channel {TOPIC_STATE})"
+        )));
+    }
+    let state = MapState::decode(records.iter().map(|r| &r[..]))
+        .map_err(|e| merge_error(format!("{shown}: {e}")))?;
+    Ok(Shard {
+        path: path.to_owned(),
+        run,
+        summary,
+        state,
+        k,
+        n,
+        range,
+        complete,
+        raw,
+    })
+}
+
+/// Checks that `shards` are distinct shards of one job, written alike.
+fn check(shards: &[Shard], partial: bool) -> Result<(Vec<u64>, Vec<PathBuf>), EngineError> {
+    let first = &shards[0];
+    for s in &shards[1..] {
+        for (key, what) in [
+            ("job_hash", "are shards of different jobs (job hashes"),
+            (
+                "wsmap_version",
+                "were written by different wsmap versions (",
+            ),
+            ("svd_backend", "used different SVD backends ("),
+        ] {
+            let (a, b) = (&first.run[key], &s.run[key]);
+            if a != b {
+                return Err(merge_error(format!(
+                    "{} and {} {what} {a} and {b})",
+                    first.path.display(),
+                    s.path.display()
+                )));
+            }
+        }
+        if s.n != first.n {
+            return Err(merge_error(format!(
+                "{} is shard {}/{}, {} is shard {}/{}: different shard counts",
+                first.path.display(),
+                first.k,
+                first.n,
+                s.path.display(),
+                s.k,
+                s.n
+            )));
+        }
+        if s.raw.is_some() != first.raw.is_some() {
+            return Err(merge_error(format!(
+                "{} and {}: one has raw records, the other not",
+                first.path.display(),
+                s.path.display()
+            )));
+        }
+    }
+    let mut seen: BTreeMap<u64, &Path> = BTreeMap::new();
+    for s in shards {
+        if let Some(other) = seen.insert(s.k, &s.path) {
+            return Err(merge_error(format!(
+                "{} and {} are both shard {}/{}",
+                other.display(),
+                s.path.display(),
+                s.k,
+                s.n
+            )));
+        }
+        let len: u64 = s.run["configurations_in_job"].parse().unwrap_or(0);
+        if s.range != wsmap_sampler::shard(len, s.k, s.n) {
+            return Err(merge_error(format!(
+                "{}: range {}..{} is not shard {}/{} of {len} configurations",
+                s.path.display(),
+                s.range.start,
+                s.range.end,
+                s.k,
+                s.n
+            )));
+        }
+    }
+    let missing: Vec<u64> = (0..first.n).filter(|k| !seen.contains_key(k)).collect();
+    let incomplete: Vec<PathBuf> = shards
+        .iter()
+        .filter(|s| !s.complete)
+        .map(|s| s.path.clone())
+        .collect();
+    if !partial {
+        if !missing.is_empty() {
+            let list: Vec<String> = missing.iter().map(|k| k.to_string()).collect();
+            return Err(merge_error(format!(
+                "shard{} {} of {} missing (give every shard, or --partial to merge what there is)",
+                if missing.len() == 1 { "" } else { "s" },
+                list.join(", "),
+                first.n
+            )));
+        }
+        if let Some(s) = shards.iter().find(|s| !s.complete) {
+            return Err(merge_error(format!(
+                "{} is incomplete: shard {}/{} was interrupted after {} of its {} configurations \
+                 (run it again, or --partial to merge what there is)",
+                s.path.display(),
+                s.k,
+                s.n,
+                s.state.totals.evaluated,
+                s.range.end - s.range.start
+            )));
+        }
+    }
+    Ok((missing, incomplete))
+}
+
+/// The states of `shards` (in index order) as one.
+fn combine(shards: &[Shard], job: &Job) -> MapState {
+    let mut out = MapState {
+        voxel_resolution: shards[0].state.voxel_resolution,
+        ..MapState::default()
+    };
+    let mut voxels: BTreeMap<[i64; 3], VoxelStats> = BTreeMap::new();
+    for s in shards {
+        let (t, o) = (&s.state.totals, &mut out.totals);
+        o.evaluated += t.evaluated;
+        o.invalid += t.invalid;
+        o.singular += t.singular;
+        o.unstable += t.unstable;
+        o.type_i += t.type_i;
+        o.type_ii += t.type_ii;
+        o.type_iii += t.type_iii;
+        o.finite_w += t.finite_w;
+        o.max_yoshikawa = o.max_yoshikawa.max(t.max_yoshikawa);
+        o.sum_yoshikawa.add_sum(&t.sum_yoshikawa);
+        o.sum_inv_condition.add_sum(&t.sum_inv_condition);
+        if out.first_error.is_none() {
+            out.first_error = s.state.first_error.clone();
+        }
+        for (k, v) in &s.state.voxels {
+            voxels.entry(*k).or_default().merge(v);
+        }
+        out.singular.extend_from_slice(&s.state.singular);
+        out.ellipsoids.extend_from_slice(&s.state.ellipsoids);
+    }
+    out.singular.truncate(job.maps.max_singular_points);
+    out.ellipsoids.truncate(job.maps.ellipsoids);
+    out.voxels = voxels.into_iter().collect();
+    // Every shard evaluates the slices whole (before its maps): take a complete shard's, else
+    // cell by cell the first evaluated one.
+    out.slices = match shards.iter().find(|s| s.complete) {
+        Some(s) => s.state.slices.clone(),
+        None => {
+            let mut slices = shards[0].state.slices.clone();
+            for s in &shards[1..] {
+                for (mine, theirs) in slices.iter_mut().zip(&s.state.slices) {
+                    for c in 0..mine
+                        .singularity_type
+                        .len()
+                        .min(theirs.singularity_type.len())
+                    {
+                        if mine.yoshikawa[c].is_nan() && !theirs.yoshikawa[c].is_nan() {
+                            mine.yoshikawa[c] = theirs.yoshikawa[c];
+                            mine.inv_condition[c] = theirs.inv_condition[c];
+                            mine.singularity_type[c] = theirs.singularity_type[c];
+                        }
+                    }
+                }
+                if s.state.slices.len() > slices.len() {
+                    slices.extend_from_slice(&s.state.slices[slices.len()..]);
+                }
+            }
+            slices
+        }
+    };
+    out
+}
+
+/// Streams the shards' raw records into `writer` in index order, in messages cut where one
+/// run's chunks end (multiples of `chunk_size`, and at gaps).
+fn copy_raw(
+    writer: &mut MapWriter,
+    shards: &[Shard],
+    layout: &ConfigurationLayout,
+    chunk_size: u64,
+) -> Result<(), EngineError> {
+    let ch = writer.add_configuration_channel(TOPIC_CONFIGURATIONS, layout.clone())?;
+    let n_measures = layout.measures.len();
+    let mut pending = OwnedBatch::new(n_measures);
+    let mut batch = OwnedBatch::new(n_measures);
+    let flush = |writer: &mut MapWriter, pending: &mut OwnedBatch| -> Result<(), EngineError> {
+        if !pending.is_empty() {
+            let mut cols = Vec::new();
+            writer.write_configurations(ch, &pending.view(&mut cols))?;
+            pending.clear();
+        }
+        Ok(())
+    };
+    for s in shards {
+        let shown = s.path.display().to_string();
+        let mut raw_id = None;
+        stream(&s.path, |r| -> Result<(), EngineError> {
+            match r {
+                Record::Channel { id, topic, .. } if topic == TOPIC_CONFIGURATIONS => {
+                    raw_id = Some(id)
+                }
+                Record::Message { channel_id, data } if Some(channel_id) == raw_id => {
+                    batch
+                        .decode_into(data, layout)
+                        .map_err(|e| merge_error(format!("{shown}: a raw record batch: {e}")))?;
+                    let mut row = 0;
+                    while row < batch.len() {
+                        // Rows up to the next chunk boundary (or gap).
+                        if let Some(&last) = pending.index.last() {
+                            if batch.index[row] != last + 1 {
+                                flush(writer, &mut pending)?;
+                            }
+                        }
+                        let start = batch.index[row];
+                        let room = (chunk_size - start % chunk_size) as usize;
+                        let mut end = row + 1;
+                        while end < batch.len()
+                            && end - row < room
+                            && batch.index[end] == batch.index[end - 1] + 1
+                        {
+                            end += 1;
+                        }
+                        pending.extend_rows(&batch, row..end, layout);
+                        if (pending.index.last().expect("rows") + 1).is_multiple_of(chunk_size) {
+                            flush(writer, &mut pending)?;
+                        }
+                        row = end;
+                    }
+                }
+                _ => {}
+            }
+            Ok(())
+        })
+        .map_err(|e| match e {
+            EngineError::Output(e) => EngineError::Input(e),
+            e => e,
+        })?;
+    }
+    flush(writer, &mut pending)
+}
+
+/// Merges the shard files `inputs` of one job into `output`. Without `partial`, refuses
+/// missing or interrupted shards; with it, merges what there is and marks the result
+/// incomplete.
+pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeReport, EngineError> {
+    let started = Instant::now();
+    if inputs.is_empty() {
+        return Err(merge_error("no input files".to_owned()));
+    }
+    let mut shards = inputs
+        .iter()
+        .map(|p| read_shard(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (missing, incomplete) = check(&shards, partial)?;
+    shards.sort_by_key(|s| s.k);
+    let first = &shards[0];
+    let job_text = first.run.get("job").cloned().unwrap_or_default();
+    let job = Job::from_str(&job_text, &first.path)?;
+    let state = combine(&shards, &job);
+    let complete = missing.is_empty() && incomplete.is_empty();
+
+    let compression: Compression = job.output.compression.parse().map_err(|m| {
+        merge_error(format!(
+            "{}: the job's output.compression: {m}",
+            first.path.display()
+        ))
+    })?;
+    let mut run = RunInfo::now(job_text, first.run["svd_backend"].clone());
+    run.wsmap_version = first.run["wsmap_version"].clone();
+    const OWN: [&str; 9] = [
+        "format",
+        "job",
+        "wsmap_version",
+        "svd_backend",
+        "host",
+        "start_time",
+        "start_time_unix_ns",
+        "log_time",
+        wsmap_mcap::KEY_COMPLETE,
+    ];
+    for (k, v) in &first.run {
+        if !OWN.contains(&k.as_str()) && k != "shard" && k != "range" {
+            run.extra.insert(k.clone(), v.clone());
+        }
+    }
+    let len: u64 = first.run["configurations_in_job"].parse().unwrap_or(0);
+    run.extra.insert("range".into(), format!("0..{len}"));
+    run.extra.insert(
+        "merged_shards".into(),
+        shards
+            .iter()
+            .map(|s| format!("{}/{}", s.k, s.n))
+            .collect::<Vec<_>>()
+            .join(","),
+    );
+    let mut writer = MapWriter::create(
+        output,
+        WriterOptions {
+            compression,
+            run,
+            ..WriterOptions::default()
+        },
+    )?;
+    if let Some(layout) = &first.raw {
+        copy_raw(&mut writer, &shards, layout, job.chunk_size.max(1) as u64)?;
+    }
+    write_map_messages(&mut writer, "", &job, &state)?;
+
+    // Seconds and rate over the shards' evaluation (the sum of their processes' times).
+    let seconds: f64 = shards
+        .iter()
+        .filter_map(|s| s.summary.get("seconds")?.parse::<f64>().ok())
+        .sum();
+    let threads = first
+        .summary
+        .get("threads")
+        .and_then(|t| t.parse().ok())
+        .unwrap_or(0);
+    let mut summary = state.summarize(complete, seconds, threads);
+    summary.insert("shards".into(), first.n.to_string());
+    summary.insert(
+        "merge_seconds".into(),
+        format!("{:.3}", started.elapsed().as_secs_f64()),
+    );
+    // Each input's run and summary, under names unique to its shard.
+    for s in &shards {
+        writer.add_metadata(&format!("wsmap_shard_{}_of_{}", s.k, s.n), s.run.clone());
+        writer.add_metadata(
+            &format!("wsmap_shard_{}_of_{}_summary", s.k, s.n),
+            s.summary.clone(),
+        );
+    }
+    writer.set_summary(summary.clone());
+    let path = writer.finish(complete)?;
+    Ok(MergeReport {
+        path,
+        complete,
+        shards: first.n,
+        missing,
+        incomplete,
+        configurations: state.totals.evaluated,
+        summary,
+    })
+}

@@ -1,0 +1,179 @@
+//! Reading a wsmap MCAP file front to back in flat memory (a read buffer and one chunk),
+//! for `wsmap merge`: channels, messages and metadata, every chunk's CRC checked before its
+//! records are used, and the data section's CRC at its end.
+//!
+//! The records used are parsed here with checked lengths, not by the mcap crate's parsers
+//! (which trust lengths: see [`crate::check`]); other records are skipped unparsed.
+
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::Path;
+
+use mcap::records::op;
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+
+use crate::Error;
+
+/// Largest record (or decompressed chunk) accepted: wsmap writes chunks of a few MiB.
+const RECORD_LIMIT: usize = 1 << 30;
+
+/// One record of interest, borrowed from the reader's buffers.
+#[derive(Debug)]
+pub enum Record<'a> {
+    /// A channel: its id, topic, message encoding and metadata.
+    Channel {
+        /// Channel id, as messages name it.
+        id: u16,
+        /// Topic.
+        topic: &'a str,
+        /// Message encoding.
+        message_encoding: &'a str,
+        /// Channel metadata (e.g. a configuration channel's layout).
+        metadata: BTreeMap<String, String>,
+    },
+    /// A message on channel `channel_id`.
+    Message {
+        /// Its channel's id.
+        channel_id: u16,
+        /// The message data.
+        data: &'a [u8],
+    },
+    /// A metadata record.
+    Metadata {
+        /// Record name.
+        name: String,
+        /// Its key/value pairs.
+        metadata: BTreeMap<String, String>,
+    },
+}
+
+struct Fields<'a>(&'a [u8]);
+
+impl<'a> Fields<'a> {
+    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+        let (head, rest) = self.0.split_at_checked(n)?;
+        self.0 = rest;
+        Some(head)
+    }
+    fn u16(&mut self) -> Option<u16> {
+        Some(u16::from_le_bytes(self.take(2)?.try_into().ok()?))
+    }
+    fn u32(&mut self) -> Option<u32> {
+        Some(u32::from_le_bytes(self.take(4)?.try_into().ok()?))
+    }
+    fn str(&mut self) -> Option<&'a str> {
+        let n = self.u32()? as usize;
+        std::str::from_utf8(self.take(n)?).ok()
+    }
+}
+
+/// A `Map<string, string>`: its byte length, then key/value strings.
+fn string_map(f: &mut Fields<'_>) -> Option<BTreeMap<String, String>> {
+    let len = f.u32()? as usize;
+    let mut map = Fields(f.take(len)?);
+    let mut out = BTreeMap::new();
+    while !map.0.is_empty() {
+        let k = map.str()?.to_owned();
+        let v = map.str()?.to_owned();
+        out.insert(k, v);
+    }
+    Some(out)
+}
+
+fn parse(opcode: u8, data: &[u8]) -> Option<Option<Record<'_>>> {
+    let mut f = Fields(data);
+    Some(match opcode {
+        op::CHANNEL => {
+            let id = f.u16()?;
+            let _schema = f.u16()?;
+            let topic = f.str()?;
+            let message_encoding = f.str()?;
+            let metadata = string_map(&mut f)?;
+            Some(Record::Channel {
+                id,
+                topic,
+                message_encoding,
+                metadata,
+            })
+        }
+        op::MESSAGE => {
+            let channel_id = f.u16()?;
+            // sequence (4), log time (8), publish time (8)
+            f.take(20)?;
+            Some(Record::Message {
+                channel_id,
+                data: f.0,
+            })
+        }
+        op::METADATA => {
+            let name = f.str()?.to_owned();
+            let metadata = string_map(&mut f)?;
+            Some(Record::Metadata { name, metadata })
+        }
+        _ => None,
+    })
+}
+
+/// Reads `path` front to back, calling `on_record` for every channel, message and metadata
+/// record of the data section, in file order. Fails naming the file if it cannot be read,
+/// is not MCAP, is damaged (a CRC, a record) or ends early (an unfinished file); an error from
+/// `on_record` stops the read and is returned as it is.
+pub fn stream<E: From<Error>>(
+    path: &Path,
+    mut on_record: impl FnMut(Record<'_>) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
+    let read_err = |source| Error::Read {
+        path: path.to_owned(),
+        source,
+    };
+    let invalid = |reason: String| Error::Invalid {
+        path: path.to_owned(),
+        reason,
+    };
+    let mut file = std::fs::File::open(path).map_err(read_err)?;
+    let options = LinearReaderOptions::default()
+        .with_prevalidate_chunk_crcs(true)
+        .with_validate_data_section_crc(true)
+        .with_validate_summary_section_crc(true)
+        .with_record_length_limit(RECORD_LIMIT);
+    let mut reader = LinearReader::new_with_options(options);
+    let mut offset = 0u64;
+    let mut in_data = true;
+    while let Some(event) = reader.next_event() {
+        match event {
+            Err(mcap::McapError::UnexpectedEof) => {
+                return Err(Error::Truncated {
+                    path: path.to_owned(),
+                    offset,
+                    reason: "the file ends early (unfinished, or cut off)".to_owned(),
+                }
+                .into())
+            }
+            Err(e) => return Err(invalid(e.to_string()).into()),
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let buf = reader.insert(need.clamp(1 << 16, 1 << 22));
+                let n = file.read(buf).map_err(read_err)?;
+                offset += n as u64;
+                reader.notify_read(n);
+            }
+            Ok(LinearReadEvent::Record { opcode, data }) => {
+                if opcode == op::DATA_END {
+                    in_data = false;
+                }
+                if !in_data {
+                    continue;
+                }
+                match parse(opcode, data) {
+                    None => {
+                        return Err(
+                            invalid(format!("a damaged record (opcode {opcode:#04x})")).into()
+                        )
+                    }
+                    Some(None) => {}
+                    Some(Some(record)) => on_record(record)?,
+                }
+            }
+        }
+    }
+    Ok(())
+}
