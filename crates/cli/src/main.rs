@@ -12,6 +12,7 @@ mod error;
 mod eval;
 mod inspect;
 mod near_singular;
+mod plot;
 mod run;
 mod shard;
 mod sweep;
@@ -39,6 +40,8 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Sweep a mechanism's dimensions and rank the designs by whole-workspace quality.
     Sweep(sweep::SweepArgs),
+    /// Draw PNG heatmaps of an MCAP file's slices and voxel-map projections.
+    Plot(plot::PlotArgs),
     /// Measure map-job throughput (`wsmap bench`) or compare SVD backends (`wsmap bench svd`).
     Bench(bench::BenchArgs),
 }
@@ -58,6 +61,7 @@ fn main() -> ExitCode {
         Command::Inspect(args) => inspect::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Sweep(args) => sweep::run(&args),
+        Command::Plot(args) => plot::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

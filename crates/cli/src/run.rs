@@ -14,8 +14,8 @@ use crate::shard::ShardArg;
 use crate::CliError;
 
 /// The built-in example: `data/jobs/ur5.toml` with the UR5 model, compiled in.
-const BUILTIN_JOB: &str = include_str!("../../../data/jobs/ur5.toml");
-const BUILTIN_MECHANISM: &str = include_str!("../../../data/robots/ur5.toml");
+pub(crate) const BUILTIN_JOB: &str = include_str!("../../../data/jobs/ur5.toml");
+pub(crate) const BUILTIN_MECHANISM: &str = include_str!("../../../data/robots/ur5.toml");
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
