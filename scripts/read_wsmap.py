@@ -35,7 +35,7 @@ import math
 import os
 import re
 import sys
-from typing import Dict, Iterable, List, Optional
+from typing import Dict, Iterable, List, Optional, Union
 
 REQUIREMENTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "requirements.txt")
 
@@ -65,6 +65,7 @@ except ImportError as _missing:
 CONFIG_SCHEMA = "wsmap.ConfigurationBatch"
 CONFIG_TOPIC = "/wsmap/configurations"
 VOXEL_TOPIC = "/wsmap/map/voxels"
+# Slices are on SLICE_TOPIC/<i>, one channel each.
 SLICE_TOPIC = "/wsmap/map/slice"
 SINGULARITY_TOPIC = "/wsmap/singularities"
 
@@ -232,11 +233,38 @@ def read_point_cloud(path: str, topic: str = VOXEL_TOPIC, which: int = -1) -> Di
     return decode_point_cloud(clouds[which])
 
 
-def read_grid(path: str, topic: str = SLICE_TOPIC, which: int = -1) -> Dict[str, np.ndarray]:
-    """Read message ``which`` of a ``foxglove.Grid`` topic: one (rows, columns) array per field."""
+def slice_topics(path: str) -> List[str]:
+    """The slice topics of the file (``foxglove.Grid`` channels on ``.../slice/<i>``), by index."""
+    found = []
+    for ch in read_channels(path):
+        head, _, index = ch["topic"].rpartition("/")
+        if ch["schema"] == "foxglove.Grid" and head.endswith("slice") and index.isdigit():
+            found.append((head, int(index), ch["topic"]))
+    return [t for _h, _i, t in sorted(found)]
+
+
+def read_grid(
+    path: str, topic: Union[str, int, None] = None, which: int = -1
+) -> Dict[str, np.ndarray]:
+    """Read message ``which`` (default: the last) of a ``foxglove.Grid`` topic: one
+    (rows, columns) array per field; row ``r``, column ``c`` is the cell at local
+    ``(x, y) = (c, r)``.
+
+    ``topic`` is a topic name, or an int ``i`` for slice ``i`` (``/wsmap/map/slice/<i>``), or
+    ``None`` for the file's first slice. Raises ``LookupError`` naming the file and the slices
+    it has when there is no such slice or the topic holds no grid.
+    """
+    slices = slice_topics(path)
+    if topic is None:
+        if not slices:
+            raise LookupError(f"{path}: no slice (no foxglove.Grid on {SLICE_TOPIC}/<i>)")
+        topic = slices[0]
+    elif isinstance(topic, int):
+        topic = f"{SLICE_TOPIC}/{topic}"
     grids = [m for _c, m in _iter_schema_messages(path, "foxglove.Grid", topic)]
     if not grids:
-        return {}
+        have = ", ".join(slices) if slices else "none"
+        raise LookupError(f"{path}: no foxglove.Grid on {topic} (slices: {have})")
     g = grids[which]
     cols = g.column_count
     rows = len(g.data) // g.row_stride if g.row_stride else 0

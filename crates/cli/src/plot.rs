@@ -80,8 +80,31 @@ const MAX_PROJECTION_CELLS: i64 = 1200;
 
 /// One picture to draw.
 enum Job<'a> {
-    Slice { topic: &'a str, index: Option<usize> },
-    Voxels { topic: &'a str, plane: Plane },
+    Slice {
+        topic: &'a str,
+        index: Option<usize>,
+        grid: &'a GridMsg,
+    },
+    Voxels {
+        topic: &'a str,
+        plane: Plane,
+        cloud: &'a Cloud,
+    },
+}
+
+/// A topic's decoded message.
+enum Data {
+    Grid(GridMsg),
+    Cloud(Cloud),
+}
+
+impl Data {
+    fn field_names(&self) -> Vec<String> {
+        match self {
+            Data::Grid(g) => g.field_names(),
+            Data::Cloud(c) => c.field_names(),
+        }
+    }
 }
 
 pub fn run(args: &PlotArgs) -> Result<(), CliError> {
@@ -99,7 +122,7 @@ pub fn run(args: &PlotArgs) -> Result<(), CliError> {
             v.join(", ")
         }
     };
-    let topics: Vec<&str> = if args.topic.is_empty() {
+    let mut topics: Vec<&str> = if args.topic.is_empty() {
         if plottable.is_empty() {
             return Err(input(format!(
                 "no slice or voxel map to plot (topics: {})",
@@ -131,15 +154,46 @@ pub fn run(args: &PlotArgs) -> Result<(), CliError> {
         p.dedup();
         p
     };
-    let mut jobs = Vec::new();
+    let mut data = Vec::new();
     for t in &topics {
-        if map.is_grid(t) {
-            jobs.push(Job::Slice {
+        data.push(if map.is_grid(t) {
+            Data::Grid(map.grid(t)?)
+        } else {
+            Data::Cloud(map.cloud(t)?)
+        });
+    }
+    // A field asked for without topics: the topics that have it.
+    if let (Some(f), true) = (&args.field, args.topic.is_empty()) {
+        if !data.iter().any(|d| d.field_names().contains(f)) {
+            let fields: Vec<String> = topics
+                .iter()
+                .zip(&data)
+                .map(|(t, d)| format!("{t}: {}", d.field_names().join(", ")))
+                .collect();
+            return Err(input(format!(
+                "no field {f:?} in any slice or voxel map (fields of {})",
+                fields.join("; ")
+            )));
+        }
+        let keep: Vec<bool> = data.iter().map(|d| d.field_names().contains(f)).collect();
+        let mut k = keep.iter();
+        topics.retain(|_| *k.next().unwrap_or(&false));
+        let mut k = keep.iter();
+        data.retain(|_| *k.next().unwrap_or(&false));
+    }
+    let mut jobs = Vec::new();
+    for (t, d) in topics.iter().zip(&data) {
+        match d {
+            Data::Grid(grid) => jobs.push(Job::Slice {
                 topic: t,
                 index: read::slice_index(t),
-            });
-        } else {
-            jobs.extend(planes.iter().map(|&plane| Job::Voxels { topic: t, plane }));
+                grid,
+            }),
+            Data::Cloud(cloud) => jobs.extend(planes.iter().map(|&plane| Job::Voxels {
+                topic: t,
+                plane,
+                cloud,
+            })),
         }
     }
     if let (Some(out), true) = (&args.out, jobs.len() != 1) {
@@ -169,8 +223,7 @@ pub fn run(args: &PlotArgs) -> Result<(), CliError> {
     let source = format!("wsmap plot {}", file.display());
     for job in &jobs {
         let (path, drawn) = match *job {
-            Job::Slice { topic, index } => {
-                let grid = map.grid(topic)?;
+            Job::Slice { topic, index, grid } => {
                 let field = pick_field(args.field.as_deref(), SLICE_FIELD, &grid.field_names())
                     .map_err(|m| input(format!("topic {topic}: {m}")))?;
                 let name = format!(
@@ -179,12 +232,15 @@ pub fn run(args: &PlotArgs) -> Result<(), CliError> {
                 );
                 let path = args.out.clone().unwrap_or_else(|| dir.join(name));
                 let notes = notes(&source, topic, &field, None);
-                let drawn = slice(&path, &grid, &field, &names, topic, index, &notes)
+                let drawn = slice(&path, grid, &field, &names, topic, index, &notes)
                     .map_err(|m| input(format!("topic {topic}: {m}")))?;
                 (path, drawn)
             }
-            Job::Voxels { topic, plane } => {
-                let cloud = map.cloud(topic)?;
+            Job::Voxels {
+                topic,
+                plane,
+                cloud,
+            } => {
                 let field = pick_field(args.field.as_deref(), VOXEL_FIELD, &cloud.field_names())
                     .map_err(|m| input(format!("topic {topic}: {m}")))?;
                 let name = format!(
@@ -195,7 +251,7 @@ pub fn run(args: &PlotArgs) -> Result<(), CliError> {
                 let path = args.out.clone().unwrap_or_else(|| dir.join(name));
                 let notes = notes(&source, topic, &field, Some(args.reduce));
                 let res = map.voxel_resolution();
-                let drawn = projection(&path, &cloud, &field, plane, args.reduce, res, &names, &notes)
+                let drawn = projection(&path, cloud, &field, plane, args.reduce, res, &names, &notes)
                     .map_err(|m| input(format!("topic {topic}: {m}")))?;
                 (path, drawn)
             }

@@ -11,6 +11,7 @@ mod faults;
 mod fuzz;
 mod inspect;
 mod messages;
+mod plot;
 mod run;
 mod shard;
 mod sweep;
