@@ -423,6 +423,8 @@ mod tests {
         let mut t = ["/wsmap/map/slice/10", "/wsmap/map/slice/2", "/wsmap/map/voxels"];
         t.sort_by_key(|t| topic_order(t));
         assert_eq!(t, ["/wsmap/map/slice/2", "/wsmap/map/slice/10", "/wsmap/map/voxels"]);
-        assert_eq!(spacing(&[0.025, 0.075, 0.125], &[0.025]), Some(0.05));
+        let d = spacing(&[0.025, 0.075, 0.125], &[0.025]).unwrap();
+        assert!((d - 0.05).abs() < 1e-12, "{d}");
+        assert_eq!(spacing(&[1.0], &[2.0]), None);
     }
 }

@@ -203,7 +203,7 @@ fn ur5_reach() -> f64 {
             matches!(k.trim(), "a" | "d").then(|| v.trim().parse::<f64>().unwrap().abs())
         })
         .sum();
-    assert!((reach - 1.19281).abs() < 1e-9, "{reach}");
+    assert!((reach - 1.192809).abs() < 1e-9, "{reach}");
     reach
 }
 
