@@ -31,7 +31,12 @@ pub struct PlotArgs {
     #[arg(long, value_enum, default_value_t = Reduce::Max)]
     pub reduce: Reduce,
     /// The picture to write, when the options select exactly one.
-    #[arg(short = 'o', long = "out", value_name = "OUT.png", conflicts_with = "out_dir")]
+    #[arg(
+        short = 'o',
+        long = "out",
+        value_name = "OUT.png",
+        conflicts_with = "out_dir"
+    )]
     pub out: Option<PathBuf>,
     /// Directory for the pictures (created if missing). Default: the directory of FILE.
     #[arg(long, value_name = "DIR")]
@@ -138,10 +143,15 @@ pub fn run(args: &PlotArgs) -> Result<(), CliError> {
                 Some(_) => {}
                 None => {
                     let what = match map.schema(t) {
-                        Some(schema) => format!("topic {t:?} ({schema}) is not a slice or voxel map"),
+                        Some(schema) => {
+                            format!("topic {t:?} ({schema}) is not a slice or voxel map")
+                        }
                         None => format!("no topic {t:?}"),
                     };
-                    return Err(input(format!("{what} (plottable topics: {})", list(&plottable))));
+                    return Err(input(format!(
+                        "{what} (plottable topics: {})",
+                        list(&plottable)
+                    )));
                 }
             }
         }
@@ -251,8 +261,17 @@ pub fn run(args: &PlotArgs) -> Result<(), CliError> {
                 let path = args.out.clone().unwrap_or_else(|| dir.join(name));
                 let notes = notes(&source, topic, &field, Some(args.reduce));
                 let res = map.voxel_resolution();
-                let drawn = projection(&path, cloud, &field, plane, args.reduce, res, &names, &notes)
-                    .map_err(|m| input(format!("topic {topic}: {m}")))?;
+                let drawn = projection(
+                    &path,
+                    cloud,
+                    &field,
+                    plane,
+                    args.reduce,
+                    res,
+                    &names,
+                    &notes,
+                )
+                .map_err(|m| input(format!("topic {topic}: {m}")))?;
                 (path, drawn)
             }
         };
@@ -263,7 +282,12 @@ pub fn run(args: &PlotArgs) -> Result<(), CliError> {
 }
 
 /// The PNG's `tEXt` notes: what it shows and where from.
-fn notes(source: &str, topic: &str, field: &str, reduce: Option<Reduce>) -> Vec<(&'static str, String)> {
+fn notes(
+    source: &str,
+    topic: &str,
+    field: &str,
+    reduce: Option<Reduce>,
+) -> Vec<(&'static str, String)> {
     let mut v = vec![
         ("Software", format!("wsmap {}", env!("CARGO_PKG_VERSION"))),
         ("Source", source.to_owned()),
@@ -407,10 +431,7 @@ fn slice(
     notes: &[(&'static str, String)],
 ) -> Result<Result<PathBuf, wsmap_plot::PlotError>, String> {
     let values = grid.field(field)?;
-    let kind = match grid.field("singularity_type") {
-        Ok(k) => Some(k),
-        Err(_) => None,
-    };
+    let kind = grid.field("singularity_type").ok();
     let cells: Vec<Cell> = values
         .iter()
         .enumerate()
@@ -449,7 +470,7 @@ fn slice(
 fn classify(v: f64, kind: Option<f64>) -> Cell {
     match kind {
         _ if v.is_nan() => Cell::Mark(Mark::NotEvaluable),
-        Some(k) if k == 255.0 => Cell::Mark(Mark::NotEvaluable),
+        Some(255.0) => Cell::Mark(Mark::NotEvaluable),
         Some(1.0) => Cell::Mark(Mark::Singular),
         Some(3.0) => Cell::Mark(Mark::SingularUnstable),
         _ if v == f64::INFINITY => Cell::Mark(Mark::Unbounded),
@@ -570,19 +591,31 @@ mod tests {
         assert_eq!(classify(0.5, Some(0.0)), Cell::Value(0.5));
         assert_eq!(classify(0.0, Some(1.0)), Cell::Mark(Mark::Singular));
         assert_eq!(classify(0.0, Some(2.0)), Cell::Mark(Mark::Unstable));
-        assert_eq!(classify(f64::INFINITY, Some(2.0)), Cell::Mark(Mark::Unbounded));
+        assert_eq!(
+            classify(f64::INFINITY, Some(2.0)),
+            Cell::Mark(Mark::Unbounded)
+        );
         assert_eq!(classify(0.0, Some(3.0)), Cell::Mark(Mark::SingularUnstable));
-        assert_eq!(classify(f64::NAN, Some(255.0)), Cell::Mark(Mark::NotEvaluable));
+        assert_eq!(
+            classify(f64::NAN, Some(255.0)),
+            Cell::Mark(Mark::NotEvaluable)
+        );
         assert_eq!(classify(f64::NAN, None), Cell::Mark(Mark::NotEvaluable));
         assert_eq!(classify(1.0, Some(255.0)), Cell::Mark(Mark::NotEvaluable));
         assert_eq!(classify(f64::INFINITY, None), Cell::Mark(Mark::Unbounded));
-        assert_eq!(classify(f64::NEG_INFINITY, None), Cell::Mark(Mark::NotEvaluable));
+        assert_eq!(
+            classify(f64::NEG_INFINITY, None),
+            Cell::Mark(Mark::NotEvaluable)
+        );
     }
 
     #[test]
     fn fields_default_and_must_exist() {
         let names = ["count".to_owned(), "best_yoshikawa".to_owned()];
-        assert_eq!(pick_field(None, "best_yoshikawa", &names).unwrap(), "best_yoshikawa");
+        assert_eq!(
+            pick_field(None, "best_yoshikawa", &names).unwrap(),
+            "best_yoshikawa"
+        );
         assert_eq!(pick_field(None, "yoshikawa", &names).unwrap(), "count");
         assert_eq!(
             pick_field(Some("nope"), "x", &names).unwrap_err(),

@@ -320,7 +320,7 @@ fn heatmap_area(r: &Raster<'_>) -> (i32, i32, i32, i32) {
     let (x0, y0, x1, y1) = HEATMAP_AREA;
     let xspan = r.x_range.1 - r.x_range.0;
     let yspan = r.y_range.1 - r.y_range.0;
-    if !r.equal_aspect || !(xspan > 0.0 && yspan > 0.0) {
+    if !(r.equal_aspect && xspan > 0.0 && yspan > 0.0) {
         return HEATMAP_AREA;
     }
     let (aw, ah) = ((x1 - x0) as f64, (y1 - y0) as f64);
@@ -439,7 +439,11 @@ pub fn heatmap(path: &Path, r: &Raster<'_>) -> Result<PathBuf, PlotError> {
         let text = |t: String, x: i32, y: i32| Text::new(t, (x, y), (FAMILY, 13).into_font());
         root.draw(&text(r.value_label.to_owned(), left - 10, top - 26))
             .map_err(|e| err(&e))?;
-        let ticks = [(vmax, top), (0.5 * (vmin + vmax), (top + bottom) / 2), (vmin, bottom)];
+        let ticks = [
+            (vmax, top),
+            (0.5 * (vmin + vmax), (top + bottom) / 2),
+            (vmin, bottom),
+        ];
         for (v, y) in ticks {
             root.draw(&text(value_text(v), left + 30, y - 7))
                 .map_err(|e| err(&e))?;
@@ -535,7 +539,8 @@ fn write_png(
             // tEXt is Latin-1: anything else would not read back as written.
             let latin1 = |s: &str| s.chars().all(|c| (c as u32) < 256);
             if latin1(k) && latin1(v) {
-                enc.add_text_chunk(k.clone(), v.clone()).map_err(|e| err(&e))?;
+                enc.add_text_chunk(k.clone(), v.clone())
+                    .map_err(|e| err(&e))?;
             }
         }
         let mut writer = enc.write_header().map_err(|e| err(&e))?;
@@ -615,7 +620,10 @@ mod tests {
             assert_eq!(text(TEXT_EXTENT), "0.0 4.0 10.0 13.0");
             assert_eq!(text("Source"), "test");
             let (x0, y0, x1, y1) = HEATMAP_AREA;
-            assert!(a[0] >= x0 && a[1] >= y0 && a[2] <= x1 && a[3] <= y1, "{a:?}");
+            assert!(
+                a[0] >= x0 && a[1] >= y0 && a[2] <= x1 && a[3] <= y1,
+                "{a:?}"
+            );
             if equal_aspect {
                 // 4 × 3 units: square cells.
                 let (cw, ch) = ((a[2] - a[0]) as f64 / 4.0, (a[3] - a[1]) as f64 / 3.0);

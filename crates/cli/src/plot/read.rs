@@ -52,7 +52,7 @@ impl MapFile {
                 (*id, c.topic.clone(), schema.to_owned())
             })
             .collect();
-        channels.sort_by(|a, b| topic_order(&a.1).cmp(&topic_order(&b.1)));
+        channels.sort_by_key(|a| topic_order(&a.1));
         Ok(Self {
             path: path.to_owned(),
             buf,
@@ -141,7 +141,10 @@ impl MapFile {
         } else {
             // Only the chunks holding the topic: not the raw configurations' chunks.
             for index in &self.summary.chunk_indexes {
-                if !ids.iter().any(|id| index.message_index_offsets.contains_key(id)) {
+                if !ids
+                    .iter()
+                    .any(|id| index.message_index_offsets.contains_key(id))
+                {
                     continue;
                 }
                 for m in self.summary.stream_chunk(&self.buf, index).map_err(bad)? {
@@ -169,13 +172,13 @@ impl MapFile {
 }
 
 /// Sort key of a topic: slice indices numerically (`slice/2` before `slice/10`).
-fn topic_order(topic: &str) -> (String, Option<usize>, String) {
+fn topic_order(topic: &str) -> (String, Option<usize>) {
     match slice_index(topic) {
         Some(i) => {
             let base = topic.rsplit_once('/').map_or("", |p| p.0);
-            (base.to_owned(), Some(i), String::new())
+            (base.to_owned(), Some(i))
         }
-        None => (topic.to_owned(), None, String::new()),
+        None => (topic.to_owned(), None),
     }
 }
 
@@ -235,8 +238,9 @@ impl Packed {
     ) -> Result<Self, String> {
         let mut seen = BTreeMap::new();
         for f in &fields {
-            let size = size_of(f.r#type)
-                .ok_or_else(|| format!("field {:?} has unknown numeric type {}", f.name, f.r#type))?;
+            let size = size_of(f.r#type).ok_or_else(|| {
+                format!("field {:?} has unknown numeric type {}", f.name, f.r#type)
+            })?;
             if f.offset as usize + size > stride {
                 return Err(format!(
                     "field {:?} (offset {}, {size} bytes) does not fit the {stride}-byte stride",
@@ -268,11 +272,10 @@ impl Packed {
     }
 
     fn field(&self, name: &str) -> Result<Vec<f64>, String> {
-        let f = self
-            .fields
-            .iter()
-            .find(|f| f.name == name)
-            .ok_or_else(|| format!("no field {name:?} (fields: {})", self.names().join(", ")))?;
+        let f =
+            self.fields.iter().find(|f| f.name == name).ok_or_else(|| {
+                format!("no field {name:?} (fields: {})", self.names().join(", "))
+            })?;
         let o = f.offset as usize;
         Ok(self
             .starts
@@ -420,9 +423,20 @@ mod tests {
         assert_eq!(slice_index("/p/map/slice/0"), Some(0));
         assert_eq!(slice_index("/wsmap/map/slice"), None);
         assert_eq!(slice_index("/wsmap/map/slice/x"), None);
-        let mut t = ["/wsmap/map/slice/10", "/wsmap/map/slice/2", "/wsmap/map/voxels"];
+        let mut t = [
+            "/wsmap/map/slice/10",
+            "/wsmap/map/slice/2",
+            "/wsmap/map/voxels",
+        ];
         t.sort_by_key(|t| topic_order(t));
-        assert_eq!(t, ["/wsmap/map/slice/2", "/wsmap/map/slice/10", "/wsmap/map/voxels"]);
+        assert_eq!(
+            t,
+            [
+                "/wsmap/map/slice/2",
+                "/wsmap/map/slice/10",
+                "/wsmap/map/voxels"
+            ]
+        );
         let d = spacing(&[0.025, 0.075, 0.125], &[0.025]).unwrap();
         assert!((d - 0.05).abs() < 1e-12, "{d}");
         assert_eq!(spacing(&[1.0], &[2.0]), None);

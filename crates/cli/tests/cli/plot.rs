@@ -66,7 +66,8 @@ impl Png {
             .split(' ')
             .map(|x| x.parse().unwrap())
             .collect();
-        v.try_into().unwrap_or_else(|_| panic!("{key}: four numbers"))
+        v.try_into()
+            .unwrap_or_else(|_| panic!("{key}: four numbers"))
     }
 
     /// The cells' pixels (x0, y0, x1, y1; end exclusive), checked to lie in the documented
@@ -139,14 +140,24 @@ fn planar_2r_slice_shows_its_singular_rows_where_theta2_is_0_and_pi() {
     let o = wsmap(&["run", s(&job), "-o", s(&mcap), "--quiet"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let out = dir.join("slice.png");
-    let o = wsmap(&["plot", s(&mcap), "--topic", "/wsmap/map/slice/0", "-o", s(&out)]);
+    let o = wsmap(&[
+        "plot",
+        s(&mcap),
+        "--topic",
+        "/wsmap/map/slice/0",
+        "-o",
+        s(&out),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), s(&out));
     let png = Png::read(&out);
 
     // A slice fills the documented area; its extent is the cells' outer edges.
     let a = png.area();
-    assert_eq!((a[0] as i32, a[1] as i32, a[2] as i32, a[3] as i32), HEATMAP_AREA);
+    assert_eq!(
+        (a[0] as i32, a[1] as i32, a[2] as i32, a[3] as i32),
+        HEATMAP_AREA
+    );
     let (d1, d2) = (
         2.0 * std::f64::consts::PI / (n1 - 1) as f64,
         (hi2 - lo2) / (n2 - 1) as f64,
@@ -175,7 +186,11 @@ fn planar_2r_slice_shows_its_singular_rows_where_theta2_is_0_and_pi() {
         let row: Vec<[u8; 3]> = (a[0]..a[2]).map(|x| png.at(x, y)).collect();
         let singular = row.iter().filter(|&&c| c == SINGULAR).count();
         if singular_rows.contains(&k) {
-            assert_eq!(singular, row.len(), "row {k} (pixel row {y}) should be singular");
+            assert_eq!(
+                singular,
+                row.len(),
+                "row {k} (pixel row {y}) should be singular"
+            );
             found.push(k);
         } else {
             assert_eq!(singular, 0, "row {k} (pixel row {y}) is not singular");
@@ -236,7 +251,14 @@ fn ur5_voxel_projections_lie_inside_the_reach_circle() {
     for plane in ["xy", "xz", "yz"] {
         let out = dir.join(format!("{plane}.png"));
         let o = wsmap(&[
-            "plot", s(&mcap), "--topic", "/wsmap/map/voxels", "--plane", plane, "-o", s(&out),
+            "plot",
+            s(&mcap),
+            "--topic",
+            "/wsmap/map/voxels",
+            "--plane",
+            plane,
+            "-o",
+            s(&out),
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let png = Png::read(&out);
@@ -244,13 +266,19 @@ fn ur5_voxel_projections_lie_inside_the_reach_circle() {
         let e: [f64; 4] = png.numbers(TEXT_EXTENT);
         // Whole voxels, and square ones: metres per pixel alike on both axes.
         for v in e {
-            assert!(((v / res) - (v / res).round()).abs() < 1e-6, "{plane}: extent {e:?}");
+            assert!(
+                ((v / res) - (v / res).round()).abs() < 1e-6,
+                "{plane}: extent {e:?}"
+            );
         }
         let (sx, sy) = (
             (e[1] - e[0]) / (a[2] - a[0]) as f64,
             (e[3] - e[2]) / (a[3] - a[1]) as f64,
         );
-        assert!((sx / sy - 1.0).abs() < 0.02, "{plane}: {sx} vs {sy} m per pixel");
+        assert!(
+            (sx / sy - 1.0).abs() < 0.02,
+            "{plane}: {sx} vs {sy} m per pixel"
+        );
         // Every drawn pixel lies in a voxel's square whose voxel holds a reachable point.
         let bound = reach + res * std::f64::consts::SQRT_2 + sx.max(sy);
         let (mut filled, mut empty) = (0usize, 0usize);
@@ -270,7 +298,10 @@ fn ur5_voxel_projections_lie_inside_the_reach_circle() {
         }
         // A disc in its bounding box: most pixels drawn, the corners empty.
         let total = (a[2] - a[0]) * (a[3] - a[1]);
-        assert!(filled > total / 2, "{plane}: only {filled} of {total} pixels drawn");
+        assert!(
+            filled > total / 2,
+            "{plane}: only {filled} of {total} pixels drawn"
+        );
         assert!(empty > 0, "{plane}: no empty pixel at all");
         assert_eq!(png.text("wsmap:field"), "best_yoshikawa");
     }
@@ -313,8 +344,16 @@ fn plot_by_default_writes_every_slice_and_three_projections_beside_the_file() {
     // --out-dir (created), --field, --reduce: names follow.
     let other = dir.join("pictures");
     let o = wsmap(&[
-        "plot", s(&mcap), "--out-dir", s(&other), "--field", "fraction_singular", "--reduce",
-        "mean", "--plane", "xz",
+        "plot",
+        s(&mcap),
+        "--out-dir",
+        s(&other),
+        "--field",
+        "fraction_singular",
+        "--reduce",
+        "mean",
+        "--plane",
+        "xz",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let want = s(&other.join("ur5-voxels-xz-fraction_singular-mean.png")).to_owned();
@@ -335,15 +374,35 @@ fn bad_input_is_one_line_naming_the_file_and_the_value() {
         (vec!["plot", s(&text)], vec![s(&text), "not an MCAP file"]),
         (
             vec!["plot", s(&mcap), "--topic", "/wsmap/nowhere"],
-            vec![s(&mcap), "\"/wsmap/nowhere\"", "/wsmap/map/slice/0, /wsmap/map/voxels"],
+            vec![
+                s(&mcap),
+                "\"/wsmap/nowhere\"",
+                "/wsmap/map/slice/0, /wsmap/map/voxels",
+            ],
         ),
         (
             vec!["plot", s(&mcap), "--topic", "/wsmap/singularities"],
-            vec![s(&mcap), "\"/wsmap/singularities\"", "not a slice or voxel map", "/wsmap/map/voxels"],
+            vec![
+                s(&mcap),
+                "\"/wsmap/singularities\"",
+                "not a slice or voxel map",
+                "/wsmap/map/voxels",
+            ],
         ),
         (
-            vec!["plot", s(&mcap), "--topic", "/wsmap/map/slice/0", "--field", "colour"],
-            vec![s(&mcap), "\"colour\"", "yoshikawa, inv_condition, singularity_type"],
+            vec![
+                "plot",
+                s(&mcap),
+                "--topic",
+                "/wsmap/map/slice/0",
+                "--field",
+                "colour",
+            ],
+            vec![
+                s(&mcap),
+                "\"colour\"",
+                "yoshikawa, inv_condition, singularity_type",
+            ],
         ),
         (
             vec!["plot", s(&mcap), "--field", "colour"],
@@ -353,10 +412,7 @@ fn bad_input_is_one_line_naming_the_file_and_the_value() {
             vec!["plot", s(&mcap), "-o", s(&out)],
             vec![s(&out), "4 would be drawn", "--out-dir"],
         ),
-        (
-            vec!["plot", s(&mcap), "--reduce", "median"],
-            vec!["median"],
-        ),
+        (vec!["plot", s(&mcap), "--reduce", "median"], vec!["median"]),
     ];
     for (args, needles) in cases {
         let o = wsmap(&args);
