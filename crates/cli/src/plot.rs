@@ -379,8 +379,9 @@ impl Names {
 }
 
 /// Units of the mechanism's columns (`rad` or `m`), when its file can be had: the built-in
-/// example's, or the job's `mechanism` path as an absolute path, from the working directory or
-/// beside FILE — and only if its name is the one the file records.
+/// example's, or the job's `mechanism` path as an absolute path, from the working directory,
+/// beside FILE or from `data/jobs` (the shipped jobs, run from the repository root) — and only
+/// if its name is the one the file records.
 fn units(
     map: &MapFile,
     job_text: &str,
@@ -397,6 +398,8 @@ fn units(
             if let Some(dir) = map.path.parent() {
                 candidates.push(dir.join(m));
             }
+            // The shipped jobs' directory, from the repository root.
+            candidates.push(Path::new("data/jobs").join(m));
         }
         candidates
             .into_iter()

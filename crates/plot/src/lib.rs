@@ -302,6 +302,11 @@ pub const TEXT_PLOT_AREA: &str = "wsmap:plot-area";
 /// `tEXt` keyword of the data range those pixels cover: `xlo xhi ylo yhi` (outer cell edges).
 pub const TEXT_EXTENT: &str = "wsmap:extent";
 
+/// `tEXt` keywords of the axis and colour bar labels, as drawn.
+pub const TEXT_X_LABEL: &str = "wsmap:x-label";
+pub const TEXT_Y_LABEL: &str = "wsmap:y-label";
+pub const TEXT_VALUE_LABEL: &str = "wsmap:value-label";
+
 /// Short text of a value for axis and colour bar labels.
 fn value_text(v: f64) -> String {
     if !v.is_finite() {
@@ -313,6 +318,28 @@ fn value_text(v: f64) -> String {
     } else {
         format!("{v:.4}")
     }
+}
+
+/// An axis tick's text on an axis spanning `span`: as many decimals as ticks about an eighth
+/// of it apart need, trailing zeros dropped, never `-0`.
+fn tick_text(v: f64, span: f64) -> String {
+    let step = span / 8.0;
+    let decimals = if step.is_finite() && step > 0.0 {
+        (-step.log10().floor()).clamp(0.0, 12.0) as usize
+    } else {
+        3
+    };
+    let mut t = format!("{v:.decimals$}");
+    if t.contains('.') {
+        t = t.trim_end_matches('0').trim_end_matches('.').to_owned();
+    }
+    if t.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        t = "0".to_owned();
+    }
+    t
 }
 
 /// The pixels (x0, y0, x1, y1; end exclusive) that `r`'s cells cover.
@@ -335,7 +362,8 @@ fn heatmap_area(r: &Raster<'_>) -> (i32, i32, i32, i32) {
 /// Draws `r` as a 900 × 640 PNG at `path`: the cells (each pixel takes the colour of the cell
 /// under its centre) framed by axes with ticks, a colour bar of the values and a legend of
 /// the marks present. The PNG's `tEXt` chunks [`TEXT_PLOT_AREA`] and [`TEXT_EXTENT`] record
-/// the pixel ↔ data mapping, besides `r.notes`.
+/// the pixel ↔ data mapping, [`TEXT_X_LABEL`], [`TEXT_Y_LABEL`] and [`TEXT_VALUE_LABEL`] the
+/// labels, besides `r.notes`.
 pub fn heatmap(path: &Path, r: &Raster<'_>) -> Result<PathBuf, PlotError> {
     register_font();
     let (w_px, h_px) = HEATMAP_SIZE;
@@ -409,9 +437,13 @@ pub fn heatmap(path: &Path, r: &Raster<'_>) -> Result<PathBuf, PlotError> {
             .y_label_area_size(YL)
             .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
             .map_err(|e| err(&e))?;
+        let x_tick = |v: &f64| tick_text(*v, xr.1 - xr.0);
+        let y_tick = |v: &f64| tick_text(*v, yr.1 - yr.0);
         chart
             .configure_mesh()
             .disable_mesh()
+            .x_label_formatter(&x_tick)
+            .y_label_formatter(&y_tick)
             .x_desc(r.x_label)
             .y_desc(r.y_label)
             .x_labels(8)
@@ -513,6 +545,13 @@ pub fn heatmap(path: &Path, r: &Raster<'_>) -> Result<PathBuf, PlotError> {
             format!("{:?} {:?} {:?} {:?}", xr.0, xr.1, yr.0, yr.1),
         ),
     ];
+    for (k, v) in [
+        (TEXT_X_LABEL, r.x_label),
+        (TEXT_Y_LABEL, r.y_label),
+        (TEXT_VALUE_LABEL, r.value_label),
+    ] {
+        texts.push((k.to_owned(), v.to_owned()));
+    }
     texts.extend(r.notes.iter().map(|(k, v)| ((*k).to_owned(), v.clone())));
     write_png(path, &buf, (w_px, h_px), &texts)
 }
@@ -558,6 +597,17 @@ mod tests {
     #[test]
     fn the_built_in_font_loads() {
         assert!(plotters::style::register_font("test", FontStyle::Normal, FONT).is_ok());
+    }
+
+    #[test]
+    fn ticks_have_the_decimals_their_spacing_needs() {
+        assert_eq!(tick_text(-0.0000001, 0.2), "0");
+        assert_eq!(tick_text(0.05, 0.2), "0.05");
+        assert_eq!(tick_text(-0.1, 0.2), "-0.1");
+        assert_eq!(tick_text(3.0, 6.6), "3");
+        assert_eq!(tick_text(-2.5, 6.6), "-2.5");
+        assert_eq!(tick_text(1200.0, 2000.0), "1200");
+        assert_eq!(tick_text(1.0, 0.0), "1");
     }
 
     #[test]

@@ -6,7 +6,10 @@ use std::path::{Path, PathBuf};
 
 use crate::common;
 use common::{root, tmpdir, wsmap};
-use wsmap_plot::{Mark, HEATMAP_AREA, HEATMAP_SIZE, TEXT_EXTENT, TEXT_PLOT_AREA};
+use wsmap_plot::{
+    Mark, HEATMAP_AREA, HEATMAP_SIZE, TEXT_EXTENT, TEXT_PLOT_AREA, TEXT_VALUE_LABEL, TEXT_X_LABEL,
+    TEXT_Y_LABEL,
+};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -152,6 +155,10 @@ fn planar_2r_slice_shows_its_singular_rows_where_theta2_is_0_and_pi() {
     assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), s(&out));
     let png = Png::read(&out);
 
+    // The axes are the job's columns, revolute joints in rad.
+    assert_eq!(png.text(TEXT_X_LABEL), "theta1 (rad)");
+    assert_eq!(png.text(TEXT_Y_LABEL), "theta2 (rad)");
+    assert_eq!(png.text(TEXT_VALUE_LABEL), "yoshikawa");
     // A slice fills the documented area; its extent is the cells' outer edges.
     let a = png.area();
     assert_eq!(
@@ -335,11 +342,18 @@ fn plot_by_default_writes_every_slice_and_three_projections_beside_the_file() {
         let drawn = (0..png.height).any(|y| (0..png.width).any(|x| png.at(x, y) != WHITE));
         assert!(drawn, "{w} is blank");
     }
-    // The slice's axes are named after the job's columns, in the mechanism's units.
-    // (Names come from the job text in the file; the picture's labels are not read back, but
-    // the source is recorded.)
+    // The slice's axes are named after the job's columns, in the mechanism's units; the
+    // projections' in metres.
     let slice = Png::read(Path::new(&want[0]));
     assert_eq!(slice.text("wsmap:topic"), "/wsmap/map/slice/0");
+    assert_eq!(slice.text(TEXT_X_LABEL), "shoulder_lift (rad)");
+    assert_eq!(slice.text(TEXT_Y_LABEL), "elbow (rad)");
+    for (w, axes) in want[1..].iter().zip([("x", "y"), ("x", "z"), ("y", "z")]) {
+        let png = Png::read(Path::new(w));
+        assert_eq!(png.text(TEXT_X_LABEL), format!("{} (m)", axes.0), "{w}");
+        assert_eq!(png.text(TEXT_Y_LABEL), format!("{} (m)", axes.1), "{w}");
+        assert_eq!(png.text(TEXT_VALUE_LABEL), "max best_yoshikawa", "{w}");
+    }
 
     // --out-dir (created), --field, --reduce: names follow.
     let other = dir.join("pictures");
