@@ -13,6 +13,7 @@ mod eval;
 mod inspect;
 mod merge;
 mod near_singular;
+mod plot;
 mod run;
 mod shard;
 mod sweep;
@@ -42,6 +43,8 @@ enum Command {
     Merge(merge::MergeArgs),
     /// Sweep a mechanism's dimensions and rank the designs by whole-workspace quality.
     Sweep(sweep::SweepArgs),
+    /// Draw PNG heatmaps of an MCAP file's slices and voxel-map projections.
+    Plot(plot::PlotArgs),
     /// Measure map-job throughput (`wsmap bench`) or compare SVD backends (`wsmap bench svd`).
     Bench(bench::BenchArgs),
 }
@@ -62,6 +65,7 @@ fn main() -> ExitCode {
         Command::Merge(args) => merge::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Sweep(args) => sweep::run(&args),
+        Command::Plot(args) => plot::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

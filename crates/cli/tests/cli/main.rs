@@ -12,6 +12,7 @@ mod fuzz;
 mod inspect;
 mod k8s;
 mod messages;
+mod plot;
 mod run;
 mod shard;
 mod slurm;
