@@ -166,12 +166,13 @@ fn check(shards: &[Shard], partial: bool) -> Result<(Vec<u64>, Vec<PathBuf>), En
     let first = &shards[0];
     for s in &shards[1..] {
         for (key, what) in [
-            ("job_hash", "are shards of different jobs (job hashes"),
+            // The specific causes first: either one changes the job hash too.
             (
                 "wsmap_version",
                 "were written by different wsmap versions (",
             ),
             ("svd_backend", "used different SVD backends ("),
+            ("job_hash", "are shards of different jobs (job hashes"),
         ] {
             let (a, b) = (&first.run[key], &s.run[key]);
             if a != b {

@@ -7,11 +7,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::common;
-use common::{root, tmpdir, wsmap};
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use common::{messages, root, s, send, spawn, temps, tmpdir, wait_for_temp, wsmap};
 
 /// A UR5 job far too long to finish during a test (5·10⁷ configurations), with a slice.
 fn long_job(dir: &Path) -> PathBuf {
@@ -41,50 +37,6 @@ fn small_job(dir: &Path, count: u64) -> PathBuf {
     )
     .unwrap();
     job
-}
-
-fn spawn(args: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_wsmap"))
-        .args(args)
-        .current_dir(root())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
-/// Temporary output files in `dir`.
-fn temps(dir: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.to_string_lossy().ends_with(wsmap_mcap::TEMP_SUFFIX))
-        .collect();
-    v.sort();
-    v
-}
-
-/// Waits until the run has started writing (its temporary file exists): no fixed sleep that a
-/// fast machine could outrun.
-fn wait_for_temp(dir: &Path, child: &mut Child) -> PathBuf {
-    let deadline = Instant::now() + Duration::from_secs(60);
-    loop {
-        if let Some(t) = temps(dir).pop() {
-            return t;
-        }
-        if let Ok(Some(status)) = child.try_wait() {
-            panic!("wsmap ended ({status}) before writing");
-        }
-        assert!(Instant::now() < deadline, "no temporary file after 60 s");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
-fn send(child: &Child, sig: i32) {
-    // SAFETY: kill(2) on our own child's pid.
-    let r = unsafe { libc::kill(child.id() as i32, sig) };
-    assert_eq!(r, 0, "kill: {}", std::io::Error::last_os_error());
 }
 
 fn stderr(o: &Output) -> String {
@@ -242,18 +194,6 @@ fn a_read_only_directory_is_exit_1_naming_the_file() {
         "{e}"
     );
     assert!(!out.exists());
-}
-
-/// Every message (topic, bytes) of an MCAP file, in order.
-fn messages(path: &Path) -> Vec<(String, Vec<u8>)> {
-    let buf = std::fs::read(path).unwrap();
-    mcap::MessageStream::new(&buf)
-        .unwrap()
-        .map(|m| {
-            let m = m.unwrap();
-            (m.channel.topic.clone(), m.data.into_owned())
-        })
-        .collect()
 }
 
 #[test]

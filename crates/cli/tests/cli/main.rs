@@ -11,6 +11,7 @@ mod faults;
 mod fuzz;
 mod inspect;
 mod k8s;
+mod merge;
 mod messages;
 mod plot;
 mod run;

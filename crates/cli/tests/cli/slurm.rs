@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-use crate::common::{root, tmpdir, wsmap};
+use crate::common::{messages, root, tmpdir, wsmap};
 
 const SHARDS: usize = 4;
 /// For the array and the merge job together; they take a few seconds.
@@ -151,18 +151,6 @@ fn fields<'a>(show: &'a str, field: &str) -> Vec<&'a str> {
         .filter_map(|l| {
             l.split_whitespace()
                 .find_map(|f| f.strip_prefix(key.as_str()))
-        })
-        .collect()
-}
-
-/// Every message (topic, bytes) of an MCAP file, in order; metadata records are not messages.
-fn messages(path: &Path) -> Vec<(String, Vec<u8>)> {
-    let buf = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    mcap::MessageStream::new(&buf)
-        .unwrap()
-        .map(|m| {
-            let m = m.unwrap();
-            (m.channel.topic.clone(), m.data.into_owned())
         })
         .collect()
 }

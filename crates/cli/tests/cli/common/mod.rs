@@ -1,8 +1,9 @@
 //! Shared helpers of the CLI tests: run the built binary from the repository root.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 /// 4 GiB: a corrupt length that makes the binary try a multi-gigabyte allocation fails (and a
 /// test sees it) instead of passing on a machine with memory to spare.
@@ -48,4 +49,64 @@ pub fn limit(cmd: &mut Command, resource: i32, bytes: u64, ignore_sigxfsz: bool)
             Ok(())
         });
     }
+}
+
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+pub fn spawn(args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_wsmap"))
+        .args(args)
+        .current_dir(root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Temporary output files in `dir`.
+pub fn temps(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.to_string_lossy().ends_with(wsmap_mcap::TEMP_SUFFIX))
+        .collect();
+    v.sort();
+    v
+}
+
+/// Waits until the run has started writing (its temporary file exists): no fixed sleep that a
+/// fast machine could outrun.
+pub fn wait_for_temp(dir: &Path, child: &mut Child) -> PathBuf {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        if let Some(t) = temps(dir).pop() {
+            return t;
+        }
+        if let Ok(Some(status)) = child.try_wait() {
+            panic!("wsmap ended ({status}) before writing");
+        }
+        assert!(Instant::now() < deadline, "no temporary file after 60 s");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+pub fn send(child: &Child, sig: i32) {
+    // SAFETY: kill(2) on our own child's pid.
+    let r = unsafe { libc::kill(child.id() as i32, sig) };
+    assert_eq!(r, 0, "kill: {}", std::io::Error::last_os_error());
+}
+
+/// Every message (topic, bytes) of an MCAP file, in order.
+pub fn messages(path: &Path) -> Vec<(String, Vec<u8>)> {
+    let buf = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&buf)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            (m.channel.topic.clone(), m.data.into_owned())
+        })
+        .collect()
 }

@@ -1,0 +1,360 @@
+//! `wsmap merge`: shards of a job merged equal one run of it, message for message and byte
+//! for byte (map messages, raw records, the summary's indices), for the UR5, the hexapod pose
+//! grid and the grasp; 64 shards; an interrupted shard with `--partial`; every refusal.
+
+use std::path::{Path, PathBuf};
+
+use crate::common::{messages, root, s, send, spawn, tmpdir, wait_for_temp, wsmap};
+
+/// `data/jobs/NAME.toml` with `edits` (from → to) applied, written into `dir` with absolute
+/// mechanism paths.
+fn job_from(dir: &Path, name: &str, edits: &[(&str, &str)]) -> PathBuf {
+    let text = std::fs::read_to_string(root().join(format!("data/jobs/{name}.toml"))).unwrap();
+    let mut text = text.replace(
+        "\"../robots/",
+        &format!("\"{}/", root().join("data/robots").display()),
+    );
+    for (from, to) in edits {
+        assert!(text.contains(from), "{name}: no {from:?}");
+        text = text.replace(from, to);
+    }
+    let job = dir.join(format!("{name}.toml"));
+    std::fs::write(&job, text).unwrap();
+    job
+}
+
+fn ok(o: &std::process::Output) -> String {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// The messages that make up a job's output: all but a shard's own state.
+fn map_messages(path: &Path) -> Vec<(String, Vec<u8>)> {
+    messages(path)
+        .into_iter()
+        .filter(|(t, _)| !t.starts_with("/wsmap/shard/"))
+        .collect()
+}
+
+/// The summary's lines from `wsmap inspect`, without the ones that time or place a run.
+fn indices(path: &Path) -> Vec<String> {
+    let text = ok(&wsmap(&["inspect", s(path)]));
+    let summary = text.split("summary:").nth(1).expect("a summary").to_owned();
+    summary
+        .lines()
+        .filter(|l| {
+            let k = l.split_whitespace().next().unwrap_or("");
+            !matches!(
+                k,
+                "seconds"
+                    | "threads"
+                    | "peak_memory_bytes"
+                    | "configurations_per_second"
+                    | "shards"
+                    | "merge_seconds"
+                    | "(the"
+            )
+        })
+        .map(str::to_owned)
+        .collect()
+}
+
+/// Runs `job` whole and as `n` shards, merges the shards, and checks the merge against the run.
+fn merge_equals_run(dir: &Path, job: &Path, n: u64, extra: &[&str]) -> PathBuf {
+    let full = dir.join("full.mcap");
+    let mut args = vec!["run", s(job), "-o", s(&full), "--quiet"];
+    args.extend_from_slice(extra);
+    ok(&wsmap(&args));
+    let mut shards = Vec::new();
+    // In reverse order: the merge sorts its inputs.
+    for k in (0..n).rev() {
+        let out = dir.join(format!("part.shard-{k}-of-{n}.mcap"));
+        let shard = format!("{k}/{n}");
+        let mut args = vec!["run", s(job), "--shard", &shard, "-o", s(&out), "--quiet"];
+        args.extend_from_slice(extra);
+        ok(&wsmap(&args));
+        shards.push(out);
+    }
+    let merged = dir.join("merged.mcap");
+    let mut args = vec!["merge", "-o", s(&merged)];
+    args.extend(shards.iter().map(|p| s(p)));
+    let text = ok(&wsmap(&args));
+    assert!(
+        text.contains(&format!("merged {n} of {n} shards")),
+        "{text}"
+    );
+    let (want, got) = (map_messages(&full), map_messages(&merged));
+    assert!(!want.is_empty());
+    assert_eq!(want.len(), got.len(), "message counts");
+    for (i, (w, g)) in want.iter().zip(&got).enumerate() {
+        assert_eq!(w.0, g.0, "message {i}: topic");
+        assert!(w.1 == g.1, "message {i} on {}: bytes differ", w.0);
+    }
+    assert_eq!(indices(&full), indices(&merged));
+    merged
+}
+
+#[test]
+fn four_ur5_shards_with_raw_records_merge_into_one_run() {
+    let dir = tmpdir("merge-ur5");
+    // 10⁵ configurations: shard boundaries (25000, …) fall inside the 4096-row chunks, so
+    // the raw records are cut again at the run's chunk boundaries.
+    let job = job_from(&dir, "ur5", &[("count = 1000000", "count = 100000")]);
+    let merged = merge_equals_run(&dir, &job, 4, &["--raw"]);
+    let topics: Vec<String> = map_messages(&merged).into_iter().map(|m| m.0).collect();
+    assert_eq!(
+        topics
+            .iter()
+            .filter(|t| *t == "/wsmap/configurations")
+            .count(),
+        25,
+        "{topics:?}"
+    );
+    let text = ok(&wsmap(&["inspect", s(&merged)]));
+    for want in ["complete       true", "configurations             100000"] {
+        assert!(text.contains(want), "{want}: {text}");
+    }
+}
+
+#[test]
+fn hexapod_pose_grid_shards_merge_into_one_run() {
+    let dir = tmpdir("merge-hexapod");
+    let job = job_from(
+        &dir,
+        "hexapod",
+        &[
+            (
+                "count = 21 },\n  { lower = -0.1, upper = 0.1, count = 21 }",
+                "count = 9 },\n  { lower = -0.1, upper = 0.1, count = 9 }",
+            ),
+            ("counts = [101, 181]", "counts = [31, 41]"),
+        ],
+    );
+    merge_equals_run(&dir, &job, 4, &[]);
+}
+
+#[test]
+fn grasp_shards_merge_into_one_run() {
+    let dir = tmpdir("merge-grasp");
+    let job = job_from(&dir, "grasp", &[("count = 200000", "count = 40000")]);
+    merge_equals_run(&dir, &job, 4, &[]);
+}
+
+#[test]
+fn capped_singularities_and_ellipsoids_are_the_first_of_the_whole_job() {
+    let dir = tmpdir("merge-caps");
+    // A planar 2R grid over (θ1, θ2) with θ2 = −π, 0, π on it: 3 singular columns of 13. A cap
+    // of 5 points and 7 ellipsoids: the merge keeps the whole job's first ones, not each
+    // shard's (every shard has singular points of its own).
+    let job = dir.join("planar.toml");
+    std::fs::write(
+        &job,
+        format!(
+            "mechanism = {:?}\n[sampler]\nkind = \"grid\"\naxes = [\n\
+             {{ lower = -3.141592653589793, upper = 3.141592653589793, count = 12 }},\n\
+             {{ lower = -3.141592653589793, upper = 3.141592653589793, count = 13 }},\n]\n\
+             [maps]\nvoxel_resolution = 0.1\nmax_singular_points = 5\nellipsoids = 7\n",
+            s(&root().join("data/robots/planar_2r.toml"))
+        ),
+    )
+    .unwrap();
+    let merged = merge_equals_run(&dir, &job, 3, &[]);
+    let text = ok(&wsmap(&["inspect", s(&merged)]));
+    let singular: u64 = text
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("singular "))
+        .and_then(|v| v.trim().parse().ok())
+        .expect("a singular count");
+    assert!(singular > 5 * 3, "every shard over the cap: {singular}");
+}
+
+#[test]
+fn sixty_four_small_shards_merge_into_one_run() {
+    let dir = tmpdir("merge-64");
+    let job = job_from(
+        &dir,
+        "ur5",
+        &[
+            ("count = 1000000", "count = 6400"),
+            ("counts = [181, 181]", "counts = [11, 11]"),
+        ],
+    );
+    merge_equals_run(&dir, &job, 64, &["--threads", "1"]);
+}
+
+/// A job of `count` UR5 configurations (`seed`), its shards' output prefix in `dir`.
+fn small(dir: &Path, name: &str, count: u64) -> PathBuf {
+    let job = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &job,
+        format!(
+            "mechanism = {:?}\n[sampler]\nkind = \"sobol\"\ncount = {count}\n[maps]\nvoxel_resolution = 0.1\n",
+            s(&root().join("data/robots/ur5.toml"))
+        ),
+    )
+    .unwrap();
+    job
+}
+
+fn shard(dir: &Path, job: &Path, k: u64, n: u64, extra: &[&str]) -> PathBuf {
+    let stem = job.file_stem().unwrap().to_string_lossy().into_owned();
+    let out = dir.join(format!("{stem}.shard-{k}-of-{n}.mcap"));
+    let sh = format!("{k}/{n}");
+    let mut args = vec!["run", s(job), "--shard", &sh, "-o", s(&out), "--quiet"];
+    args.extend_from_slice(extra);
+    ok(&wsmap(&args));
+    out
+}
+
+/// `wsmap merge ARGS` fails with exit 2, its message containing every one of `want`, and
+/// leaves no output.
+fn refused(dir: &Path, inputs: &[&Path], extra: &[&str], want: &[&str]) {
+    let out = dir.join("refused.mcap");
+    let mut args = vec!["merge", "-o", s(&out)];
+    args.extend(inputs.iter().map(|p| s(p)));
+    args.extend_from_slice(extra);
+    let o = wsmap(&args);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    for w in want {
+        assert!(e.contains(w), "{w:?} not in: {e}");
+    }
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(!out.exists(), "{e}");
+}
+
+#[test]
+fn merges_that_do_not_belong_together_are_refused_naming_the_files() {
+    let dir = tmpdir("merge-refusals");
+    let a = small(&dir, "a", 4000);
+    let b = small(&dir, "b", 4001);
+    let a0 = shard(&dir, &a, 0, 4, &[]);
+    let a1 = shard(&dir, &a, 1, 4, &[]);
+    let a2 = shard(&dir, &a, 2, 4, &[]);
+    let a3 = shard(&dir, &a, 3, 4, &[]);
+    let b1 = shard(&dir, &b, 1, 4, &[]);
+    refused(&dir, &[&a0, &b1], &[], &[s(&a0), s(&b1), "different jobs"]);
+    // The same shard twice, as one file given twice and as a copy.
+    refused(&dir, &[&a0, &a1, &a1], &[], &[s(&a1), "both shard 1/4"]);
+    let copy = dir.join("copy.mcap");
+    std::fs::copy(&a2, &copy).unwrap();
+    refused(
+        &dir,
+        &[&a2, &copy],
+        &[],
+        &[s(&a2), s(&copy), "both shard 2/4"],
+    );
+    refused(
+        &dir,
+        &[&a0, &a1, &a3],
+        &[],
+        &["shard 2 of 4 missing", "--partial"],
+    );
+    // Another shard count, another SVD backend.
+    let a0_of_2 = shard(&dir, &a, 0, 2, &[]);
+    refused(&dir, &[&a0, &a0_of_2], &[], &["different shard counts"]);
+    let faer = dir.join("faer");
+    std::fs::create_dir_all(&faer).unwrap();
+    let a1_faer = shard(&faer, &a, 1, 4, &["--svd", "faer"]);
+    refused(
+        &dir,
+        &[&a0, &a1_faer],
+        &[],
+        &[s(&a1_faer), "different SVD backends"],
+    );
+    // A whole run is not a shard; a cut-off file and a missing one are named.
+    let whole = dir.join("whole.mcap");
+    ok(&wsmap(&["run", s(&a), "-o", s(&whole), "--quiet"]));
+    refused(
+        &dir,
+        &[&whole],
+        &[],
+        &[s(&whole), "not a shard", "--shard K/N"],
+    );
+    let bytes = std::fs::read(&a3).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    refused(&dir, &[&a0, &a1, &a2, &cut], &[], &[s(&cut)]);
+    refused(
+        &dir,
+        &[&a0, &dir.join("absent.mcap")],
+        &[],
+        &["absent.mcap"],
+    );
+    // The output may not be an input.
+    let o = wsmap(&["merge", "-o", s(&a0), s(&a0), s(&a1), s(&a2), s(&a3)]);
+    assert_eq!(o.status.code(), Some(2));
+
+    // With --partial the missing shard is allowed and the result marked incomplete.
+    let out = dir.join("partial.mcap");
+    let text = ok(&wsmap(&[
+        "merge",
+        "--partial",
+        "-o",
+        s(&out),
+        s(&a0),
+        s(&a1),
+        s(&a3),
+    ]));
+    assert!(text.contains("missing shards     2"), "{text}");
+    let ins = ok(&wsmap(&["inspect", s(&out)]));
+    assert!(ins.contains("complete       false"), "{ins}");
+    assert!(ins.contains("configurations             3000"), "{ins}");
+}
+
+#[test]
+fn an_interrupted_shard_merges_with_partial_and_is_named_without() {
+    let dir = tmpdir("merge-interrupted");
+    // Shard 1 of 2 far too long to finish: interrupted with SIGTERM, as Slurm does at the
+    // time limit.
+    let job = small(&dir, "long", 40_000_000);
+    let first = dir.join("long.shard-0-of-2.mcap");
+    let second = dir.join("long.shard-1-of-2.mcap");
+    let mut child = spawn(&[
+        "run",
+        s(&job),
+        "--shard",
+        "1/2",
+        "-o",
+        s(&second),
+        "--quiet",
+    ]);
+    wait_for_temp(&dir, &mut child);
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    send(&child, libc::SIGTERM);
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(143),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // Shard 0 interrupted too (a second process, so both are partial files).
+    let mut child = spawn(&["run", s(&job), "--shard", "0/2", "-o", s(&first), "--quiet"]);
+    wait_for_temp(&dir, &mut child);
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    send(&child, libc::SIGTERM);
+    assert_eq!(child.wait_with_output().unwrap().status.code(), Some(143));
+
+    refused(
+        &dir,
+        &[&first, &second],
+        &[],
+        &["is incomplete", "interrupted", "--partial"],
+    );
+    let out = dir.join("long.mcap");
+    let text = ok(&wsmap(&["merge", "--partial", s(&first), s(&second)]));
+    assert!(text.contains("interrupted"), "{text}");
+    let ins = ok(&wsmap(&["inspect", s(&out)]));
+    assert!(ins.contains("complete       false"), "{ins}");
+    // The configurations of both partial shards, counted once each.
+    let count = |p: &Path| -> u64 {
+        let t = ok(&wsmap(&["inspect", s(p)]));
+        t.lines()
+            .find_map(|l| l.trim().strip_prefix("configurations "))
+            .and_then(|v| v.trim().parse().ok())
+            .unwrap()
+    };
+    assert_eq!(count(&out), count(&first) + count(&second));
+    assert!(count(&out) > 0);
+}
