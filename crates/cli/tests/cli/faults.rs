@@ -3,7 +3,7 @@
 //! the documented exit status (docs/cli.md) and what is left at the output path.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::common;
