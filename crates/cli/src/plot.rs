@@ -435,10 +435,18 @@ fn slice(
 ) -> Result<Result<PathBuf, wsmap_plot::PlotError>, String> {
     let values = grid.field(field)?;
     let kind = grid.field("singularity_type").ok();
+    // Unbounded cells are NaN with `unbounded` = 1 (files before that field hold +inf).
+    let unbounded = grid.field("unbounded").ok();
     let cells: Vec<Cell> = values
         .iter()
         .enumerate()
-        .map(|(i, &v)| classify(v, kind.as_ref().map(|k| k[i])))
+        .map(|(i, &v)| {
+            let v = match &unbounded {
+                Some(u) if u[i] == 1.0 => f64::INFINITY,
+                _ => v,
+            };
+            classify(v, kind.as_ref().map(|k| k[i]))
+        })
         .collect();
     let labels = index
         .and_then(|i| names.slices.get(i))

@@ -165,6 +165,9 @@ fn print_report(r: &wsmap_engine::RunReport) -> Result<(), CliError> {
     );
     outln!("  fraction singular   {}", get("fraction_singular"));
     outln!("  fraction unstable   {}", get("fraction_unstable"));
+    if let Some(near) = s.get("fraction_near_singular") {
+        outln!("  near-singular       {near} (1/κ below the job's maps.near_singular)");
+    }
     outln!(
         "  singularity types   I: {}  II: {}  III: {}",
         get("type_i"),

@@ -118,9 +118,21 @@ pub struct MapsSpec {
     /// At most this many points in the singularity map (the first ones by index).
     #[serde(default = "default_max_singular")]
     pub max_singular_points: usize,
+    /// Near-singular: a valid configuration, not singular, whose 1/κ is below this (κ above
+    /// its inverse); 0 turns the class off. Counted per voxel and drawn as its own map.
+    #[serde(default = "default_near_singular")]
+    pub near_singular: f64,
+    /// At most this many points in the near-singularity map (the first ones by index).
+    #[serde(default = "default_max_singular")]
+    pub max_near_singular_points: usize,
     /// Ellipsoids drawn for a decimated subset of this many configurations (0: none).
     #[serde(default = "default_ellipsoids")]
     pub ellipsoids: usize,
+    /// Factor on the drawn ellipsoids' semi-axes (m per unit of the task rates). Default:
+    /// chosen so that the largest drawn semi-axis is [`AUTO_ELLIPSOID_FRACTION`] of the
+    /// workspace's diagonal.
+    #[serde(default)]
+    pub ellipsoid_scale: Option<f64>,
     /// 2-D slices over two configuration columns, the others fixed.
     #[serde(default)]
     pub slices: Vec<SliceSpec>,
@@ -132,7 +144,10 @@ impl Default for MapsSpec {
             voxel_resolution: default_resolution(),
             singularities: true,
             max_singular_points: default_max_singular(),
+            near_singular: default_near_singular(),
+            max_near_singular_points: default_max_singular(),
             ellipsoids: default_ellipsoids(),
+            ellipsoid_scale: None,
             slices: Vec::new(),
         }
     }
@@ -147,6 +162,14 @@ fn yes() -> bool {
 fn default_max_singular() -> usize {
     100_000
 }
+/// κ > 1000: ill-conditioned by the usual rule of thumb; on the UR5 example about 3% of the
+/// sampled configurations, lying along the singular surfaces.
+fn default_near_singular() -> f64 {
+    1e-3
+}
+/// The largest drawn ellipsoid's semi-axis as a fraction of the workspace's diagonal, by
+/// default (`maps.ellipsoid_scale` unset).
+pub const AUTO_ELLIPSOID_FRACTION: f64 = 0.05;
 fn default_ellipsoids() -> usize {
     200
 }
@@ -308,6 +331,25 @@ impl Job {
                     "must be a number in (0, 1)",
                 ));
             }
+        }
+        if let Some(v) = job
+            .maps
+            .ellipsoid_scale
+            .filter(|v| !(*v > 0.0 && *v <= 1e6))
+        {
+            return Err(bad(
+                "maps.ellipsoid_scale",
+                format!("{v:?}"),
+                "must be a number in (0, 1e6] (or left out: automatic)",
+            ));
+        }
+        let t = job.maps.near_singular;
+        if !(0.0..1.0).contains(&t) {
+            return Err(bad(
+                "maps.near_singular",
+                format!("{t:?}"),
+                "must be a number in [0, 1) (a bound on 1/κ; 0 turns the class off)",
+            ));
         }
         for (i, s) in job.maps.slices.iter().enumerate() {
             let names = s.columns.iter().chain(s.fixed.keys());

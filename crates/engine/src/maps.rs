@@ -106,6 +106,8 @@ pub struct Totals {
     pub type_i: u64,
     pub type_ii: u64,
     pub type_iii: u64,
+    /// Valid, not singular, 1/κ below the job's `maps.near_singular`.
+    pub near_singular: u64,
     pub finite_w: u64,
     pub sum_yoshikawa: ExactSum,
     pub max_yoshikawa: f64,
@@ -140,6 +142,11 @@ pub struct Aggregate {
     pub voxels: Option<VoxelMap>,
     pub singular: Vec<SingularPoint>,
     pub max_singular: usize,
+    /// Near-singular configurations (`kind` 0), the first `max_near` by index.
+    pub near: Vec<SingularPoint>,
+    pub max_near: usize,
+    /// Bound on 1/κ of the near-singular class (0: off).
+    pub near_threshold: f64,
     pub ellipsoids: Vec<EllipsoidSample>,
     pub ellipsoid_stride: u64,
     pub max_ellipsoids: usize,
@@ -158,6 +165,9 @@ impl Aggregate {
             voxels: voxel_resolution.map(VoxelMap::new),
             singular: Vec::new(),
             max_singular,
+            near: Vec::new(),
+            max_near: 0,
+            near_threshold: 0.0,
             ellipsoids: Vec::new(),
             ellipsoid_stride: ellipsoid_stride.max(1),
             max_ellipsoids,
@@ -196,7 +206,9 @@ impl Aggregate {
             );
             let singular = f & flag::SINGULAR != 0;
             let unstable = f & flag::STABLE == 0;
+            let near = !singular && inv_k < self.near_threshold;
             t.singular += singular as u64;
+            t.near_singular += near as u64;
             t.unstable += unstable as u64;
             match c.singularity[i] {
                 1 => t.type_i += 1,
@@ -218,6 +230,7 @@ impl Aggregate {
                     inv_k,
                     singular,
                     unstable,
+                    near,
                 });
             }
             if singular && self.singular.len() < self.max_singular {
@@ -225,6 +238,13 @@ impl Aggregate {
                     index,
                     position: p,
                     kind: c.singularity[i],
+                });
+            }
+            if near && self.near.len() < self.max_near {
+                self.near.push(SingularPoint {
+                    index,
+                    position: p,
+                    kind: 0,
                 });
             }
             if ellipsoid && self.ellipsoids.len() < self.max_ellipsoids {

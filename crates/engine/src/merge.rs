@@ -272,6 +272,7 @@ fn combine(shards: &[Shard], job: &Job) -> MapState {
         o.type_i += t.type_i;
         o.type_ii += t.type_ii;
         o.type_iii += t.type_iii;
+        o.near_singular += t.near_singular;
         o.finite_w += t.finite_w;
         o.max_yoshikawa = o.max_yoshikawa.max(t.max_yoshikawa);
         o.sum_yoshikawa.add_sum(&t.sum_yoshikawa);
@@ -283,9 +284,12 @@ fn combine(shards: &[Shard], job: &Job) -> MapState {
             voxels.entry(*k).or_default().merge(v);
         }
         out.singular.extend_from_slice(&s.state.singular);
+        out.near_singular.extend_from_slice(&s.state.near_singular);
         out.ellipsoids.extend_from_slice(&s.state.ellipsoids);
     }
     out.singular.truncate(job.maps.max_singular_points);
+    out.near_singular
+        .truncate(job.maps.max_near_singular_points);
     out.ellipsoids.truncate(job.maps.ellipsoids);
     out.voxels = voxels.into_iter().collect();
     // Every shard evaluates the slices whole (before its maps): take a complete shard's, else
@@ -451,7 +455,7 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
     if let Some(layout) = &first.raw {
         copy_raw(&mut writer, &shards, layout, job.chunk_size.max(1) as u64)?;
     }
-    write_map_messages(&mut writer, "", &job, &state)?;
+    let ellipsoid_scale = write_map_messages(&mut writer, "", &job, &state)?;
 
     // Seconds and rate over the shards' evaluation (the sum of their processes' times).
     let seconds: f64 = shards
@@ -464,6 +468,9 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
         .and_then(|t| t.parse().ok())
         .unwrap_or(0);
     let mut summary = state.summarize(complete, seconds, threads);
+    if let Some(s) = ellipsoid_scale {
+        summary.insert("ellipsoid_scale".into(), format!("{s:?}"));
+    }
     summary.insert("shards".into(), first.n.to_string());
     summary.insert(
         "merge_seconds".into(),

@@ -375,9 +375,12 @@ pub fn run_job(
     // The maps' rate, as before slices moved ahead of them.
     let eval_seconds = (maps.evaluated_at - started).as_secs_f64() - maps.slice_seconds;
 
-    let summary = maps
+    let mut summary = maps
         .state
         .summarize(progress.complete, eval_seconds, prep.threads);
+    if let Some(s) = maps.ellipsoid_scale {
+        summary.insert("ellipsoid_scale".into(), format!("{s:?}"));
+    }
     writer.set_summary(summary.clone());
     let path = writer.finish(progress.complete)?;
     Ok(RunReport {
@@ -407,6 +410,8 @@ pub struct MapsOutcome {
     pub aggregate: Aggregate,
     /// What the map messages were made of.
     pub state: MapState,
+    /// The factor on the drawn ellipsoids' semi-axes, if any were drawn.
+    pub ellipsoid_scale: Option<f64>,
     pub progress: pipeline::Progress,
     /// Time spent on the slices (evaluated before the maps).
     pub slice_seconds: f64,
@@ -470,6 +475,8 @@ pub fn write_maps(
         stride,
         job.maps.ellipsoids,
     );
+    agg.near_threshold = job.maps.near_singular;
+    agg.max_near = job.maps.max_near_singular_points;
     // Slices first (small grids, held until written in their place after the maps), so an
     // interrupted run still has the ones it evaluated.
     let slices_started = Instant::now();
@@ -539,10 +546,11 @@ pub fn write_maps(
         voxel_resolution: agg.voxels.as_ref().map(|v| v.resolution),
         voxels: agg.voxels.as_ref().map(|v| v.sorted()).unwrap_or_default(),
         singular: agg.singular.clone(),
+        near_singular: agg.near.clone(),
         ellipsoids,
         slices,
     };
-    write_map_messages(writer, prefix, job, &state)?;
+    let ellipsoid_scale = write_map_messages(writer, prefix, job, &state)?;
     if shard_state {
         let ch =
             writer.add_binary_channel(&topic(prefix, TOPIC_STATE), STATE_SCHEMA, STATE_ENCODING)?;
@@ -554,6 +562,7 @@ pub fn write_maps(
     Ok(MapsOutcome {
         aggregate: agg,
         state,
+        ellipsoid_scale,
         progress,
         slice_seconds,
         evaluated_at,
@@ -562,12 +571,14 @@ pub fn write_maps(
 
 /// Writes a job's map messages from `state`: the voxels, singularities, ellipsoids and slices
 /// (the same bytes from a run and from a merge of its shards).
+///
+/// Returns the factor applied to the ellipsoids (see [`ellipsoid_scale`]), if any were drawn.
 pub fn write_map_messages(
     writer: &mut MapWriter,
     prefix: &str,
     job: &Job,
     state: &MapState,
-) -> Result<(), EngineError> {
+) -> Result<Option<f64>, EngineError> {
     if let Some(res) = state.voxel_resolution {
         write_voxels(writer, prefix, res, &state.voxels)?;
     }
@@ -586,15 +597,90 @@ pub fn write_map_messages(
             .collect();
         writer.write_singularities(ch, &pos, &types, &[ScalarField::u32("index", &idx)])?;
     }
+    if job.maps.singularities && job.maps.near_singular > 0.0 {
+        let ch =
+            writer.add_point_cloud_channel(&topic(prefix, wsmap_mcap::TOPIC_NEAR_SINGULARITIES))?;
+        let near = &state.near_singular;
+        let pos: Vec<[f32; 3]> = near.iter().map(|p| p.position.map(|x| x as f32)).collect();
+        let idx: Vec<u32> = near
+            .iter()
+            .map(|p| p.index.min(u32::MAX as u64) as u32)
+            .collect();
+        writer.write_point_cloud(
+            ch,
+            &PointCloudData {
+                positions: &pos,
+                fields: &[ScalarField::u32("index", &idx)],
+            },
+        )?;
+    }
+    let mut scale = None;
     if !state.ellipsoids.is_empty() {
-        let ells: Vec<Ellipsoid> = state.ellipsoids.iter().filter_map(|(_, e)| *e).collect();
+        let s = ellipsoid_scale(job, state);
+        let ells: Vec<Ellipsoid> = state
+            .ellipsoids
+            .iter()
+            .filter_map(|(_, e)| *e)
+            .map(|e| Ellipsoid {
+                semi_axes: e.semi_axes.map(|a| a * s),
+                ..e
+            })
+            .collect();
         let ch = writer.add_scene_channel(&topic(prefix, wsmap_mcap::TOPIC_ELLIPSOIDS))?;
         writer.write_ellipsoids(ch, "velocity_ellipsoids", &ells)?;
+        scale = Some(s);
     }
     for (i, slice) in state.slices.iter().enumerate() {
         write_slice(writer, prefix, slice, i)?;
     }
-    Ok(())
+    Ok(scale)
+}
+
+/// The factor on the drawn ellipsoids' semi-axes: the job's `maps.ellipsoid_scale`, else the
+/// one that makes the largest semi-axis [`crate::job::AUTO_ELLIPSOID_FRACTION`] of the
+/// workspace's diagonal (the voxel map's bounding box, else the ellipsoid centres'); 1 when
+/// there is nothing to measure.
+pub fn ellipsoid_scale(job: &Job, state: &MapState) -> f64 {
+    if let Some(s) = job.maps.ellipsoid_scale {
+        return s;
+    }
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    let mut extend = |p: [f64; 3]| {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    };
+    match state.voxel_resolution {
+        Some(res) if !state.voxels.is_empty() => {
+            for (k, _) in &state.voxels {
+                extend(k.map(|i| i as f64 * res));
+                extend(k.map(|i| (i + 1) as f64 * res));
+            }
+        }
+        _ => {
+            for (s, e) in &state.ellipsoids {
+                if e.is_some() {
+                    extend(s.position);
+                }
+            }
+        }
+    }
+    let diagonal = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f64>().sqrt();
+    let largest = state
+        .ellipsoids
+        .iter()
+        .filter_map(|(_, e)| e.as_ref())
+        .flat_map(|e| e.semi_axes.map(f64::abs))
+        .filter(|a| a.is_finite())
+        .fold(0.0, f64::max);
+    let s = crate::job::AUTO_ELLIPSOID_FRACTION * diagonal / largest;
+    if s.is_finite() && s > 0.0 {
+        s
+    } else {
+        1.0
+    }
 }
 
 /// A job's identity, as `wsmap merge` checks it: FNV-1a (64 bits) over the job text, the
@@ -674,6 +760,7 @@ fn write_voxels(
     let invk = col(&|s| s.best_inv_condition);
     let sing = col(&|s| s.fraction_singular());
     let unst = col(&|s| s.unstable as f64 / s.count as f64);
+    let near = col(&|s| s.near_singular as f64 / s.count as f64);
     let ch = writer.add_point_cloud_channel(&topic(prefix, wsmap_mcap::TOPIC_VOXELS))?;
     writer.write_point_cloud(
         ch,
@@ -686,6 +773,7 @@ fn write_voxels(
                 ScalarField::f32("inv_condition", &invk),
                 ScalarField::f32("fraction_singular", &sing),
                 ScalarField::f32("fraction_unstable", &unst),
+                ScalarField::f32("fraction_near_singular", &near),
             ],
         },
     )?;
@@ -804,6 +892,8 @@ fn eval_slice(
         source,
     })?;
     let ga = grid.axes();
+    // Each column's first grid value (a fixed column's only one).
+    let lowers: Vec<f64> = ga.iter().map(|g| g.axis.lower).collect();
     let (na, nb) = (s.counts[0] as usize, s.counts[1] as usize);
     let (lo_a, hi_a, lo_b, hi_b) = (
         ga[a].axis.lower,
@@ -815,10 +905,11 @@ fn eval_slice(
     let n = sampler.len();
     let plan = Plan::new(0..n, 4096, prep.threads);
     let cells = na * nb;
-    let (mut w, mut k, mut sing) = (
+    let (mut w, mut k, mut sing, mut unbounded) = (
         vec![f32::NAN; cells],
         vec![f32::NAN; cells],
         vec![255u8; cells],
+        vec![0u8; cells],
     );
     pipeline::run(
         prep.evaluator(),
@@ -835,7 +926,15 @@ fn eval_slice(
                     (idx % na, idx / na)
                 };
                 let cell = ib * na + ia;
-                w[cell] = c.measure(j, Measure::Yoshikawa) as f32;
+                // w = +∞ (unbounded: an unstable pose) is NaN with `unbounded` = 1: no colour
+                // map stretches over an infinity.
+                let wj = c.measure(j, Measure::Yoshikawa);
+                w[cell] = if wj == f64::INFINITY {
+                    unbounded[cell] = 1;
+                    f32::NAN
+                } else {
+                    wj as f32
+                };
                 k[cell] = c.measure(j, Measure::InvCondition) as f32;
                 sing[cell] = if c.flags[j] & flag::VALID == 0 {
                     255
@@ -850,15 +949,63 @@ fn eval_slice(
         (hi_a - lo_a) / (na - 1) as f64,
         (hi_b - lo_b) / (nb - 1) as f64,
     );
+    let corner = [lo_a - 0.5 * da, lo_b - 0.5 * db];
+    // Two of a pose-configured mechanism's x, y, z: the slice is a plane in the world, at the
+    // other coordinate's fixed value. Any other pair is joint space: a frame of its own.
+    let posed = matches!(
+        model.structure(),
+        wsmap_mechanism::Structure::Inverse { .. } | wsmap_mechanism::Structure::Eliminated { .. }
+    );
+    let world_axis = |k: usize| {
+        let c = &cols[k];
+        (posed && c.unit == wsmap_mechanism::Unit::Metre)
+            .then(|| ["x", "y", "z"].iter().position(|n| *n == c.name))
+            .flatten()
+    };
+    let (frame_id, origin, orientation) = match (world_axis(a), world_axis(b)) {
+        (Some(ea), Some(eb)) => {
+            let third = 3 - ea - eb;
+            let fixed = cols
+                .iter()
+                .position(|c| c.name == ["x", "y", "z"][third])
+                .map_or(0.0, |k| lowers[k]);
+            let mut origin = [0.0; 3];
+            origin[ea] = corner[0];
+            origin[eb] = corner[1];
+            origin[third] = fixed;
+            // Local x along column a, local y along column b, z = x × y.
+            let unit = |e: usize| std::array::from_fn::<f64, 3, _>(|r| (r == e) as u8 as f64);
+            let (x, y) = (unit(ea), unit(eb));
+            let z = [
+                x[1] * y[2] - x[2] * y[1],
+                x[2] * y[0] - x[0] * y[2],
+                x[0] * y[1] - x[1] * y[0],
+            ];
+            let m = [[x[0], y[0], z[0]], [x[1], y[1], z[1]], [x[2], y[2], z[2]]];
+            (String::new(), origin, wsmap_mcap::rotation_to_quaternion(m))
+        }
+        _ => (
+            format!("{SLICE_FRAME_PREFIX}{i}"),
+            [corner[0], corner[1], 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ),
+    };
     Ok(SliceMap {
-        origin: [lo_a - 0.5 * da, lo_b - 0.5 * db],
+        frame_id,
+        origin,
+        orientation,
         cell_size: [da, db],
         counts: [na, nb],
         yoshikawa: w,
         inv_condition: k,
         singularity_type: sing,
+        unbounded,
     })
 }
+
+/// Frame of joint-space slice `i`: `wsmap_slice_<i>`, not connected to the world (a 3-D panel
+/// shows it with that frame as its display frame).
+pub const SLICE_FRAME_PREFIX: &str = "wsmap_slice_";
 
 /// Slice `i` as a `foxglove.Grid`.
 fn write_slice(
@@ -869,21 +1016,24 @@ fn write_slice(
 ) -> Result<(), EngineError> {
     let ch =
         writer.add_grid_channel(&format!("{}/{}", topic(prefix, wsmap_mcap::TOPIC_SLICE), i))?;
-    writer.write_grid(
-        ch,
-        &GridData {
-            origin: [s.origin[0], s.origin[1], 0.0],
-            orientation: [0.0, 0.0, 0.0, 1.0],
-            cell_size: s.cell_size,
-            column_count: s.counts[0] as u32,
-            row_count: s.counts[1] as u32,
-            fields: &[
-                ScalarField::f32("yoshikawa", &s.yoshikawa),
-                ScalarField::f32("inv_condition", &s.inv_condition),
-                ScalarField::u8("singularity_type", &s.singularity_type),
-            ],
-        },
-    )?;
+    let grid = GridData {
+        origin: s.origin,
+        orientation: s.orientation,
+        cell_size: s.cell_size,
+        column_count: s.counts[0] as u32,
+        row_count: s.counts[1] as u32,
+        fields: &[
+            ScalarField::f32("yoshikawa", &s.yoshikawa),
+            ScalarField::f32("inv_condition", &s.inv_condition),
+            ScalarField::u8("singularity_type", &s.singularity_type),
+            ScalarField::u8("unbounded", &s.unbounded),
+        ],
+    };
+    if s.frame_id.is_empty() {
+        writer.write_grid(ch, &grid)?;
+    } else {
+        writer.write_grid_in_frame(ch, &grid, &s.frame_id)?;
+    }
     Ok(())
 }
 
@@ -909,6 +1059,11 @@ pub fn summarize(
     put("type_i", t.type_i.to_string());
     put("type_ii", t.type_ii.to_string());
     put("type_iii", t.type_iii.to_string());
+    put("near_singular", t.near_singular.to_string());
+    put(
+        "fraction_near_singular",
+        format!("{:?}", t.near_singular as f64 / valid),
+    );
     put(
         "fraction_singular",
         format!("{:?}", t.singular as f64 / valid),

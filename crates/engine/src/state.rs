@@ -4,17 +4,19 @@
 //!
 //! Encoding (`wsmap-shard-state`, little-endian), one record per MCAP message on
 //! [`TOPIC_STATE`], each starting with a tag byte:
-//! - `T` totals: eight `u64` counts (evaluated, invalid, singular, unstable, type I, II, III,
-//!   finite w), max w (`f64`), Σw and Σ1/κ (exact sums), the first error (`u8` 0/1, then
+//! - `T` totals: nine `u64` counts (evaluated, invalid, singular, unstable, type I, II, III,
+//!   near-singular, finite w), max w (`f64`), Σw and Σ1/κ (exact sums), the first error (`u8` 0/1, then
 //!   index `u64`, UTF-8 length `u32` and text);
 //! - `V` voxels: resolution (`f64`), count (`u32`), then per voxel the key (3 × `i64`), counts
-//!   (count, singular, unstable, finite: 4 × `u64`), best w and best 1/κ (`f64`), Σw (exact);
+//!   (count, singular, unstable, near-singular, finite: 5 × `u64`), best w and best 1/κ (`f64`), Σw (exact);
 //! - `S` singular points: count (`u32`), then index (`u64`), position (3 × `f64`), type (`u8`);
+//! - `N` near-singular points: as `S` (type 0);
 //! - `E` ellipsoid samples: count (`u32`), then index (`u64`), position (3 × `f64`) and `u8`
 //!   1 with the ellipsoid (axes 9 × `f64` row-major, semi-axes 3 × `f64`, colour 4 × `f64`)
 //!   or 0 where none could be drawn;
-//! - `L` one slice: origin, cell size (2 × `f64` each), counts (2 × `u32`), then per cell
-//!   w (`f32`), 1/κ (`f32`) and the singularity type (`u8`), each as one column.
+//! - `L` one slice: frame (UTF-8 length `u32` and text), origin (3 × `f64`), orientation
+//!   (4 × `f64`), cell size (2 × `f64`), counts (2 × `u32`), then per cell w (`f32`), 1/κ
+//!   (`f32`), the singularity type (`u8`) and the unbounded flag (`u8`), each as one column.
 //!
 //! An exact sum is encoded by [`ExactSum::encode`].
 
@@ -34,12 +36,18 @@ const BATCH: usize = 1 << 16;
 /// An evaluated slice: cells in row-major order (`counts[1]` rows of `counts[0]`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SliceMap {
-    pub origin: [f64; 2],
+    /// Its frame ("" = the writer's, the world).
+    pub frame_id: String,
+    /// Corner of cell (0, 0) in that frame, and the grid plane's orientation `[x, y, z, w]`.
+    pub origin: [f64; 3],
+    pub orientation: [f64; 4],
     pub cell_size: [f64; 2],
     pub counts: [usize; 2],
     pub yoshikawa: Vec<f32>,
     pub inv_condition: Vec<f32>,
     pub singularity_type: Vec<u8>,
+    /// 1 where w = +∞ (written as NaN in `yoshikawa`).
+    pub unbounded: Vec<u8>,
 }
 
 /// Everything a job's maps are made of, in a form that merges.
@@ -54,6 +62,8 @@ pub struct MapState {
     pub voxels: Vec<([i64; 3], VoxelStats)>,
     /// The first singular points, in index order.
     pub singular: Vec<SingularPoint>,
+    /// The first near-singular points, in index order.
+    pub near_singular: Vec<SingularPoint>,
     /// The first ellipsoid samples in index order, each with its ellipsoid (`None`: none drawn).
     pub ellipsoids: Vec<(EllipsoidSample, Option<Ellipsoid>)>,
     pub slices: Vec<SliceMap>,
@@ -180,6 +190,7 @@ impl MapState {
             t.type_i,
             t.type_ii,
             t.type_iii,
+            t.near_singular,
             t.finite_w,
         ] {
             r.u64(v);
@@ -211,7 +222,7 @@ impl MapState {
                     for &c in k {
                         r.u64(c as u64);
                     }
-                    for v in [s.count, s.singular, s.unstable, s.finite] {
+                    for v in [s.count, s.singular, s.unstable, s.near_singular, s.finite] {
                         r.u64(v);
                     }
                     r.f64(s.best_yoshikawa);
@@ -221,15 +232,17 @@ impl MapState {
                 out.push(r.0);
             }
         }
-        for part in self.singular.chunks(BATCH) {
-            let mut r = Out::new(b'S');
-            r.u32(part.len() as u32);
-            for p in part {
-                r.u64(p.index);
-                r.f64s(&p.position);
-                r.u8(p.kind);
+        for (tag, points) in [(b'S', &self.singular), (b'N', &self.near_singular)] {
+            for part in points.chunks(BATCH) {
+                let mut r = Out::new(tag);
+                r.u32(part.len() as u32);
+                for p in part {
+                    r.u64(p.index);
+                    r.f64s(&p.position);
+                    r.u8(p.kind);
+                }
+                out.push(r.0);
             }
-            out.push(r.0);
         }
         for part in self.ellipsoids.chunks(BATCH) {
             let mut r = Out::new(b'E');
@@ -251,7 +264,10 @@ impl MapState {
         }
         for s in &self.slices {
             let mut r = Out::new(b'L');
+            r.u32(s.frame_id.len() as u32);
+            r.0.extend_from_slice(s.frame_id.as_bytes());
             r.f64s(&s.origin);
+            r.f64s(&s.orientation);
             r.f64s(&s.cell_size);
             r.u32(s.counts[0] as u32);
             r.u32(s.counts[1] as u32);
@@ -262,6 +278,7 @@ impl MapState {
                 r.0.extend_from_slice(&v.to_le_bytes());
             }
             r.0.extend_from_slice(&s.singularity_type);
+            r.0.extend_from_slice(&s.unbounded);
             out.push(r.0);
         }
         out
@@ -277,6 +294,7 @@ impl MapState {
                 b'T' => "totals",
                 b'V' => "voxels",
                 b'S' => "singular points",
+                b'N' => "near-singular points",
                 b'E' => "ellipsoids",
                 b'L' => "slice",
                 other => return Err(format!("unknown state record tag {other}")),
@@ -284,7 +302,7 @@ impl MapState {
             let mut r = In { bytes: body, what };
             match tag {
                 b'T' => {
-                    let mut c = [0u64; 8];
+                    let mut c = [0u64; 9];
                     for v in &mut c {
                         *v = r.u64()?;
                     }
@@ -297,6 +315,7 @@ impl MapState {
                         t.type_i,
                         t.type_ii,
                         t.type_iii,
+                        t.near_singular,
                         t.finite_w,
                     ] = c;
                     t.max_yoshikawa = r.f64()?;
@@ -324,6 +343,7 @@ impl MapState {
                             count: r.u64()?,
                             singular: r.u64()?,
                             unstable: r.u64()?,
+                            near_singular: r.u64()?,
                             finite: r.u64()?,
                             best_yoshikawa: r.f64()?,
                             best_inv_condition: r.f64()?,
@@ -332,10 +352,15 @@ impl MapState {
                         state.voxels.push((key, stats));
                     }
                 }
-                b'S' => {
+                b'S' | b'N' => {
                     let n = r.count(33)?;
+                    let list = if tag == b'S' {
+                        &mut state.singular
+                    } else {
+                        &mut state.near_singular
+                    };
                     for _ in 0..n {
-                        state.singular.push(SingularPoint {
+                        list.push(SingularPoint {
                             index: r.u64()?,
                             position: r.f64s()?,
                             kind: r.u8()?,
@@ -369,11 +394,14 @@ impl MapState {
                     }
                 }
                 _ => {
+                    let n = r.u32()? as usize;
+                    let frame_id = String::from_utf8_lossy(r.take(n)?).into_owned();
                     let origin = r.f64s()?;
+                    let orientation = r.f64s()?;
                     let cell_size = r.f64s()?;
                     let counts = [r.u32()? as usize, r.u32()? as usize];
                     let cells = counts[0].saturating_mul(counts[1]);
-                    if cells.saturating_mul(9) != r.bytes.len() {
+                    if cells.saturating_mul(10) != r.bytes.len() {
                         return Err(format!(
                             "state record `slice`: {} bytes for {}×{} cells",
                             r.bytes.len(),
@@ -389,8 +417,12 @@ impl MapState {
                     let yoshikawa = f32s(r.take(4 * cells)?);
                     let inv_condition = f32s(r.take(4 * cells)?);
                     let singularity_type = r.take(cells)?.to_vec();
+                    let unbounded = r.take(cells)?.to_vec();
                     state.slices.push(SliceMap {
+                        frame_id,
                         origin,
+                        orientation,
+                        unbounded,
                         cell_size,
                         counts,
                         yoshikawa,
@@ -449,6 +481,11 @@ mod tests {
                 position: [1.0, 2.0, 3.0],
                 kind: 2,
             }],
+            near_singular: vec![SingularPoint {
+                index: 4,
+                position: [0.5, 0.25, 0.125],
+                kind: 0,
+            }],
             ellipsoids: vec![
                 (
                     EllipsoidSample {
@@ -470,7 +507,10 @@ mod tests {
                 ),
             ],
             slices: vec![SliceMap {
-                origin: [-1.0, -2.0],
+                frame_id: "wsmap_slice_0".into(),
+                origin: [-1.0, -2.0, 0.0],
+                orientation: [0.0, 0.0, 0.0, 1.0],
+                unbounded: vec![0, 1],
                 cell_size: [0.5, 0.25],
                 counts: [2, 1],
                 yoshikawa: vec![0.5, f32::INFINITY],

@@ -25,6 +25,8 @@ pub struct VoxelStats {
     pub count: u64,
     pub singular: u64,
     pub unstable: u64,
+    /// Near-singular samples (see `MapsSpec::near_singular`).
+    pub near_singular: u64,
     /// Over configurations with finite w.
     pub finite: u64,
     pub sum_yoshikawa: ExactSum,
@@ -51,6 +53,7 @@ impl VoxelStats {
         self.count += other.count;
         self.singular += other.singular;
         self.unstable += other.unstable;
+        self.near_singular += other.near_singular;
         self.finite += other.finite;
         self.sum_yoshikawa.add_sum(&other.sum_yoshikawa);
         self.best_yoshikawa = self.best_yoshikawa.max(other.best_yoshikawa);
@@ -62,6 +65,7 @@ impl VoxelStats {
         self.count += 1;
         self.singular += s.singular as u64;
         self.unstable += s.unstable as u64;
+        self.near_singular += s.near as u64;
         if s.w.is_finite() {
             self.finite += 1;
             self.sum_yoshikawa.add(s.w);
@@ -79,6 +83,8 @@ pub struct Sample {
     pub inv_k: f64,
     pub singular: bool,
     pub unstable: bool,
+    /// Near-singular (valid, not singular, 1/κ below the job's bound).
+    pub near: bool,
 }
 
 /// Bits per axis of a packed key.
@@ -126,6 +132,8 @@ struct Slot {
     singular: u32,
     best_yoshikawa: f32,
     best_inv_condition: f32,
+    /// Near-singular samples (carried into `Rare::near` like the other counts).
+    near: u32,
     /// The cheap tier of the exact sum of w; what does not fit spills into `Rare::spill`.
     sum_yoshikawa: Window,
 }
@@ -135,6 +143,7 @@ const EMPTY_SLOT: Slot = Slot {
     count: 0,
     singular: 0,
     sum_yoshikawa: Window::ZERO,
+    near: 0,
     best_yoshikawa: 0.0,
     best_inv_condition: 0.0,
 };
@@ -147,6 +156,7 @@ struct Rare {
     /// Carried out of the slot's 32-bit counts.
     count: u64,
     singular: u64,
+    near: u64,
     /// What the slot's sum window could not hold.
     spill: Option<Box<BigSum>>,
 }
@@ -236,6 +246,7 @@ impl VoxelTable {
             count,
             singular: r.singular + s.singular as u64,
             unstable: r.unstable,
+            near_singular: r.near + s.near as u64,
             finite: count - r.nonfinite,
             sum_yoshikawa: ExactSum::from_parts(s.sum_yoshikawa, r.spill.as_deref()),
             best_yoshikawa: s.best_yoshikawa as f64,
@@ -294,7 +305,9 @@ impl VoxelTable {
                         self.len += 1;
                     }
                     let finite = s.w.is_finite();
-                    let full = slot.count == COUNT_LIMIT || slot.singular == COUNT_LIMIT;
+                    let full = slot.count == COUNT_LIMIT
+                        || slot.singular == COUNT_LIMIT
+                        || slot.near == COUNT_LIMIT;
                     if s.unstable || !finite || full {
                         let r = self.rare.entry(p).or_default();
                         r.unstable += s.unstable as u64;
@@ -307,9 +320,14 @@ impl VoxelTable {
                             r.singular += COUNT_LIMIT as u64;
                             slot.singular = 0;
                         }
+                        if slot.near == COUNT_LIMIT {
+                            r.near += COUNT_LIMIT as u64;
+                            slot.near = 0;
+                        }
                     }
                     slot.count += 1;
                     slot.singular += s.singular as u32;
+                    slot.near += s.near as u32;
                     if finite {
                         if !slot.sum_yoshikawa.try_add(s.w) {
                             let r = self.rare.entry(p).or_default();
@@ -398,13 +416,15 @@ mod tests {
             0.0..1.0f64,
             any::<bool>(),
             any::<bool>(),
+            any::<bool>(),
         )
-            .prop_map(|(key, w, inv_k, singular, unstable)| Sample {
+            .prop_map(|(key, w, inv_k, singular, unstable, near)| Sample {
                 key,
                 w,
                 inv_k,
                 singular,
                 unstable,
+                near,
             })
     }
 
@@ -435,6 +455,7 @@ mod tests {
                 prop_assert_eq!(gs.count, ws.count);
                 prop_assert_eq!(gs.singular, ws.singular);
                 prop_assert_eq!(gs.unstable, ws.unstable);
+                prop_assert_eq!(gs.near_singular, ws.near_singular);
                 prop_assert_eq!(gs.finite, ws.finite);
                 prop_assert_eq!(gs.sum_yoshikawa.value().to_bits(), ws.sum_yoshikawa.value().to_bits());
                 prop_assert_eq!(gs.best_yoshikawa.to_bits(), ws.best_yoshikawa.to_bits());

@@ -12,6 +12,7 @@
 //! | [`TOPIC_VOXELS`] | `foxglove.PointCloud` | voxel map: x, y, z + named scalar fields |
 //! | [`TOPIC_SLICE`] | `foxglove.Grid` | 2-D slices of the map |
 //! | [`TOPIC_SINGULARITIES`] | `foxglove.PointCloud` | singular tool points with a `type` field |
+//! | [`TOPIC_NEAR_SINGULARITIES`] | `foxglove.PointCloud` | near-singular (ill-conditioned) tool points |
 //! | [`TOPIC_ELLIPSOIDS`] | `foxglove.SceneUpdate` | ellipsoids as sphere primitives |
 //!
 //! All schemas use encoding `protobuf` with a serialized `google.protobuf.FileDescriptorSet`
@@ -98,5 +99,5 @@ pub use writer::{
     format_rfc3339, host_name, BinaryChannel, Compression, ConfigurationChannel, GridChannel,
     JsonChannel, MapWriter, PointCloudChannel, RunInfo, SceneChannel, WriterOptions, FORMAT,
     KEY_COMPLETE, LOG_TIME_CONVENTION, METADATA_RUN, METADATA_SUMMARY, TOPIC_CONFIGURATIONS,
-    TOPIC_ELLIPSOIDS, TOPIC_SINGULARITIES, TOPIC_SLICE, TOPIC_VOXELS,
+    TOPIC_ELLIPSOIDS, TOPIC_NEAR_SINGULARITIES, TOPIC_SINGULARITIES, TOPIC_SLICE, TOPIC_VOXELS,
 };

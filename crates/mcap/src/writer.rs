@@ -40,6 +40,8 @@ pub const TOPIC_SLICE: &str = "/wsmap/map/slice";
 pub const TOPIC_SINGULARITIES: &str = "/wsmap/singularities";
 /// Default topic of the ellipsoid scene.
 pub const TOPIC_ELLIPSOIDS: &str = "/wsmap/ellipsoids";
+/// Topic of the near-singularity point cloud (ill-conditioned, not singular).
+pub const TOPIC_NEAR_SINGULARITIES: &str = "/wsmap/near_singularities";
 
 /// Chunk compression.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -531,10 +533,22 @@ impl MapWriter {
         )
     }
 
-    /// Writes a 2-D grid slice as one message.
+    /// Writes a 2-D grid slice as one message, in the writer's frame.
     pub fn write_grid(&mut self, channel: GridChannel, grid: &GridData<'_>) -> Result<()> {
+        let frame = self.frame_id.clone();
+        self.write_grid_in_frame(channel, grid, &frame)
+    }
+
+    /// Writes a 2-D grid slice as one message in frame `frame_id` (a grid over joint
+    /// coordinates lives in a frame of its own, not in the world).
+    pub fn write_grid_in_frame(
+        &mut self,
+        channel: GridChannel,
+        grid: &GridData<'_>,
+        frame_id: &str,
+    ) -> Result<()> {
         let slot = self.slot(channel.0)?;
-        let msg = maps::grid(grid, &self.frame_id, self.next_log_time)
+        let msg = maps::grid(grid, frame_id, self.next_log_time)
             .map_err(|reason| self.invalid(slot, reason))?;
         self.write_foxglove(slot, &msg)
     }

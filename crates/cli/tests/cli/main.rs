@@ -18,3 +18,4 @@ mod run;
 mod shard;
 mod slurm;
 mod sweep;
+mod viewing;

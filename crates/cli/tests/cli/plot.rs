@@ -473,7 +473,7 @@ fn python_read_grid_takes_the_first_slice_or_an_index_and_names_a_missing_one() 
          c = r.read_grid(sys.argv[1], '/wsmap/map/slice/0')\n\
          assert a['yoshikawa'].shape == (21, 21), a['yoshikawa'].shape\n\
          assert all((a[k] == b[k]).all() and (a[k] == c[k]).all() for k in a)\n\
-         assert sorted(a) == ['inv_condition', 'singularity_type', 'yoshikawa']\n\
+         assert sorted(a) == ['inv_condition', 'singularity_type', 'unbounded', 'yoshikawa']\n\
          for t in (1, '/wsmap/map/voxels'):\n\
          \x20   try:\n\
          \x20       r.read_grid(sys.argv[1], t)\n\
