@@ -233,3 +233,52 @@ fn slices_sit_in_the_world_over_pose_columns_and_in_their_own_frame_otherwise() 
     let q = g.pose.as_ref().unwrap().orientation.as_ref().unwrap();
     assert_eq!((q.x, q.y, q.z, q.w), (0.0, 0.0, 0.0, 1.0));
 }
+
+#[test]
+fn the_foxglove_layout_names_topics_fields_and_frames_the_example_has() {
+    let dir = tmpdir("layout");
+    let text = std::fs::read_to_string(root().join("data/jobs/ur5.toml"))
+        .unwrap()
+        .replace(
+            "\"../robots/",
+            &format!("\"{}/", root().join("data/robots").display()),
+        )
+        .replace("count = 1000000", "count = 20000");
+    let job = dir.join("ur5.toml");
+    std::fs::write(&job, text).unwrap();
+    let out = dir.join("ur5.mcap");
+    ok(&wsmap(&["run", s(&job), "-o", s(&out), "--quiet"]));
+    let layout: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("data/foxglove/wsmap-layout.json")).unwrap(),
+    )
+    .unwrap();
+    let panels = layout["configById"].as_object().unwrap();
+    assert!(panels.len() >= 2);
+    let mut checked = 0;
+    for (id, panel) in panels {
+        let frame = panel["followTf"].as_str().unwrap();
+        for (topic, settings) in panel["topics"].as_object().unwrap() {
+            let data = message(&out, topic);
+            // The frame a message is in, and its fields, by type.
+            let (msg_frame, fields): (String, Vec<String>) = if topic.contains("/slice/") {
+                let g = Grid::decode(&data[..]).unwrap();
+                (g.frame_id, g.fields.into_iter().map(|f| f.name).collect())
+            } else if topic.ends_with("ellipsoids") {
+                let u = SceneUpdate::decode(&data[..]).unwrap();
+                (u.entities[0].frame_id.clone(), Vec::new())
+            } else {
+                let c = PointCloud::decode(&data[..]).unwrap();
+                (c.frame_id, c.fields.into_iter().map(|f| f.name).collect())
+            };
+            assert_eq!(msg_frame, frame, "{id}: {topic} is in {msg_frame}");
+            if let Some(f) = settings.get("colorField").and_then(|f| f.as_str()) {
+                assert!(
+                    fields.iter().any(|n| n == f),
+                    "{id}: {topic} has no field {f}"
+                );
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 5, "{checked} topics checked");
+}
