@@ -321,10 +321,16 @@ impl GridMsg {
             .map(|c| [c.x, c.y])
             .filter(|c| c.iter().all(|v| v.is_finite() && *v > 0.0))
             .ok_or("the cell size is missing, not finite or not positive")?;
-        let origin = g
-            .pose
-            .and_then(|p| p.position)
-            .map_or([0.0, 0.0], |p| [p.x, p.y]);
+        // The corner in the grid's own plane: its position rotated back by its orientation (a
+        // slice over x and z of a pose sits in the world turned onto that plane).
+        let origin = g.pose.map_or([0.0, 0.0], |pose| {
+            let p = pose.position.map_or([0.0; 3], |p| [p.x, p.y, p.z]);
+            let q = pose
+                .orientation
+                .map_or([0.0, 0.0, 0.0, 1.0], |q| [q.x, q.y, q.z, q.w]);
+            let local = rotate_back(q, p);
+            [local[0], local[1]]
+        });
         if !origin.iter().all(|v| v.is_finite()) {
             return Err("the grid's origin is not finite".into());
         }
@@ -440,5 +446,42 @@ mod tests {
         let d = spacing(&[0.025, 0.075, 0.125], &[0.025]).unwrap();
         assert!((d - 0.05).abs() < 1e-12, "{d}");
         assert_eq!(spacing(&[1.0], &[2.0]), None);
+    }
+}
+
+/// `v` rotated by the inverse of the unit quaternion `q` (`[x, y, z, w]`).
+fn rotate_back(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+    // v' = v + 2w (u × v) + 2 u × (u × v), with u = −(x, y, z) for the inverse.
+    let u = [-q[0], -q[1], -q[2]];
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let t = cross(u, v).map(|c| 2.0 * c);
+    let ut = cross(u, t);
+    [0, 1, 2].map(|i| v[i] + q[3] * t[i] + ut[i])
+}
+
+#[cfg(test)]
+mod rotation_tests {
+    use super::rotate_back;
+
+    #[test]
+    fn a_grid_turned_onto_the_xz_plane_has_its_corner_back_in_its_own_plane() {
+        // Local x along world x, local y along world z: the rotation's columns are x, z, −y.
+        let m = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]];
+        let q = wsmap_mcap::rotation_to_quaternion(m);
+        let local = rotate_back(q, [0.25, 0.7, -0.5]);
+        assert!(
+            (local[0] - 0.25).abs() < 1e-12 && (local[1] + 0.5).abs() < 1e-12,
+            "{local:?}"
+        );
+        assert_eq!(
+            rotate_back([0.0, 0.0, 0.0, 1.0], [1.0, 2.0, 3.0]),
+            [1.0, 2.0, 3.0]
+        );
     }
 }
