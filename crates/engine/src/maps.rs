@@ -115,6 +115,32 @@ pub struct Totals {
 }
 
 impl Totals {
+    /// The counts, in the order the shard state stores them.
+    pub fn counts_mut(&mut self) -> [&mut u64; 9] {
+        [
+            &mut self.evaluated,
+            &mut self.invalid,
+            &mut self.singular,
+            &mut self.unstable,
+            &mut self.type_i,
+            &mut self.type_ii,
+            &mut self.type_iii,
+            &mut self.near_singular,
+            &mut self.finite_w,
+        ]
+    }
+
+    /// Adds `other`'s configurations (a merge of two runs' totals).
+    pub fn merge(&mut self, other: &Totals) {
+        let mut theirs = other.clone();
+        for (mine, theirs) in self.counts_mut().into_iter().zip(theirs.counts_mut()) {
+            *mine += *theirs;
+        }
+        self.max_yoshikawa = self.max_yoshikawa.max(other.max_yoshikawa);
+        self.sum_yoshikawa.add_sum(&other.sum_yoshikawa);
+        self.sum_inv_condition.add_sum(&other.sum_inv_condition);
+    }
+
     pub fn valid(&self) -> u64 {
         self.evaluated - self.invalid
     }

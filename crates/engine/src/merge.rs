@@ -264,19 +264,7 @@ fn combine(shards: &[Shard], job: &Job) -> MapState {
     };
     let mut voxels: BTreeMap<[i64; 3], VoxelStats> = BTreeMap::new();
     for s in shards {
-        let (t, o) = (&s.state.totals, &mut out.totals);
-        o.evaluated += t.evaluated;
-        o.invalid += t.invalid;
-        o.singular += t.singular;
-        o.unstable += t.unstable;
-        o.type_i += t.type_i;
-        o.type_ii += t.type_ii;
-        o.type_iii += t.type_iii;
-        o.near_singular += t.near_singular;
-        o.finite_w += t.finite_w;
-        o.max_yoshikawa = o.max_yoshikawa.max(t.max_yoshikawa);
-        o.sum_yoshikawa.add_sum(&t.sum_yoshikawa);
-        o.sum_inv_condition.add_sum(&t.sum_inv_condition);
+        out.totals.merge(&s.state.totals);
         if out.first_error.is_none() {
             out.first_error = s.state.first_error.clone();
         }

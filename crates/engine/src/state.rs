@@ -182,18 +182,8 @@ impl MapState {
         let mut out = Vec::new();
         let t = &self.totals;
         let mut r = Out::new(b'T');
-        for v in [
-            t.evaluated,
-            t.invalid,
-            t.singular,
-            t.unstable,
-            t.type_i,
-            t.type_ii,
-            t.type_iii,
-            t.near_singular,
-            t.finite_w,
-        ] {
-            r.u64(v);
+        for v in t.clone().counts_mut() {
+            r.u64(*v);
         }
         r.f64(t.max_yoshikawa);
         t.sum_yoshikawa.encode(&mut r.0);
@@ -302,22 +292,10 @@ impl MapState {
             let mut r = In { bytes: body, what };
             match tag {
                 b'T' => {
-                    let mut c = [0u64; 9];
-                    for v in &mut c {
+                    let t = &mut state.totals;
+                    for v in t.counts_mut() {
                         *v = r.u64()?;
                     }
-                    let t = &mut state.totals;
-                    [
-                        t.evaluated,
-                        t.invalid,
-                        t.singular,
-                        t.unstable,
-                        t.type_i,
-                        t.type_ii,
-                        t.type_iii,
-                        t.near_singular,
-                        t.finite_w,
-                    ] = c;
                     t.max_yoshikawa = r.f64()?;
                     t.sum_yoshikawa = r.exact()?;
                     t.sum_inv_condition = r.exact()?;

@@ -93,7 +93,8 @@ pub use configurations::{
 pub use error::{Error, Result};
 pub use inspect::{inspect, inspect_bytes, Statistics, Summary};
 pub use maps::{
-    rotation_to_quaternion, Ellipsoid, FieldValues, GridData, PointCloudData, ScalarField,
+    rotate_vector, rotation_to_quaternion, Ellipsoid, FieldValues, GridData, PointCloudData,
+    ScalarField,
 };
 pub use writer::{
     format_rfc3339, host_name, BinaryChannel, Compression, ConfigurationChannel, GridChannel,

@@ -169,6 +169,23 @@ impl Ellipsoid {
     }
 }
 
+/// `v` rotated by the unit quaternion `q` (`[x, y, z, w]`); the conjugate `[-x, -y, -z, w]`
+/// rotates back.
+pub fn rotate_vector(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+    // v' = v + 2w (u × v) + 2 u × (u × v)
+    let u = [q[0], q[1], q[2]];
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let t = cross(u, v).map(|c| 2.0 * c);
+    let ut = cross(u, t);
+    [0, 1, 2].map(|i| v[i] + q[3] * t[i] + ut[i])
+}
+
 /// Converts a rotation matrix (row-major, columns = rotated x, y, z axes) to a unit quaternion
 /// `[x, y, z, w]` with `w >= 0`. A reflection is first turned into a rotation by negating the
 /// third column.
@@ -411,20 +428,7 @@ pub(crate) fn ellipsoids(
 mod tests {
     use super::*;
 
-    fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
-        // v' = v + 2w (u × v) + 2 u × (u × v)
-        let u = [q[0], q[1], q[2]];
-        let cross = |a: [f64; 3], b: [f64; 3]| {
-            [
-                a[1] * b[2] - a[2] * b[1],
-                a[2] * b[0] - a[0] * b[2],
-                a[0] * b[1] - a[1] * b[0],
-            ]
-        };
-        let t = cross(u, v).map(|c| 2.0 * c);
-        let ut = cross(u, t);
-        [0, 1, 2].map(|i| v[i] + q[3] * t[i] + ut[i])
-    }
+    use super::rotate_vector as rotate;
 
     #[test]
     fn quaternion_maps_unit_axes_to_columns() {

@@ -328,7 +328,7 @@ impl GridMsg {
             let q = pose
                 .orientation
                 .map_or([0.0, 0.0, 0.0, 1.0], |q| [q.x, q.y, q.z, q.w]);
-            let local = rotate_back(q, p);
+            let local = wsmap_mcap::rotate_vector([-q[0], -q[1], -q[2], q[3]], p);
             [local[0], local[1]]
         });
         if !origin.iter().all(|v| v.is_finite()) {
@@ -449,25 +449,11 @@ mod tests {
     }
 }
 
-/// `v` rotated by the inverse of the unit quaternion `q` (`[x, y, z, w]`).
-fn rotate_back(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
-    // v' = v + 2w (u × v) + 2 u × (u × v), with u = −(x, y, z) for the inverse.
-    let u = [-q[0], -q[1], -q[2]];
-    let cross = |a: [f64; 3], b: [f64; 3]| {
-        [
-            a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0],
-        ]
-    };
-    let t = cross(u, v).map(|c| 2.0 * c);
-    let ut = cross(u, t);
-    [0, 1, 2].map(|i| v[i] + q[3] * t[i] + ut[i])
-}
-
 #[cfg(test)]
 mod rotation_tests {
-    use super::rotate_back;
+    fn rotate_back(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+        wsmap_mcap::rotate_vector([-q[0], -q[1], -q[2], q[3]], v)
+    }
 
     #[test]
     fn a_grid_turned_onto_the_xz_plane_has_its_corner_back_in_its_own_plane() {

@@ -4,29 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{messages, root, s, send, spawn, tmpdir, wait_for_temp, wsmap};
-
-/// `data/jobs/NAME.toml` with `edits` (from → to) applied, written into `dir` with absolute
-/// mechanism paths.
-fn job_from(dir: &Path, name: &str, edits: &[(&str, &str)]) -> PathBuf {
-    let text = std::fs::read_to_string(root().join(format!("data/jobs/{name}.toml"))).unwrap();
-    let mut text = text.replace(
-        "\"../robots/",
-        &format!("\"{}/", root().join("data/robots").display()),
-    );
-    for (from, to) in edits {
-        assert!(text.contains(from), "{name}: no {from:?}");
-        text = text.replace(from, to);
-    }
-    let job = dir.join(format!("{name}.toml"));
-    std::fs::write(&job, text).unwrap();
-    job
-}
-
-fn ok(o: &std::process::Output) -> String {
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+use crate::common::{job_from, messages, ok, root, s, send, spawn, tmpdir, wait_for_temp, wsmap};
 
 /// The messages that make up a job's output: all but a shard's own state.
 fn map_messages(path: &Path) -> Vec<(String, Vec<u8>)> {

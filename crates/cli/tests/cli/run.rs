@@ -237,17 +237,7 @@ fn one_and_two_threads_write_the_same_maps() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
     // Every message (all channels) is byte-identical; only run metadata (time, threads) differs.
-    let messages = |p: &Path| -> Vec<(String, Vec<u8>)> {
-        let bytes = std::fs::read(p).unwrap();
-        mcap::MessageStream::new(&bytes)
-            .unwrap()
-            .map(|m| {
-                let m = m.unwrap();
-                (m.channel.topic.clone(), m.data.into_owned())
-            })
-            .collect()
-    };
-    let (ma, mb) = (messages(&a), messages(&b));
+    let (ma, mb) = (common::messages(&a), common::messages(&b));
     assert!(ma.len() >= 5);
     assert_eq!(ma, mb);
 }

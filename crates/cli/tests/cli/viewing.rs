@@ -8,12 +8,7 @@ use foxglove::messages::{Grid, PointCloud, SceneUpdate};
 use foxglove::Decode;
 use wsmap_mcap::{ConfigurationLayout, OwnedBatch};
 
-use crate::common::{messages, root, s, tmpdir, wsmap};
-
-fn ok(o: &std::process::Output) -> String {
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+use crate::common::{job_from, messages, ok, root, s, tmpdir, wsmap};
 
 /// The message on `topic` (the last one).
 fn message(path: &Path, topic: &str) -> Vec<u8> {
@@ -123,14 +118,7 @@ fn largest_semi_axis(path: &Path) -> f64 {
 #[test]
 fn ellipsoids_fit_the_workspace_by_default_and_take_a_given_scale() {
     let dir = tmpdir("ellipsoid-scale");
-    let text = std::fs::read_to_string(root().join("data/jobs/panda.toml"))
-        .unwrap()
-        .replace(
-            "\"../robots/",
-            &format!("\"{}/", root().join("data/robots").display()),
-        );
-    let auto = dir.join("auto.toml");
-    std::fs::write(&auto, text.replace("count = 1000000", "count = 20000")).unwrap();
+    let auto = job_from(&dir, "panda", &[("count = 500000", "count = 20000")]);
     let out = dir.join("auto.mcap");
     ok(&wsmap(&["run", s(&auto), "-o", s(&out), "--quiet"]));
     // The voxel cloud's bounding box, from its centres ± half a voxel.
