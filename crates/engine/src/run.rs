@@ -407,7 +407,6 @@ pub struct MapJob<'a> {
 
 /// What [`write_maps`] evaluated.
 pub struct MapsOutcome {
-    pub aggregate: Aggregate,
     /// What the map messages were made of.
     pub state: MapState,
     /// The factor on the drawn ellipsoids' semi-axes, if any were drawn.
@@ -537,16 +536,19 @@ pub fn write_maps(
         ellipsoids(&*prep.loaded.model, prep, &agg)?
     };
     let model: &dyn Mechanism = &*prep.loaded.model;
+    // Moved, not copied: the aggregate's table is dropped once its cells are sorted out.
+    let voxel_resolution = agg.voxels.as_ref().map(|v| v.resolution);
+    let voxels = agg.voxels.take().map(|v| v.sorted()).unwrap_or_default();
     let state = MapState {
-        totals: agg.totals.clone(),
         first_error: agg
             .first_error
             .as_ref()
             .map(|(i, e)| (*i, e.describe(model))),
-        voxel_resolution: agg.voxels.as_ref().map(|v| v.resolution),
-        voxels: agg.voxels.as_ref().map(|v| v.sorted()).unwrap_or_default(),
-        singular: agg.singular.clone(),
-        near_singular: agg.near.clone(),
+        totals: agg.totals,
+        voxel_resolution,
+        voxels,
+        singular: agg.singular,
+        near_singular: agg.near,
         ellipsoids,
         slices,
     };
@@ -560,7 +562,6 @@ pub fn write_maps(
     }
 
     Ok(MapsOutcome {
-        aggregate: agg,
         state,
         ellipsoid_scale,
         progress,
