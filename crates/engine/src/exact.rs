@@ -16,9 +16,13 @@
 /// ends at bit 2097, and the rest is headroom for 2^64 additions and the sign.
 const WORDS: usize = 34;
 
-/// A finite non-zero `f64` as `mantissa · 2^(position − 1074)`, the mantissa odd (trailing
-/// zeros moved into the position, widening what a [`Window`] holds). `None` for ±0 (adds
-/// nothing). Non-finite values must not reach it.
+/// Bits a [`Window`] keeps below its first value: values down to 2^−40 of it add in place;
+/// 128 − 53 − 40 = 35 bits above it are left for larger values and the count.
+const WINDOW_SLACK: u32 = 40;
+
+/// A finite non-zero `f64` as `mantissa · 2^(position − 1074)` (the stored 53-bit mantissa:
+/// values of one magnitude share a position, which keeps a window's branches predictable).
+/// `None` for ±0 (adds nothing). Non-finite values must not reach it.
 #[inline(always)]
 fn split(x: f64) -> Option<(bool, u64, u32)> {
     let bits = x.to_bits();
@@ -33,8 +37,7 @@ fn split(x: f64) -> Option<(bool, u64, u32)> {
     if m == 0 {
         return None;
     }
-    let tz = m.trailing_zeros();
-    Some((bits >> 63 != 0, m >> tz, p + tz))
+    Some((bits >> 63 != 0, m, p))
 }
 
 /// `2^k` for `k` in the normal range; infinity above it.
@@ -206,7 +209,10 @@ impl Window {
     fn try_add_parts(&mut self, m: u128, p: u32) -> bool {
         let cur = self.m();
         if cur == 0 {
-            self.set(m, p);
+            // Room below the first value (WINDOW_SLACK bits), so that smaller ones add without
+            // moving the window: the common case stays one shift and one add.
+            let s = WINDOW_SLACK.min(p).min(m.leading_zeros());
+            self.set(m << s, p - s);
             return true;
         }
         let (sum, e) = if p >= self.e {
