@@ -26,7 +26,7 @@ pub struct MergeArgs {
 }
 
 /// `dir/ur5.shard-3-of-8.mcap` → `dir/ur5.mcap`; other names gain `.merged`.
-fn default_output(first: &Path) -> PathBuf {
+pub(crate) fn default_output(first: &Path) -> PathBuf {
     let name = first
         .file_name()
         .map_or("wsmap.mcap".into(), |n| n.to_string_lossy().into_owned());
@@ -39,6 +39,10 @@ fn default_output(first: &Path) -> PathBuf {
 }
 
 pub fn run(args: &MergeArgs) -> Result<(), CliError> {
+    // Sweep shards (`wsmap sweep --shard`) merge as tables.
+    if wsmap_sweep::table::is_sweep_output(&args.inputs[0]) {
+        return crate::sweep::merge(&args.inputs, args.out.as_deref(), args.partial);
+    }
     let out = args
         .out
         .clone()

@@ -1,10 +1,13 @@
 //! `wsmap sweep SWEEP.toml [-o OUT] [--shard K/N] [--threads N] [--quiet]`: design-space
 //! exploration (docs/sweep.md).
 
-use std::path::PathBuf;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
 
 use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
 use wsmap_sweep::{Sweep, SweepOptions};
 
 use crate::output::{fmt_f64, Output};
@@ -32,6 +35,10 @@ pub struct SweepArgs {
     /// No progress output.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Start over: ignore (and replace) an earlier run's OUT.csv/OUT.mcap instead of resuming
+    /// from it.
+    #[arg(long)]
+    pub fresh: bool,
 }
 
 pub fn run(args: &SweepArgs) -> Result<(), CliError> {
@@ -53,12 +60,7 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
             }
         }
     };
-    let with_ext = |ext: &str| {
-        let mut s = stem.clone().into_os_string();
-        s.push(ext);
-        PathBuf::from(s)
-    };
-    let (out, mcap) = (with_ext(".csv"), with_ext(".mcap"));
+    let (out, mcap) = (with_ext(&stem, ".csv"), with_ext(&stem, ".mcap"));
     if let Some(dir) = out
         .parent()
         .filter(|d| !d.as_os_str().is_empty() && !d.exists())
@@ -68,31 +70,134 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
             source,
         })?;
     }
+    // An earlier run of the same sweep into the same output: its designs are not evaluated
+    // again (a changed sweep is refused).
+    let resume = if args.fresh {
+        Vec::new()
+    } else {
+        wsmap_sweep::table::previous_rows(&sweep, &out, &mcap, shard).map_err(CliError::Sweep)?
+    };
     // Checked before hours of designs: the path must be writable.
-    let mut file = Output::open(Some(&out))?;
+    let file = Output::open(Some(&out))?;
     watch_signals();
+    let resumed = resume.len();
     let opts = SweepOptions {
         threads: args.threads,
         shard,
+        resume,
     };
-    let quiet = args.quiet;
-    let rows = wsmap_sweep::run(&sweep, &opts, &STOP, &mut |done, total| {
-        if !quiet && (done == total || done % 10 == 0) {
-            errln!("wsmap: design {done}/{total}");
+    if resumed > 0 && !args.quiet {
+        errln!(
+            "wsmap: resuming {}: {resumed} design evaluations done before are kept",
+            out.display()
+        );
+    }
+    let mut progress = Progress::new(args.quiet);
+    let rows = wsmap_sweep::run(&sweep, &opts, &STOP, &mut |p| progress.update(p))
+        .map_err(CliError::Sweep)?;
+    progress.finish();
+    let complete = !STOP.load(Ordering::SeqCst);
+    let opts = SweepOptions {
+        resume: Vec::new(),
+        ..opts
+    };
+    write_outputs(&sweep, &rows, complete, &stem, file, &opts)?;
+    if STOP.load(Ordering::SeqCst) {
+        return Err(CliError::Interrupted {
+            path: out,
+            signal: SIGNAL.load(Ordering::SeqCst),
+        });
+    }
+    Ok(())
+}
+
+fn with_ext(stem: &Path, ext: &str) -> PathBuf {
+    let mut s = stem.to_path_buf().into_os_string();
+    s.push(ext);
+    PathBuf::from(s)
+}
+
+/// `wsmap merge` of sweep shards (recognised by the first input's metadata): the tables
+/// concatenated in design order, ranked over every design, written as the unsharded sweep
+/// writes them (`OUT.csv`, `OUT.mcap`, the pictures).
+pub fn merge(inputs: &[PathBuf], out: Option<&Path>, partial: bool) -> Result<(), CliError> {
+    let merged = wsmap_sweep::merge::merge(inputs, partial).map_err(CliError::Sweep)?;
+    let out = out.map_or_else(
+        || crate::merge::default_output(&inputs[0]),
+        Path::to_path_buf,
+    );
+    let stem = if out.extension().is_some_and(|e| e == "csv" || e == "mcap") {
+        out.with_extension("")
+    } else {
+        out
+    };
+    let csv = with_ext(&stem, ".csv");
+    if let Some(input) = inputs.iter().find(|p| {
+        [&csv, &with_ext(&stem, ".mcap")]
+            .iter()
+            .any(|o| same_file(p, o) || same_file(&wsmap_sweep::table::csv_beside(p), o))
+    }) {
+        return Err(CliError::Usage(format!(
+            "the output {} is one of the inputs or their tables ({}): give another -o",
+            stem.display(),
+            input.display()
+        )));
+    }
+    let file = Output::open(Some(&csv))?;
+    outln!(
+        "merged {} of {} sweep shards: {} designs",
+        inputs.len(),
+        merged.shards,
+        merged.rows.len()
+    );
+    if !merged.complete {
+        if !merged.missing.is_empty() {
+            let list: Vec<String> = merged.missing.iter().map(|k| k.to_string()).collect();
+            outln!("  missing shards     {}", list.join(", "));
         }
-    })
-    .map_err(CliError::Sweep)?;
-    let csv = wsmap_sweep::run::to_csv(&sweep, &rows);
+        for p in &merged.incomplete {
+            outln!("  interrupted        {}", p.display());
+        }
+        outln!("  (marked incomplete: complete = false)");
+    }
+    write_outputs(
+        &merged.sweep,
+        &merged.rows,
+        merged.complete,
+        &stem,
+        file,
+        &SweepOptions::default(),
+    )
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// Writes `OUT.csv` (into `file`, opened on it), `OUT.mcap` and the pictures, and prints the
+/// final stage's Pareto front.
+fn write_outputs(
+    sweep: &Sweep,
+    rows: &[wsmap_sweep::Row],
+    complete: bool,
+    stem: &Path,
+    mut file: Output,
+    opts: &SweepOptions,
+) -> Result<(), CliError> {
+    let (out, mcap) = (with_ext(stem, ".csv"), with_ext(stem, ".mcap"));
+    let csv = wsmap_sweep::run::to_csv(sweep, rows);
     std::io::Write::write_all(file.writer(), csv.as_bytes()).map_err(|source| CliError::Write {
         path: out.clone(),
         source,
     })?;
-    let complete = !STOP.load(Ordering::SeqCst);
-    wsmap_sweep::output::write_mcap(&sweep, &rows, complete, &mcap, &opts, &STOP)
+    wsmap_sweep::output::write_mcap(sweep, rows, complete, &mcap, opts, &STOP)
         .map_err(CliError::Sweep)?;
     file.commit()?;
 
-    let front = wsmap_sweep::run::front(&sweep, &rows);
+    let front = wsmap_sweep::run::front(sweep, rows);
     let names: Vec<&str> = sweep.parameters.iter().map(|p| p.name.as_str()).collect();
     let objs: Vec<&str> = sweep.objectives.iter().map(|o| o.index.as_str()).collect();
     let invalid = rows.iter().filter(|r| r.invalid.is_some()).count();
@@ -118,16 +223,73 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         outln!("{line}");
     }
     outln!("wrote {} and {}", out.display(), mcap.display());
-    for png in pictures(&sweep, &rows, &stem)? {
+    for png in pictures(sweep, rows, stem)? {
         outln!("wrote {}", png.display());
     }
-    if STOP.load(Ordering::SeqCst) {
-        return Err(CliError::Interrupted {
-            path: out,
-            signal: SIGNAL.load(Ordering::SeqCst),
-        });
-    }
     Ok(())
+}
+
+/// Designs done on a progress bar (terminal) or plain lines every 2 s (otherwise), with the
+/// stage and its configurations per design; nothing with `--quiet`. As `wsmap run`.
+struct Progress {
+    bar: Option<ProgressBar>,
+    plain: bool,
+    last: Instant,
+    stage: Option<usize>,
+}
+
+impl Progress {
+    fn new(quiet: bool) -> Self {
+        let tty = std::io::stderr().is_terminal();
+        let bar = (!quiet && tty).then(|| {
+            let b = ProgressBar::new(0);
+            b.set_style(
+                ProgressStyle::with_template("{msg} {bar:30} {pos}/{len} designs  ETA {eta}")
+                    .expect("valid template"),
+            );
+            b
+        });
+        Self {
+            bar,
+            plain: !quiet && !tty,
+            last: Instant::now(),
+            stage: None,
+        }
+    }
+
+    fn update(&mut self, p: wsmap_sweep::Progress) {
+        let configs = p
+            .configurations
+            .map_or("all configurations".to_owned(), |c| {
+                format!("{c} configurations")
+            });
+        let label = format!("stage {}/{} ({configs} each)", p.stage + 1, p.stages);
+        let new_stage = self.stage != Some(p.stage);
+        self.stage = Some(p.stage);
+        if let Some(b) = &self.bar {
+            if new_stage {
+                b.set_length(p.total);
+                b.set_message(label);
+                b.reset_eta();
+            }
+            b.set_position(p.done);
+            if p.resumed {
+                // Designs taken from the earlier run take no time: not in the ETA.
+                b.reset_eta();
+            }
+        } else if self.plain
+            && (new_stage || p.done == p.total || self.last.elapsed() >= Duration::from_secs(2))
+        {
+            self.last = Instant::now();
+            errln!("wsmap: {label}: design {}/{}", p.done, p.total);
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
 }
 
 /// `OUT-designs.png` (two swept parameters, coloured by the first objective at the first
@@ -206,5 +368,110 @@ fn pictures(
         .map_err(plot_err)?;
         out.push(path);
     }
+    if let Some(h) = &sweep.heatmap {
+        let path = name("-heatmap.png");
+        if heatmap(sweep, rows, h, &path).map_err(plot_err)? {
+            out.push(path);
+        }
+    }
     Ok(out)
+}
+
+/// The cells of one heatmap axis: for a grid, one per distinct value (evenly spaced values,
+/// each at its cell's centre); otherwise `bins` equal bins over the values' range. Returns the
+/// outer edges and each value's cell.
+fn axis_cells(values: &[f64], grid: bool, bins: usize) -> ((f64, f64), usize, Vec<usize>) {
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !(lo < hi) {
+        let pad = if lo != 0.0 { lo.abs() * 0.05 } else { 0.5 };
+        return ((lo - pad, lo + pad), 1, vec![0; values.len()]);
+    }
+    let mut distinct: Vec<f64> = values.to_vec();
+    distinct.sort_by(f64::total_cmp);
+    // Values a rounding apart (a derived parameter) are one grid point.
+    let tol = (hi - lo) * 1e-9;
+    distinct.dedup_by(|a, b| (*a - *b).abs() <= tol);
+    if grid && distinct.len() <= 400 {
+        let n = distinct.len();
+        let step = (hi - lo) / (n - 1) as f64;
+        let cells = values
+            .iter()
+            .map(|v| (((v - lo) / step).round() as usize).min(n - 1))
+            .collect();
+        ((lo - step / 2.0, hi + step / 2.0), n, cells)
+    } else {
+        let cells = values
+            .iter()
+            .map(|v| (((v - lo) / (hi - lo) * bins as f64) as usize).min(bins - 1))
+            .collect();
+        ((lo, hi), bins, cells)
+    }
+}
+
+/// `OUT-heatmap.png`: `h.index` of every design of the first stage (where every design is
+/// evaluated) over parameters `h.x` and `h.y`; a cell several designs fall in (more than two
+/// swept parameters, or binned sequence designs) shows the best of them (the larger, or the
+/// smaller for a minimised objective). False where no design has both values.
+fn heatmap(
+    sweep: &Sweep,
+    rows: &[wsmap_sweep::Row],
+    h: &wsmap_sweep::spec::Heatmap,
+    path: &Path,
+) -> Result<bool, wsmap_plot::PlotError> {
+    use wsmap_plot::{Cell, Mark, Raster};
+    let first: Vec<&wsmap_sweep::Row> = rows
+        .iter()
+        .filter(|r| r.stage == 0 && r.values[h.x].is_finite() && r.values[h.y].is_finite())
+        .collect();
+    if first.is_empty() {
+        return Ok(false);
+    }
+    let grid = sweep.designs == wsmap_sweep::spec::DesignKind::Grid;
+    let bins = ((first.len() as f64).sqrt().ceil() as usize).clamp(1, 60);
+    let xs: Vec<f64> = first.iter().map(|r| r.values[h.x]).collect();
+    let ys: Vec<f64> = first.iter().map(|r| r.values[h.y]).collect();
+    let (x_range, columns, cx) = axis_cells(&xs, grid, bins);
+    let (y_range, nrows, cy) = axis_cells(&ys, grid, bins);
+    let minimize = sweep
+        .objectives
+        .iter()
+        .any(|o| o.index == h.index && !o.maximize);
+    let mut cells = vec![Cell::Mark(Mark::Empty); columns * nrows];
+    for (k, r) in first.iter().enumerate() {
+        let at = cy[k] * columns + cx[k];
+        let v = match (&r.invalid, r.indices.get(&h.index)) {
+            (None, Some(&v)) => Cell::Value(v),
+            _ => Cell::Mark(Mark::NotEvaluable),
+        };
+        let better = match (cells[at], v) {
+            (Cell::Mark(_), _) => true,
+            (Cell::Value(_), Cell::Mark(_)) => false,
+            (Cell::Value(_), Cell::Value(b)) if b.is_nan() => false,
+            (Cell::Value(a), Cell::Value(b)) => a.is_nan() || if minimize { b < a } else { b > a },
+        };
+        if better {
+            cells[at] = v;
+        }
+    }
+    let (xl, yl) = (&sweep.parameters[h.x].name, &sweep.parameters[h.y].name);
+    let title = format!("{} over {xl} and {yl} (first stage)", h.index);
+    let notes = [("wsmap:sweep", sweep.file.display().to_string())];
+    wsmap_plot::heatmap(
+        path,
+        &Raster {
+            title: &title,
+            x_label: xl,
+            y_label: yl,
+            value_label: &h.index,
+            x_range,
+            y_range,
+            columns,
+            rows: nrows,
+            cells: &cells,
+            equal_aspect: false,
+            notes: &notes,
+        },
+    )?;
+    Ok(true)
 }

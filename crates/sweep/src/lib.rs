@@ -7,15 +7,17 @@
 //! ([`pareto`]) → a table. See docs/sweep.md.
 
 pub mod designs;
+pub mod merge;
 pub mod output;
 pub mod pareto;
 pub mod path;
 pub mod run;
 pub mod spec;
+pub mod table;
 
 use std::path::PathBuf;
 
-pub use run::{run, Row, SweepOptions};
+pub use run::{run, Progress, Row, SweepOptions};
 pub use spec::Sweep;
 
 /// Sweep errors: each names the file and field (or the parameter) and the value.

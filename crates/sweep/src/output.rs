@@ -12,6 +12,7 @@ use std::sync::atomic::AtomicBool;
 
 use crate::run::{Row, SweepOptions};
 use crate::spec::Sweep;
+use crate::table;
 use crate::SweepError;
 
 /// Topic of the design table.
@@ -81,6 +82,20 @@ pub fn write_mcap(
     run.extra.insert("job_text".into(), sweep.job_text.clone());
     run.extra
         .insert("mechanism".into(), sweep.mechanism.display().to_string());
+    // What resume and merge check: the sweep's identity, and which designs these rows are.
+    run.extra
+        .insert(table::KEY_HASH.into(), table::sweep_hash(sweep)?);
+    let len = crate::designs::Designs::new(sweep)?.len();
+    run.extra.insert(table::KEY_DESIGNS.into(), len.to_string());
+    if let Some((k, n)) = opts.shard {
+        let r = wsmap_sampler::shard(len, k, n);
+        run.extra
+            .insert(table::KEY_SHARD.into(), format!("{k}/{n}"));
+        run.extra.insert(
+            table::KEY_DESIGN_RANGE.into(),
+            format!("{}..{}", r.start, r.end),
+        );
+    }
     let mut w = MapWriter::create(
         path,
         WriterOptions {

@@ -57,7 +57,7 @@ pub fn set(doc: &mut Value, path: &str, steps: &[Step], value: f64) -> Result<()
                     Ok(())
                 }
                 Some(other) => Err(format!(
-                    "`{path}`: holds a {}, not a number",
+                    "`{path}`: holds a {} ({other}), not a number",
                     other.type_str()
                 )),
             }
@@ -77,7 +77,7 @@ pub fn set(doc: &mut Value, path: &str, steps: &[Step], value: f64) -> Result<()
                     Ok(())
                 }
                 other => Err(format!(
-                    "`{path}`: holds a {}, not a number",
+                    "`{path}`: holds a {} ({other}), not a number",
                     other.type_str()
                 )),
             }

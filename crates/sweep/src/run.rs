@@ -43,6 +43,10 @@ pub struct SweepOptions {
     pub threads: Option<usize>,
     /// Evaluate only designs `[K·len/N, (K+1)·len/N)` (single-stage sweeps).
     pub shard: Option<(u64, u64)>,
+    /// Rows of an earlier, interrupted run of the same sweep (see
+    /// [`crate::table::previous_rows`]): their designs are taken as they are, not evaluated
+    /// again. Ranks and survivors are recomputed, so the table is the uninterrupted one's.
+    pub resume: Vec<Row>,
 }
 
 /// The base mechanism, parsed once.
@@ -65,12 +69,27 @@ fn load_base(sweep: &Sweep) -> Result<Base, SweepError> {
     Ok(Base { doc })
 }
 
-/// Runs the sweep: every stage, every design kept so far. `on_design(done, total)` after each.
+/// Where a sweep is, after each design.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    /// Stage (0-based) and the number of stages.
+    pub stage: usize,
+    pub stages: usize,
+    /// Designs done in this stage, of `total`.
+    pub done: u64,
+    pub total: u64,
+    /// Configurations per design in this stage (`None`: the job's whole sampler).
+    pub configurations: Option<u64>,
+    /// Whether this design was taken from the earlier run's table (resume), not evaluated.
+    pub resumed: bool,
+}
+
+/// Runs the sweep: every stage, every design kept so far. `on_design` after each.
 pub fn run(
     sweep: &Sweep,
     opts: &SweepOptions,
     stop: &AtomicBool,
-    on_design: &mut dyn FnMut(u64, u64),
+    on_design: &mut dyn FnMut(Progress),
 ) -> Result<Vec<Row>, SweepError> {
     let job = &sweep.job;
     let designs = Designs::new(sweep)?;
@@ -116,7 +135,28 @@ pub fn run(
     for (stage, &(configs, keep)) in stages.iter().enumerate() {
         let mut stage_rows = Vec::with_capacity(alive.len());
         let total = alive.len() as u64;
+        let done_before: BTreeMap<u64, &Row> = opts
+            .resume
+            .iter()
+            .filter(|r| r.stage == stage)
+            .map(|r| (r.design, r))
+            .collect();
         for (done, &d) in alive.iter().enumerate() {
+            if let Some(r) = done_before.get(&d) {
+                stage_rows.push(Row {
+                    rank: None,
+                    ..(*r).clone()
+                });
+                on_design(Progress {
+                    stage,
+                    stages: stages.len(),
+                    done: done as u64 + 1,
+                    total,
+                    configurations: configs,
+                    resumed: true,
+                });
+                continue;
+            }
             if stop.load(Ordering::Relaxed) {
                 break;
             }
@@ -125,7 +165,14 @@ pub fn run(
                 Some(row) => stage_rows.push(row),
                 None => break,
             }
-            on_design(done as u64 + 1, total);
+            on_design(Progress {
+                stage,
+                stages: stages.len(),
+                done: done as u64 + 1,
+                total,
+                configurations: configs,
+                resumed: false,
+            });
         }
         rank(sweep, &mut stage_rows);
         let last = stage + 1 == stages.len();
@@ -254,6 +301,9 @@ impl<'a> Context<'a> {
         let sweep = self.sweep;
         let mut doc = self.base.doc.clone();
         for (p, &v) in sweep.parameters.iter().zip(values) {
+            if p.steps.is_empty() {
+                continue;
+            }
             // A path that does not fit the base file is the sweep's error, not the design's.
             path::set(&mut doc, &p.path, &p.steps, v).map_err(|e| SweepError::Input {
                 file: sweep.file.clone(),
@@ -388,7 +438,7 @@ fn objectives(sweep: &Sweep, r: &Row) -> Vec<f64> {
 }
 
 /// Pareto ranks among the stage's valid feasible designs.
-fn rank(sweep: &Sweep, rows: &mut [Row]) {
+pub(crate) fn rank(sweep: &Sweep, rows: &mut [Row]) {
     let idx: Vec<usize> = (0..rows.len())
         .filter(|&i| rows[i].invalid.is_none() && rows[i].feasible)
         .collect();

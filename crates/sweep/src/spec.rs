@@ -25,6 +25,29 @@ struct SweepFile {
     stages: Vec<StageFile>,
     #[serde(default)]
     keep_maps: usize,
+    plot: Option<PlotFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlotFile {
+    heatmap: Option<HeatmapFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct HeatmapFile {
+    x: String,
+    y: String,
+    index: Option<String>,
+}
+
+/// `OUT-heatmap.png`: `index` over parameters `x` and `y` (indices into the parameters).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Heatmap {
+    pub x: usize,
+    pub y: usize,
+    pub index: String,
 }
 
 #[derive(Debug, Deserialize)]
@@ -38,7 +61,8 @@ enum JobRef {
 #[serde(deny_unknown_fields)]
 struct ParameterFile {
     name: String,
-    path: String,
+    /// None: a variable only (for other parameters' `expr`), set nowhere in the mechanism.
+    path: Option<String>,
     range: Option<[f64; 2]>,
     count: Option<u64>,
     step: Option<f64>,
@@ -79,6 +103,7 @@ pub enum Source {
 #[derive(Clone, Debug)]
 pub struct Parameter {
     pub name: String,
+    /// Empty (with no steps) for a variable that only other parameters' `expr` use.
     pub path: String,
     pub steps: Vec<Step>,
     pub source: Source,
@@ -159,6 +184,9 @@ pub struct Sweep {
     pub stages: Vec<Stage>,
     /// Maps of this many of the final stage's best designs go into the MCAP file.
     pub keep_maps: usize,
+    /// The heatmap picture (`[plot] heatmap`; default: the first objective over the first two
+    /// parameters; none with one parameter).
+    pub heatmap: Option<Heatmap>,
 }
 
 /// Indices a sweep can rank by: those of a map run's summary and the measure statistics.
@@ -225,7 +253,7 @@ impl Sweep {
         let list = f.designs.kind == "list";
         let mut parameters = Vec::new();
         for (i, p) in f.parameters.into_iter().enumerate() {
-            let at = |field: &str| format!("field `parameters[{i}].{field}`");
+            let at = |field: &str| format!("field `parameters[{i}].{field}` ({:?})", p.name);
             let valid_name = !p.name.is_empty()
                 && p.name
                     .chars()
@@ -241,7 +269,10 @@ impl Sweep {
             if parameters.iter().any(|q: &Parameter| q.name == p.name) {
                 return Err(bad(format!("{}: {:?} appears twice", at("name"), p.name)));
             }
-            let steps = path::parse(&p.path).map_err(|e| bad(format!("{}: {e}", at("path"))))?;
+            let steps = match &p.path {
+                Some(path) => path::parse(path).map_err(|e| bad(format!("{}: {e}", at("path"))))?,
+                None => Vec::new(),
+            };
             let source = match (&p.range, &p.values, &p.expr) {
                 (_, _, Some(e)) if p.range.is_none() && p.values.is_none() => {
                     Source::Derived(e.clone())
@@ -249,7 +280,7 @@ impl Sweep {
                 (Some([lo, hi]), None, None) => {
                     if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
                         return Err(bad(format!(
-                            "{}: [{lo:?}, {hi:?}] is not an interval",
+                            "{}: [{lo:?}, {hi:?}] is not an interval (finite, lo ≤ hi)",
                             at("range")
                         )));
                     }
@@ -261,8 +292,10 @@ impl Sweep {
                         (None, None) if !matches!(f.designs.kind.as_str(), "grid") => 0,
                         _ => {
                             return Err(bad(format!(
-                                "{}: give `count` (≥ 1; 1 only for a point range) or a positive `step`",
-                                at("range")
+                                "{}: [{lo:?}, {hi:?}] needs `count` (≥ 1; 1 only for a point range) or a positive `step` (got count = {}, step = {})",
+                                at("range"),
+                                p.count.map_or("none".into(), |c| c.to_string()),
+                                p.step.map_or("none".into(), |s| format!("{s:?}")),
                             )))
                         }
                     };
@@ -275,7 +308,7 @@ impl Sweep {
                 (None, Some(v), None) => {
                     if v.is_empty() || v.iter().any(|x| !x.is_finite()) {
                         return Err(bad(format!(
-                            "{}: need one or more finite numbers",
+                            "{}: need one or more finite numbers (got {v:?})",
                             at("values")
                         )));
                     }
@@ -291,7 +324,7 @@ impl Sweep {
             };
             parameters.push(Parameter {
                 name: p.name,
-                path: p.path,
+                path: p.path.unwrap_or_default(),
                 steps,
                 source,
             });
@@ -303,7 +336,12 @@ impl Sweep {
         for (i, p) in parameters.iter().enumerate() {
             if let Source::Derived(e) = &p.source {
                 let tree = evalexpr::build_operator_tree::<evalexpr::DefaultNumericTypes>(e)
-                    .map_err(|err| bad(format!("field `parameters[{i}].expr`: {e:?}: {err}")))?;
+                    .map_err(|err| {
+                        bad(format!(
+                            "field `parameters[{i}].expr` ({:?}): {e:?}: {err}",
+                            p.name
+                        ))
+                    })?;
                 for var in tree.iter_read_variable_identifiers() {
                     let known = parameters[..i].iter().any(|q| q.name == var)
                         || parameters[i + 1..]
@@ -311,7 +349,8 @@ impl Sweep {
                             .any(|q| q.name == var && !matches!(q.source, Source::Derived(_)));
                     if !known {
                         return Err(bad(format!(
-                            "field `parameters[{i}].expr`: {e:?} uses `{var}`, which is not a swept parameter (or a derived one before it)"
+                            "field `parameters[{i}].expr` ({:?}): {e:?} uses `{var}`, which is not a swept parameter (or a derived one before it)",
+                            p.name
                         )));
                     }
                 }
@@ -437,6 +476,38 @@ impl Sweep {
                 keep,
             });
         }
+        let param = |field: &str, name: &str| {
+            parameters
+                .iter()
+                .position(|p| p.name == name)
+                .ok_or_else(|| {
+                    let names: Vec<&str> = parameters.iter().map(|p| p.name.as_str()).collect();
+                    bad(format!(
+                        "field `plot.heatmap.{field}`: {name:?} is not a parameter (parameters: {})",
+                        names.join(", ")
+                    ))
+                })
+        };
+        let heatmap = match f.plot.and_then(|p| p.heatmap) {
+            Some(h) => {
+                let (x, y) = (param("x", &h.x)?, param("y", &h.y)?);
+                if x == y {
+                    return Err(bad(format!(
+                        "field `plot.heatmap`: x and y are both {:?}",
+                        h.x
+                    )));
+                }
+                let index = h.index.unwrap_or_else(|| objectives[0].index.clone());
+                check("plot.heatmap.index", &index)?;
+                Some(Heatmap { x, y, index })
+            }
+            None if parameters.len() >= 2 => Some(Heatmap {
+                x: 0,
+                y: 1,
+                index: objectives[0].index.clone(),
+            }),
+            None => None,
+        };
         Ok(Sweep {
             file: path.to_owned(),
             text: text.to_owned(),
@@ -450,6 +521,7 @@ impl Sweep {
             constraints,
             stages,
             keep_maps: f.keep_maps,
+            heatmap,
         })
     }
 }

@@ -29,7 +29,7 @@ fn sweep(dir: &Path, body: &str) -> Sweep {
 }
 
 fn go(s: &Sweep, opts: &SweepOptions) -> Vec<wsmap_sweep::Row> {
-    run(s, opts, &AtomicBool::new(false), &mut |_, _| {}).unwrap()
+    run(s, opts, &AtomicBool::new(false), &mut |_| {}).unwrap()
 }
 
 #[test]
@@ -87,6 +87,7 @@ fn shards_cover_the_designs_exactly_and_give_the_same_numbers() {
             &SweepOptions {
                 shard: Some((k, 3)),
                 threads: Some(1),
+                ..SweepOptions::default()
             },
         ));
     }
@@ -214,7 +215,7 @@ fn run_error(d: &Path, name: &str, body: &str) -> String {
         &s,
         &SweepOptions::default(),
         &AtomicBool::new(false),
-        &mut |_, _| {},
+        &mut |_| {},
     )
     .unwrap_err()
     .to_string()
