@@ -220,3 +220,290 @@ fn run_error(d: &Path, name: &str, body: &str) -> String {
     .unwrap_err()
     .to_string()
 }
+
+/// The objective vectors of `rows` (all maximised), and whether `a` dominates `b` — the
+/// definition, written out here independently of the crate's sorting.
+fn dominates(a: &[f64], b: &[f64]) -> bool {
+    a.iter().zip(b).all(|(x, y)| x >= y) && a.iter().zip(b).any(|(x, y)| x > y)
+}
+
+#[test]
+fn a_front_known_by_construction_rays_of_equal_shape() {
+    // Designs on three rays l2 = r·l1 at scales l1 = 1/4, 1/2, 1 (powers of two, so every
+    // Jacobian of a ray is the same one scaled exactly): along a ray the GCI (scale-free) is
+    // bitwise the same and mean w (∝ l1·l2) grows by 4 per step, so each ray's largest design
+    // dominates its smaller ones, which are never on the front and rank lower the smaller.
+    let d = dir("known-front");
+    let s = sweep(
+        &d,
+        "maximize = [\"mean_yoshikawa\", \"gci\"]\n\
+         [[parameters]]\nname = \"r\"\nvalues = [0.5, 0.7071067811865476, 1.0]\n\
+         [[parameters]]\nname = \"l1\"\npath = \"serial.joints[0].a\"\nvalues = [0.25, 0.5, 1.0]\n\
+         [[parameters]]\nname = \"l2\"\npath = \"serial.joints[1].a\"\nexpr = \"r * l1\"\n\
+         [designs]\nkind = \"grid\"\n",
+    );
+    let rows = go(&s, &SweepOptions::default());
+    assert_eq!(rows.len(), 9);
+    for ray in rows.chunks(3) {
+        let (r, small, mid, top) = (ray[0].values[0], &ray[0], &ray[1], &ray[2]);
+        assert!(ray.iter().all(|x| x.values[0] == r));
+        assert_eq!(
+            [small.values[1], mid.values[1], top.values[1]],
+            [0.25, 0.5, 1.0]
+        );
+        for x in ray {
+            assert_eq!(
+                x.indices["gci"].to_bits(),
+                top.indices["gci"].to_bits(),
+                "GCI is scale-free: r = {r}"
+            );
+            let w = x.indices["mean_yoshikawa"] / (x.values[1] * x.values[2]);
+            let w0 = rows[0].indices["mean_yoshikawa"] / (rows[0].values[1] * rows[0].values[2]);
+            assert!((w / w0 - 1.0).abs() < 1e-9);
+        }
+        let rank = |x: &wsmap_sweep::Row| x.rank.unwrap();
+        assert!(rank(small) > rank(mid) && rank(mid) > rank(top), "{ray:?}");
+    }
+    // The front: exactly the non-dominated designs, which are among the rays' largest.
+    let obj = |x: &wsmap_sweep::Row| vec![x.indices["mean_yoshikawa"], x.indices["gci"]];
+    let truth: Vec<u64> = rows
+        .iter()
+        .filter(|a| !rows.iter().any(|b| dominates(&obj(b), &obj(a))))
+        .map(|a| a.design)
+        .collect();
+    assert!(!truth.is_empty());
+    assert!(rows
+        .iter()
+        .filter(|x| truth.contains(&x.design))
+        .all(|x| x.values[1] == 1.0));
+    let mut front: Vec<u64> = wsmap_sweep::run::front(&s, &rows)
+        .iter()
+        .map(|x| x.design)
+        .collect();
+    front.sort_unstable();
+    assert_eq!(front, truth);
+    for x in &rows {
+        assert_eq!(x.rank == Some(0), truth.contains(&x.design), "{x:?}");
+    }
+}
+
+#[test]
+fn successive_halving_keeps_the_designs_a_full_evaluation_ranks_best() {
+    // At a fixed sum l1 + l2 = 1.8 every design's mean w is l1·l2 times the same mean |sin θ2|
+    // of the shared configuration prefix, so even 64 configurations rank the designs as the
+    // full 4096 do: the clear winner is the square split, and the kept fifth is the full
+    // evaluation's best fifth.
+    let d = dir("halving");
+    let params = "[[parameters]]\nname = \"l1\"\npath = \"serial.joints[0].a\"\nrange = [0.2, 1.6]\ncount = 15\n\
+         [[parameters]]\nname = \"l2\"\npath = \"serial.joints[1].a\"\nexpr = \"1.8 - l1\"\n\
+         [designs]\nkind = \"grid\"\n";
+    let full = go(
+        &sweep(&d, &format!("maximize = [\"mean_yoshikawa\"]\n{params}")),
+        &SweepOptions::default(),
+    );
+    let staged_sweep = sweep(
+        &d,
+        &format!(
+            "maximize = [\"mean_yoshikawa\"]\nstages = [{{ configurations = 64, keep = 0.2 }}, {{ configurations = 4096 }}]\n{params}"
+        ),
+    );
+    let staged = go(&staged_sweep, &SweepOptions::default());
+    let mut by_full: Vec<&wsmap_sweep::Row> = full.iter().collect();
+    by_full.sort_by(|a, b| b.indices["mean_yoshikawa"].total_cmp(&a.indices["mean_yoshikawa"]));
+    let mut best3: Vec<u64> = by_full[..3].iter().map(|r| r.design).collect();
+    best3.sort_unstable();
+    let kept: Vec<u64> = staged
+        .iter()
+        .filter(|r| r.stage == 1)
+        .map(|r| r.design)
+        .collect();
+    assert_eq!(kept, best3, "ceil(15 · 0.2) = 3 kept");
+    assert!((by_full[0].values[0] - 0.9).abs() < 1e-9);
+    let front = wsmap_sweep::run::front(&staged_sweep, &staged);
+    assert_eq!(front.len(), 1);
+    assert_eq!(front[0].design, by_full[0].design);
+    // The final stage evaluated the full prefix: the same numbers as the full evaluation.
+    for r in staged.iter().filter(|r| r.stage == 1) {
+        let f = full.iter().find(|f| f.design == r.design).unwrap();
+        assert_eq!(
+            r.indices["mean_yoshikawa"].to_bits(),
+            f.indices["mean_yoshikawa"].to_bits()
+        );
+    }
+}
+
+/// Runs `s` stopping (as SIGINT does) once `after` designs of stage `stage` are done.
+fn interrupted(s: &Sweep, stage: usize, after: u64) -> Vec<wsmap_sweep::Row> {
+    let stop = AtomicBool::new(false);
+    run(s, &SweepOptions::default(), &stop, &mut |p| {
+        if p.stage == stage && p.done == after {
+            stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+    })
+    .unwrap()
+}
+
+#[test]
+fn an_interrupted_sweep_resumed_gives_the_uninterrupted_table_byte_for_byte() {
+    let d = dir("resume");
+    let s = sweep(
+        &d,
+        "maximize = [\"gci\", \"mean_yoshikawa\"]\nconstraints = [\"fraction_singular <= 0.5\"]\n\
+         stages = [{ configurations = 512, keep = 0.5 }, { configurations = 4096 }]\n\
+         [[parameters]]\nname = \"l1\"\npath = \"serial.joints[0].a\"\nrange = [0.3, 1.5]\ncount = 4\n\
+         [[parameters]]\nname = \"l2\"\npath = \"serial.joints[1].a\"\nvalues = [0.4, 0.8, 1.2]\n\
+         [designs]\nkind = \"grid\"\n",
+    );
+    let full = go(&s, &SweepOptions::default());
+    let want = wsmap_sweep::run::to_csv(&s, &full);
+    assert_eq!(full.len(), 12 + 6);
+    // Stopped in the first stage, in the second, and resumed twice over.
+    for (stage, after) in [(0, 5), (1, 2), (0, 12)] {
+        let part = interrupted(&s, stage, after);
+        assert!(part.len() < full.len());
+        let text = wsmap_sweep::run::to_csv(&s, &part);
+        let csv = d.join("part.csv");
+        let resume = wsmap_sweep::table::parse_csv(&s, &text, &csv).unwrap();
+        let mut evaluated = 0;
+        let rows = run(
+            &s,
+            &SweepOptions {
+                resume,
+                ..SweepOptions::default()
+            },
+            &AtomicBool::new(false),
+            &mut |p| evaluated += u64::from(!p.resumed),
+        )
+        .unwrap();
+        assert_eq!(
+            evaluated as usize,
+            full.len() - part.len(),
+            "{stage} {after}"
+        );
+        assert_eq!(wsmap_sweep::run::to_csv(&s, &rows), want, "{stage} {after}");
+        let json = |rows: &[wsmap_sweep::Row]| -> Vec<String> {
+            rows.iter()
+                .map(|r| wsmap_sweep::output::row_json(&s, r).to_string())
+                .collect()
+        };
+        assert_eq!(json(&rows), json(&full));
+    }
+}
+
+#[test]
+fn resume_refuses_another_sweeps_table_and_reads_its_own() {
+    let d = dir("resume-check");
+    let body = "maximize = [\"gci\"]\n\
+         [[parameters]]\nname = \"l1\"\npath = \"serial.joints[0].a\"\nrange = [0.5, 1.5]\ncount = 3\n\
+         [designs]\nkind = \"grid\"\n";
+    let s = sweep(&d, body);
+    let rows = interrupted(&s, 0, 2);
+    assert_eq!(rows.len(), 2);
+    let (csv, mcap) = (d.join("out.csv"), d.join("out.mcap"));
+    std::fs::write(&csv, wsmap_sweep::run::to_csv(&s, &rows)).unwrap();
+    wsmap_sweep::output::write_mcap(
+        &s,
+        &rows,
+        false,
+        &mcap,
+        &SweepOptions::default(),
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let back = wsmap_sweep::table::previous_rows(&s, &csv, &mcap, None).unwrap();
+    assert_eq!(back.len(), 2);
+    // Read back exactly, but for the ranks (recomputed when the sweep goes on).
+    let unranked: Vec<wsmap_sweep::Row> = rows
+        .iter()
+        .map(|r| wsmap_sweep::Row {
+            rank: None,
+            ..r.clone()
+        })
+        .collect();
+    assert_eq!(
+        wsmap_sweep::run::to_csv(&s, &back),
+        wsmap_sweep::run::to_csv(&s, &unranked)
+    );
+    // Another shard's table, and a changed sweep file: refused, naming the files.
+    let e = wsmap_sweep::table::previous_rows(&s, &csv, &mcap, Some((0, 2)))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("sweep.toml") && e.contains("out.mcap") && e.contains("shard 0/2"),
+        "{e}"
+    );
+    let changed = sweep(&d, &body.replace("count = 3", "count = 4"));
+    let e = wsmap_sweep::table::previous_rows(&changed, &csv, &mcap, None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("sweep.toml") && e.contains("out.mcap") && e.contains("another sweep"),
+        "{e}"
+    );
+    // A table without its MCAP file cannot be checked.
+    std::fs::remove_file(&mcap).unwrap();
+    let e = wsmap_sweep::table::previous_rows(&s, &csv, &mcap, None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("out.mcap") && e.contains("--fresh"), "{e}");
+}
+
+#[test]
+fn bad_parameters_name_the_file_the_parameter_and_the_value() {
+    let d = dir("bad-params");
+    let head = format!(
+        "job = {{ mechanism = {}, sampler = {{ kind = \"sobol\", count = 64 }} }}\nmaximize = [\"gci\"]\n",
+        mech()
+    );
+    let grid = "[designs]\nkind = \"grid\"\n";
+    for (param, needles) in [
+        (
+            "name = \"l1\"\npath = \"serial.joints[0].a\"\nrange = [1.5, 0.5]\ncount = 3\n",
+            vec!["\"l1\"", "range", "[1.5, 0.5]"],
+        ),
+        (
+            "name = \"l1\"\npath = \"serial.joints[0].a\"\nrange = [0.5, 1.5]\ncount = 0\n",
+            vec!["\"l1\"", "count = 0"],
+        ),
+        (
+            "name = \"l1\"\npath = \"serial.joints[0].a\"\nvalues = []\n",
+            vec!["\"l1\"", "values", "[]"],
+        ),
+        (
+            "name = \"l2\"\npath = \"serial.joints[1].a\"\nexpr = \"2 * l9\"\n",
+            vec!["\"l2\"", "\"2 * l9\"", "`l9`"],
+        ),
+        (
+            "name = \"l1\"\npath = \"serial.joints[0].a\"\nrange = [0.5, 1.5]\ncount = 3\n[plot]\nheatmap = { x = \"l1\", y = \"nope\" }\n",
+            vec!["plot.heatmap.y", "\"nope\""],
+        ),
+    ] {
+        let file = d.join("bad.toml");
+        let (param, plot) = param.split_once("[plot]").map_or((param, ""), |(a, b)| (a, b));
+        let plot = if plot.is_empty() { String::new() } else { format!("[plot]{plot}") };
+        std::fs::write(&file, format!("{head}[[parameters]]\n{param}{grid}{plot}")).unwrap();
+        let e = Sweep::load(&file).unwrap_err().to_string();
+        assert!(e.contains("bad.toml"), "{e}");
+        for n in needles {
+            assert!(e.contains(n), "{n}: {e}");
+        }
+    }
+    // Paths checked against the base file when the first design is built.
+    for (path, needles) in [
+        (
+            "serial.joints[0].name",
+            vec!["\"l1\"", "serial.joints[0].name", "string", "theta1"],
+        ),
+        ("serial.bogus.a", vec!["\"l1\"", "serial.bogus.a", "bogus"]),
+    ] {
+        let e = run_error(
+            &d,
+            "path.toml",
+            &format!("[[parameters]]\nname = \"l1\"\npath = \"{path}\"\nrange = [0.5, 1.5]\ncount = 3\n{grid}"),
+        );
+        assert!(e.contains("path.toml"), "{e}");
+        for n in needles {
+            assert!(e.contains(n), "{n}: {e}");
+        }
+    }
+}
