@@ -41,7 +41,7 @@ pub(crate) fn default_output(first: &Path) -> PathBuf {
 pub fn run(args: &MergeArgs) -> Result<(), CliError> {
     // Sweep shards (`wsmap sweep --shard`) merge as tables.
     if wsmap_sweep::table::is_sweep_output(&args.inputs[0]) {
-        return crate::sweep::merge(&args.inputs, args.out.as_deref(), args.partial);
+        return crate::sweep::merge(&args.inputs, args.out.as_deref(), args.partial, args.quiet);
     }
     let out = args
         .out

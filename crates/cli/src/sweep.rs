@@ -39,10 +39,24 @@ pub struct SweepArgs {
     /// from it.
     #[arg(long)]
     pub fresh: bool,
+    /// Measure instead of sweeping (nothing written): designs × configurations per second at
+    /// 10,000 configurations per design over the first designs, the cost of building one
+    /// design's model, and a map job's rate over as many configurations, in the same run.
+    #[arg(long)]
+    pub bench: bool,
+    /// With --bench: designs to evaluate.
+    #[arg(long, default_value_t = 50, requires = "bench")]
+    pub bench_designs: u64,
+    /// With --bench: configurations per design.
+    #[arg(long, default_value_t = 10_000, requires = "bench")]
+    pub bench_configurations: u64,
 }
 
 pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     let sweep = Sweep::load(&args.sweep).map_err(CliError::Sweep)?;
+    if args.bench {
+        return bench(args, &sweep);
+    }
     let shard = match args.shard {
         Some(a) => Some(crate::shard::resolve(a, args.shards, &|k| {
             std::env::var(k).ok()
@@ -101,13 +115,58 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         resume: Vec::new(),
         ..opts
     };
-    write_outputs(&sweep, &rows, complete, &stem, file, &opts)?;
+    write_outputs(&sweep, &rows, complete, &stem, file, &opts, true)?;
     if STOP.load(Ordering::SeqCst) {
         return Err(CliError::Interrupted {
             path: out,
             signal: SIGNAL.load(Ordering::SeqCst),
         });
     }
+    Ok(())
+}
+
+/// `wsmap sweep SWEEP --bench`.
+fn bench(args: &SweepArgs, sweep: &Sweep) -> Result<(), CliError> {
+    let opts = SweepOptions {
+        threads: args.threads,
+        ..SweepOptions::default()
+    };
+    let threads =
+        wsmap_engine::run::resolve_threads(&sweep.job_file, args.threads, sweep.job.threads)
+            .map_err(CliError::Engine)?;
+    let b = wsmap_sweep::bench::bench(
+        sweep,
+        &opts,
+        args.bench_configurations,
+        args.bench_designs,
+        &std::env::temp_dir(),
+    )
+    .map_err(CliError::Sweep)?;
+    outln!(
+        "sweep {} ({} designs × {} configurations, {}; {})",
+        sweep.file.display(),
+        b.designs,
+        b.configurations_per_design,
+        crate::output::counted(threads, "thread", "threads"),
+        crate::cpu_name()
+    );
+    outln!(
+        "  sweep      {:>12.0} designs × configurations/s  ({:.3} s, {:.2} ms per design)",
+        b.sweep_rate(),
+        b.sweep_seconds,
+        1e3 * b.sweep_seconds / b.designs as f64
+    );
+    outln!(
+        "  map job    {:>12.0} configurations/s            ({:.3} s for {} configurations, MCAP written)",
+        b.map_rate(),
+        b.map_seconds,
+        b.map_configurations
+    );
+    outln!(
+        "  model      {:>12.3} ms to build one design ({:.1}% of a design's time)",
+        1e3 * b.build_seconds_per_design(),
+        100.0 * b.build_seconds / b.sweep_seconds.max(1e-12)
+    );
     Ok(())
 }
 
@@ -120,7 +179,12 @@ fn with_ext(stem: &Path, ext: &str) -> PathBuf {
 /// `wsmap merge` of sweep shards (recognised by the first input's metadata): the tables
 /// concatenated in design order, ranked over every design, written as the unsharded sweep
 /// writes them (`OUT.csv`, `OUT.mcap`, the pictures).
-pub fn merge(inputs: &[PathBuf], out: Option<&Path>, partial: bool) -> Result<(), CliError> {
+pub fn merge(
+    inputs: &[PathBuf],
+    out: Option<&Path>,
+    partial: bool,
+    quiet: bool,
+) -> Result<(), CliError> {
     let merged = wsmap_sweep::merge::merge(inputs, partial).map_err(CliError::Sweep)?;
     let out = out.map_or_else(
         || crate::merge::default_output(&inputs[0]),
@@ -144,6 +208,18 @@ pub fn merge(inputs: &[PathBuf], out: Option<&Path>, partial: bool) -> Result<()
         )));
     }
     let file = Output::open(Some(&csv))?;
+    write_outputs(
+        &merged.sweep,
+        &merged.rows,
+        merged.complete,
+        &stem,
+        file,
+        &SweepOptions::default(),
+        !quiet,
+    )?;
+    if quiet {
+        return Ok(());
+    }
     outln!(
         "merged {} of {} sweep shards: {} designs",
         inputs.len(),
@@ -160,14 +236,7 @@ pub fn merge(inputs: &[PathBuf], out: Option<&Path>, partial: bool) -> Result<()
         }
         outln!("  (marked incomplete: complete = false)");
     }
-    write_outputs(
-        &merged.sweep,
-        &merged.rows,
-        merged.complete,
-        &stem,
-        file,
-        &SweepOptions::default(),
-    )
+    Ok(())
 }
 
 fn same_file(a: &Path, b: &Path) -> bool {
@@ -186,6 +255,7 @@ fn write_outputs(
     stem: &Path,
     mut file: Output,
     opts: &SweepOptions,
+    print: bool,
 ) -> Result<(), CliError> {
     let (out, mcap) = (with_ext(stem, ".csv"), with_ext(stem, ".mcap"));
     let csv = wsmap_sweep::run::to_csv(sweep, rows);
@@ -196,7 +266,10 @@ fn write_outputs(
     wsmap_sweep::output::write_mcap(sweep, rows, complete, &mcap, opts, &STOP)
         .map_err(CliError::Sweep)?;
     file.commit()?;
-
+    let pngs = pictures(sweep, rows, stem)?;
+    if !print {
+        return Ok(());
+    }
     let front = wsmap_sweep::run::front(sweep, rows);
     let names: Vec<&str> = sweep.parameters.iter().map(|p| p.name.as_str()).collect();
     let objs: Vec<&str> = sweep.objectives.iter().map(|o| o.index.as_str()).collect();
@@ -223,7 +296,7 @@ fn write_outputs(
         outln!("{line}");
     }
     outln!("wrote {} and {}", out.display(), mcap.display());
-    for png in pictures(sweep, rows, stem)? {
+    for png in pngs {
         outln!("wrote {}", png.display());
     }
     Ok(())
@@ -383,7 +456,7 @@ fn pictures(
 fn axis_cells(values: &[f64], grid: bool, bins: usize) -> ((f64, f64), usize, Vec<usize>) {
     let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if !(lo < hi) {
+    if lo >= hi {
         let pad = if lo != 0.0 { lo.abs() * 0.05 } else { 0.5 };
         return ((lo - pad, lo + pad), 1, vec![0; values.len()]);
     }

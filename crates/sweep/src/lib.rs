@@ -6,6 +6,7 @@
 //! evaluated on a prefix of the job's configuration sequence ([`run`]) → Pareto ranks
 //! ([`pareto`]) → a table. See docs/sweep.md.
 
+pub mod bench;
 pub mod designs;
 pub mod merge;
 pub mod output;

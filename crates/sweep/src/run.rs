@@ -188,14 +188,14 @@ pub fn run(
 }
 
 /// What every design's evaluation shares: the sweep, its base mechanism, the engine options.
-struct Context<'a> {
+pub(crate) struct Context<'a> {
     sweep: &'a Sweep,
     base: Base,
     opts: RunOptions,
 }
 
 impl<'a> Context<'a> {
-    fn new(sweep: &'a Sweep, opts: &SweepOptions) -> Result<Self, SweepError> {
+    pub(crate) fn new(sweep: &'a Sweep, opts: &SweepOptions) -> Result<Self, SweepError> {
         Ok(Self {
             sweep,
             base: load_base(sweep)?,
@@ -207,7 +207,7 @@ impl<'a> Context<'a> {
         })
     }
 
-    fn evaluate(
+    pub(crate) fn evaluate(
         &self,
         designs: &Designs,
         d: u64,
@@ -294,7 +294,7 @@ impl<'a> Context<'a> {
     }
 
     /// The engine's resolved job for a design's parameter values, or why the design is invalid.
-    fn build(
+    pub(crate) fn build(
         &self,
         values: &[f64],
     ) -> Result<Result<wsmap_engine::run::Prepared, String>, SweepError> {

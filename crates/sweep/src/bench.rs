@@ -1,0 +1,106 @@
+//! `wsmap sweep SWEEP --bench`: the sweep's throughput — designs × configurations per second at
+//! a fixed prefix per design — beside the rate of a map job over the same number of
+//! configurations (the sweep's job on its base mechanism, written to a scratch file) in the
+//! same process, and the cost of building one design's model (mechanism text with the
+//! parameters set → parsed, checked model → the engine's prepared job).
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use crate::designs::Designs;
+use crate::run::{Context, SweepOptions};
+use crate::spec::Sweep;
+use crate::SweepError;
+
+/// What [`bench`] measured.
+#[derive(Clone, Debug)]
+pub struct SweepBench {
+    pub designs: u64,
+    pub configurations_per_design: u64,
+    /// The whole sweep loop: build, evaluate, aggregate every design.
+    pub sweep_seconds: f64,
+    /// Building the designs' models alone (the same designs, built again).
+    pub build_seconds: f64,
+    /// The map job over `designs × configurations_per_design` configurations of the base
+    /// mechanism, end to end (`wsmap run`'s work, MCAP written).
+    pub map_configurations: u64,
+    pub map_seconds: f64,
+}
+
+impl SweepBench {
+    /// Designs × configurations per second.
+    pub fn sweep_rate(&self) -> f64 {
+        (self.designs * self.configurations_per_design) as f64 / self.sweep_seconds.max(1e-12)
+    }
+    pub fn map_rate(&self) -> f64 {
+        self.map_configurations as f64 / self.map_seconds.max(1e-12)
+    }
+    pub fn build_seconds_per_design(&self) -> f64 {
+        self.build_seconds / self.designs.max(1) as f64
+    }
+}
+
+/// Evaluates the first `designs` designs of `sweep` (or all, if fewer) on `configurations`
+/// configurations each, then times their model building alone, then runs the map job over as
+/// many configurations (its MCAP file in `scratch`, removed).
+pub fn bench(
+    sweep: &Sweep,
+    opts: &SweepOptions,
+    configurations: u64,
+    designs: u64,
+    scratch: &Path,
+) -> Result<SweepBench, SweepError> {
+    let stop = AtomicBool::new(false);
+    let all = Designs::new(sweep)?;
+    let n = designs.min(all.len()).max(1);
+    let ctx = Context::new(sweep, opts)?;
+    // Warm-up: one design (page faults, thread start-up, first-use tables).
+    ctx.evaluate(&all, 0, 0, Some(configurations.min(1000)), &stop)?;
+    let t0 = Instant::now();
+    let mut evaluated = 0;
+    for d in 0..n {
+        if let Some(r) = ctx.evaluate(&all, d, 0, Some(configurations), &stop)? {
+            evaluated =
+                evaluated.max(r.indices.get("configurations").copied().unwrap_or(0.0) as u64);
+        }
+    }
+    let sweep_seconds = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    for d in 0..n {
+        if let Ok(values) = all.design(d, &sweep.parameters) {
+            let _ = std::hint::black_box(ctx.build(&values)?);
+        }
+    }
+    let build_seconds = t1.elapsed().as_secs_f64();
+
+    let mut job = sweep.job.clone();
+    job.maps.slices.clear();
+    let map_configurations = n * evaluated.max(1);
+    job.sampler.count = Some(map_configurations);
+    let out = scratch.join(format!("wsmap-sweep-bench-{}.mcap", std::process::id()));
+    let run = wsmap_engine::RunOptions {
+        output: Some(out.clone()),
+        threads: opts.threads,
+        yes_large: true,
+        ..wsmap_engine::RunOptions::default()
+    };
+    let r = wsmap_engine::run_job(
+        &job,
+        &sweep.job_file,
+        &sweep.job_text,
+        &run,
+        &stop,
+        &mut |_, _| {},
+    );
+    let _ = std::fs::remove_file(&out);
+    let r = r.map_err(SweepError::Engine)?;
+    Ok(SweepBench {
+        designs: n,
+        configurations_per_design: evaluated,
+        sweep_seconds,
+        build_seconds,
+        map_configurations: r.evaluated,
+        map_seconds: r.seconds,
+    })
+}
