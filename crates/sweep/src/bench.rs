@@ -13,6 +13,9 @@ use crate::run::{Context, SweepOptions};
 use crate::spec::Sweep;
 use crate::SweepError;
 
+/// Runs of each measurement (the median is reported).
+pub const REPEATS: usize = 5;
+
 /// What [`bench`] measured.
 #[derive(Clone, Debug)]
 pub struct SweepBench {
@@ -57,27 +60,15 @@ pub fn bench(
     let ctx = Context::new(sweep, opts)?;
     // Warm-up: one design (page faults, thread start-up, first-use tables).
     ctx.evaluate(&all, 0, 0, Some(configurations.min(1000)), &stop)?;
-    let t0 = Instant::now();
+    // Each measurement REPEATS times, the median kept (the machine may be shared), the three
+    // taken in turn so that a drift of the machine's speed touches all alike.
+    let mut sweep_s = Vec::new();
+    let mut build_s = Vec::new();
+    let mut map_s = Vec::new();
     let mut evaluated = 0;
-    for d in 0..n {
-        if let Some(r) = ctx.evaluate(&all, d, 0, Some(configurations), &stop)? {
-            evaluated =
-                evaluated.max(r.indices.get("configurations").copied().unwrap_or(0.0) as u64);
-        }
-    }
-    let sweep_seconds = t0.elapsed().as_secs_f64();
-    let t1 = Instant::now();
-    for d in 0..n {
-        if let Ok(values) = all.design(d, &sweep.parameters) {
-            let _ = std::hint::black_box(ctx.build(&values)?);
-        }
-    }
-    let build_seconds = t1.elapsed().as_secs_f64();
-
+    let mut map_configurations = 0;
     let mut job = sweep.job.clone();
     job.maps.slices.clear();
-    let map_configurations = n * evaluated.max(1);
-    job.sampler.count = Some(map_configurations);
     let out = scratch.join(format!("wsmap-sweep-bench-{}.mcap", std::process::id()));
     let run = wsmap_engine::RunOptions {
         output: Some(out.clone()),
@@ -85,22 +76,48 @@ pub fn bench(
         yes_large: true,
         ..wsmap_engine::RunOptions::default()
     };
-    let r = wsmap_engine::run_job(
-        &job,
-        &sweep.job_file,
-        &sweep.job_text,
-        &run,
-        &stop,
-        &mut |_, _| {},
-    );
-    let _ = std::fs::remove_file(&out);
-    let r = r.map_err(SweepError::Engine)?;
+    for _ in 0..REPEATS {
+        let t0 = Instant::now();
+        for d in 0..n {
+            if let Some(r) = ctx.evaluate(&all, d, 0, Some(configurations), &stop)? {
+                let c = r.indices.get("configurations").copied().unwrap_or(0.0);
+                evaluated = evaluated.max(c as u64);
+            }
+        }
+        sweep_s.push(t0.elapsed().as_secs_f64());
+        let t1 = Instant::now();
+        for d in 0..n {
+            if let Ok(values) = all.design(d, &sweep.parameters) {
+                let _ = std::hint::black_box(ctx.build(&values)?);
+            }
+        }
+        build_s.push(t1.elapsed().as_secs_f64());
+        job.sampler.count = Some(n * evaluated.max(1));
+        let r = wsmap_engine::run_job(
+            &job,
+            &sweep.job_file,
+            &sweep.job_text,
+            &run,
+            &stop,
+            &mut |_, _| {},
+        );
+        let _ = std::fs::remove_file(&out);
+        let r = r.map_err(SweepError::Engine)?;
+        map_configurations = r.evaluated;
+        map_s.push(r.seconds);
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (sweep_seconds, build_seconds, map_seconds) =
+        (median(sweep_s), median(build_s), median(map_s));
     Ok(SweepBench {
         designs: n,
         configurations_per_design: evaluated,
         sweep_seconds,
         build_seconds,
-        map_configurations: r.evaluated,
-        map_seconds: r.seconds,
+        map_configurations,
+        map_seconds,
     })
 }
