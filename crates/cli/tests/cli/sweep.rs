@@ -500,10 +500,38 @@ fn merged_sweep_shards_are_the_unsharded_sweep_byte_for_byte_and_bad_sets_are_re
             "o.shard-1-of-3.mcap",
         ],
     );
+    // An unsharded sweep's output is not a shard.
+    refused(
+        &[s(&dir.join("whole.mcap")), b, "-o", s(&out)],
+        &["whole.mcap", "not a shard of a sweep", "--shard K/N"],
+    );
     // --partial merges what there is, marked incomplete.
     let o = wsmap(&["merge", a, c, "-o", s(&out), "--partial"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stdout).contains("missing shards     1"));
     let ins = wsmap(&["inspect", s(&out)]);
     assert!(String::from_utf8_lossy(&ins.stdout).contains("complete       false"));
+}
+
+#[test]
+fn sweep_bench_prints_the_sweep_rate_beside_the_map_jobs_and_the_model_cost() {
+    let o = wsmap(&[
+        "sweep",
+        "data/sweeps/planar_2r_length.toml",
+        "--bench",
+        "--bench-designs",
+        "3",
+        "--bench-configurations",
+        "2000",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("3 designs × 2000 configurations"), "{out}");
+    for line in [
+        "designs × configurations/s",
+        "configurations/s",
+        "ms to build one design",
+    ] {
+        assert!(out.contains(line), "{line}: {out}");
+    }
 }
