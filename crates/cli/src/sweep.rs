@@ -450,9 +450,10 @@ fn pictures(
     Ok(out)
 }
 
-/// The cells of one heatmap axis: for a grid, one per distinct value (evenly spaced values,
-/// each at its cell's centre); otherwise `bins` equal bins over the values' range. Returns the
-/// outer edges and each value's cell.
+/// The cells of one heatmap axis: for a grid, cells as wide as the smallest gap between its
+/// values (at most 400), so that no two values share one and evenly spaced values have one
+/// each, at its centre; otherwise `bins` equal bins over the values' range. Returns the outer
+/// edges, the cell count and each value's cell.
 fn axis_cells(values: &[f64], grid: bool, bins: usize) -> ((f64, f64), usize, Vec<usize>) {
     let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -466,7 +467,19 @@ fn axis_cells(values: &[f64], grid: bool, bins: usize) -> ((f64, f64), usize, Ve
     let tol = (hi - lo) * 1e-9;
     distinct.dedup_by(|a, b| (*a - *b).abs() <= tol);
     if grid && distinct.len() <= 400 {
-        let n = distinct.len();
+        // Cells one smallest gap wide: evenly spaced values get one cell each, at its centre;
+        // unevenly spaced ones (a `values` list) still never share a cell.
+        let gap = distinct
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(f64::INFINITY, f64::min);
+        let k = (hi - lo) / gap;
+        let m = if (k - k.round()).abs() < 1e-6 {
+            k.round()
+        } else {
+            k.ceil()
+        };
+        let n = (m as usize + 1).min(400);
         let step = (hi - lo) / (n - 1) as f64;
         let cells = values
             .iter()
@@ -547,4 +560,36 @@ fn heatmap(
         },
     )?;
     Ok(true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::axis_cells;
+
+    #[test]
+    fn grid_axes_give_every_value_its_own_cell() {
+        // Evenly spaced (as a derived parameter computes them): one cell each, centred.
+        let v: Vec<f64> = (0..13).map(|i| 1.8 - (0.3 + 0.1 * i as f64)).collect();
+        let ((lo, hi), n, cells) = axis_cells(&v, true, 4);
+        assert_eq!(n, 13);
+        assert!(
+            (lo - 0.25).abs() < 1e-12 && (hi - 1.55).abs() < 1e-12,
+            "{lo} {hi}"
+        );
+        let mut sorted = cells.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        assert_eq!(sorted.len(), 13);
+        // Unevenly spaced values never share a cell, and sit where their value is.
+        let v = [1.0, 2.0, 10.0, 2.0];
+        let ((lo, hi), n, cells) = axis_cells(&v, true, 4);
+        assert_eq!((n, cells.clone()), (10, vec![0, 1, 9, 1]));
+        for (x, c) in v.iter().zip(&cells) {
+            let w = (hi - lo) / n as f64;
+            assert!(*x >= lo + w * *c as f64 && *x < lo + w * (*c + 1) as f64);
+        }
+        // One value: one cell around it.
+        let (_, n, _) = axis_cells(&[0.5, 0.5], true, 4);
+        assert_eq!(n, 1);
+    }
 }
