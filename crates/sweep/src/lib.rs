@@ -6,16 +6,19 @@
 //! evaluated on a prefix of the job's configuration sequence ([`run`]) → Pareto ranks
 //! ([`pareto`]) → a table. See docs/sweep.md.
 
+pub mod bench;
 pub mod designs;
+pub mod merge;
 pub mod output;
 pub mod pareto;
 pub mod path;
 pub mod run;
 pub mod spec;
+pub mod table;
 
 use std::path::PathBuf;
 
-pub use run::{run, Row, SweepOptions};
+pub use run::{run, Progress, Row, SweepOptions};
 pub use spec::Sweep;
 
 /// Sweep errors: each names the file and field (or the parameter) and the value.
