@@ -491,7 +491,8 @@ pub fn to_csv(sweep: &Sweep, rows: &[Row]) -> String {
         out.push(',');
         out.push_str(n);
     }
-    out.push_str(",pareto_rank,feasible,invalid\n");
+    // `invalid_reason`: the indices already have an `invalid` column (the count).
+    out.push_str(",pareto_rank,feasible,invalid_reason\n");
     for r in rows {
         out.push_str(&format!("{},{}", r.design, r.stage));
         for v in &r.values {
