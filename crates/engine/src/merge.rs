@@ -21,7 +21,7 @@ use wsmap_mcap::{
 use crate::job::Job;
 use crate::maps::VoxelStats;
 use crate::run::write_map_messages;
-use crate::state::{MapState, TOPIC_STATE};
+use crate::state::{MapState, STATE_ENCODING, TOPIC_STATE};
 use crate::EngineError;
 
 /// What [`merge`] did.
@@ -86,9 +86,15 @@ fn read_shard(path: &Path) -> Result<Shard, EngineError> {
             Record::Channel {
                 id,
                 topic,
+                message_encoding,
                 metadata,
-                ..
             } => {
+                if topic == TOPIC_STATE && message_encoding != STATE_ENCODING {
+                    return Err(merge_error(format!(
+                        "{shown}: its merge state is in format {message_encoding:?}; this wsmap \
+                         reads {STATE_ENCODING:?} (write the shard again with this wsmap)"
+                    )));
+                }
                 if topic == TOPIC_CONFIGURATIONS {
                     raw = Some(layout_of(&metadata).ok_or_else(|| {
                         merge_error(format!(
@@ -257,19 +263,16 @@ fn check(shards: &[Shard], partial: bool) -> Result<(Vec<u64>, Vec<PathBuf>), En
 }
 
 /// The states of `shards` (in index order) as one.
-fn combine(shards: &[Shard], job: &Job) -> MapState {
+/// `voxels`: the shards' voxels, already merged as they were read (see [`merge`]).
+fn combine(shards: &[Shard], voxels: BTreeMap<[i64; 3], VoxelStats>, job: &Job) -> MapState {
     let mut out = MapState {
         voxel_resolution: shards[0].state.voxel_resolution,
         ..MapState::default()
     };
-    let mut voxels: BTreeMap<[i64; 3], VoxelStats> = BTreeMap::new();
     for s in shards {
         out.totals.merge(&s.state.totals);
         if out.first_error.is_none() {
             out.first_error = s.state.first_error.clone();
-        }
-        for (k, v) in &s.state.voxels {
-            voxels.entry(*k).or_default().merge(v);
         }
         out.singular.extend_from_slice(&s.state.singular);
         out.near_singular.extend_from_slice(&s.state.near_singular);
@@ -386,16 +389,28 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
     if inputs.is_empty() {
         return Err(merge_error("no input files".to_owned()));
     }
-    let mut shards = inputs
-        .iter()
-        .map(|p| read_shard(p))
-        .collect::<Result<Vec<_>, _>>()?;
+    // Each shard's voxels are folded in as it is read (the sums are exact, so in any order):
+    // memory holds one shard's cells and the merged map, not every shard's.
+    let mut voxels: BTreeMap<[i64; 3], VoxelStats> = BTreeMap::new();
+    let mut shards = Vec::with_capacity(inputs.len());
+    for p in inputs {
+        let mut s = read_shard(p)?;
+        for (k, v) in std::mem::take(&mut s.state.voxels) {
+            match voxels.entry(k) {
+                std::collections::btree_map::Entry::Vacant(e) => {
+                    e.insert(v);
+                }
+                std::collections::btree_map::Entry::Occupied(mut e) => e.get_mut().merge(&v),
+            }
+        }
+        shards.push(s);
+    }
     let (missing, incomplete) = check(&shards, partial)?;
     shards.sort_by_key(|s| s.k);
     let first = &shards[0];
     let job_text = first.run.get("job").cloned().unwrap_or_default();
     let job = Job::from_str(&job_text, &first.path)?;
-    let state = combine(&shards, &job);
+    let state = combine(&shards, voxels, &job);
     let complete = missing.is_empty() && incomplete.is_empty();
 
     let compression: Compression = job.output.compression.parse().map_err(|m| {

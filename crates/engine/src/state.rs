@@ -2,7 +2,7 @@
 //! the maps of the whole job exactly: counts, exact sums (see [`crate::exact`]), best values,
 //! the first singular points and ellipsoid samples in index order, the slices.
 //!
-//! Encoding (`wsmap-shard-state`, little-endian), one record per MCAP message on
+//! Encoding (`wsmap-shard-state-1`, little-endian), one record per MCAP message on
 //! [`TOPIC_STATE`], each starting with a tag byte:
 //! - `T` totals: nine `u64` counts (evaluated, invalid, singular, unstable, type I, II, III,
 //!   near-singular, finite w), max w (`f64`), Σw and Σ1/κ (exact sums), the first error (`u8` 0/1, then
@@ -28,8 +28,9 @@ use wsmap_mcap::Ellipsoid;
 pub const TOPIC_STATE: &str = "/wsmap/shard/state";
 /// Schema name of the state channel.
 pub const STATE_SCHEMA: &str = "wsmap.ShardState";
-/// Message encoding of the state channel.
-pub const STATE_ENCODING: &str = "wsmap-shard-state";
+/// Message encoding of the state channel, with the format's version: a merge refuses a shard
+/// written in another.
+pub const STATE_ENCODING: &str = "wsmap-shard-state-1";
 /// Voxels (or points) per state message.
 const BATCH: usize = 1 << 16;
 

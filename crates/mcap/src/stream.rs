@@ -177,3 +177,89 @@ pub fn stream<E: From<Error>>(
     }
     Ok(())
 }
+
+/// The metadata record `name` of a finished file, read through its summary section's index
+/// (the footer, the summary and one record: flat memory, no chunk decompressed). `None` when
+/// the file has no such record; an error when it is unreadable, unfinished or not MCAP.
+/// Lengths are checked; CRCs are not (a full read, [`stream`] or [`crate::inspect`], checks
+/// them).
+pub fn read_metadata(path: &Path, name: &str) -> Result<Option<BTreeMap<String, String>>, Error> {
+    use std::io::{Seek, SeekFrom};
+    let read_err = |source| Error::Read {
+        path: path.to_owned(),
+        source,
+    };
+    let invalid = |reason: &str| Error::Invalid {
+        path: path.to_owned(),
+        reason: reason.to_owned(),
+    };
+    let mut file = std::fs::File::open(path).map_err(read_err)?;
+    let len = file.metadata().map_err(read_err)?.len();
+    // Footer record (opcode, length, summary start, summary offset start, CRC) + magic.
+    const FOOTER: u64 = 1 + 8 + 8 + 8 + 4;
+    const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+    if len < 8 + FOOTER + 8 {
+        return Err(invalid("too short for an MCAP file"));
+    }
+    let mut tail = [0u8; (FOOTER + 8) as usize];
+    let at = |file: &mut std::fs::File, pos: u64, buf: &mut [u8]| -> Result<(), Error> {
+        file.seek(SeekFrom::Start(pos)).map_err(read_err)?;
+        file.read_exact(buf).map_err(read_err)
+    };
+    at(&mut file, len - FOOTER - 8, &mut tail)?;
+    if &tail[FOOTER as usize..] != MAGIC || tail[0] != op::FOOTER {
+        return Err(Error::Truncated {
+            path: path.to_owned(),
+            offset: len,
+            reason: "no footer (an unfinished or cut-off file, or not MCAP)".to_owned(),
+        });
+    }
+    let word = |b: &[u8]| u64::from_le_bytes(b.try_into().expect("8"));
+    let summary_start = word(&tail[9..17]);
+    let footer_at = len - FOOTER - 8;
+    if summary_start == 0 {
+        return Ok(None);
+    }
+    if summary_start >= footer_at || footer_at - summary_start > 1 << 30 {
+        return Err(invalid("a summary section outside the file"));
+    }
+    let mut summary = vec![0u8; (footer_at - summary_start) as usize];
+    at(&mut file, summary_start, &mut summary)?;
+    let mut rest = &summary[..];
+    while let Some((&opcode, after)) = rest.split_first() {
+        let (n, after) = after
+            .split_at_checked(8)
+            .ok_or_else(|| invalid("a damaged summary record"))?;
+        let n = usize::try_from(word(n)).unwrap_or(usize::MAX);
+        let (body, after) = after
+            .split_at_checked(n)
+            .ok_or_else(|| invalid("a summary record longer than the section"))?;
+        rest = after;
+        if opcode != op::METADATA_INDEX {
+            continue;
+        }
+        let mut f = Fields(body);
+        let (offset, length) = match (f.take(8), f.take(8)) {
+            (Some(o), Some(l)) => (word(o), word(l)),
+            _ => return Err(invalid("a damaged metadata index")),
+        };
+        if f.str() != Some(name) {
+            continue;
+        }
+        if length > 1 << 30 || offset.saturating_add(length) > summary_start || length < 9 {
+            return Err(invalid(
+                "a metadata index pointing outside the data section",
+            ));
+        }
+        let mut record = vec![0u8; length as usize];
+        at(&mut file, offset, &mut record)?;
+        if record[0] != op::METADATA {
+            return Err(invalid("a metadata index pointing at another record"));
+        }
+        return match parse(op::METADATA, &record[9..]) {
+            Some(Some(Record::Metadata { metadata, .. })) => Ok(Some(metadata)),
+            _ => Err(invalid("a damaged metadata record")),
+        };
+    }
+    Ok(None)
+}

@@ -158,7 +158,9 @@ pub fn run_metadata(path: &Path) -> Result<BTreeMap<String, String>, String> {
 
 /// Whether `path` is a sweep's MCAP output (its `wsmap` metadata says `kind = sweep`).
 pub fn is_sweep_output(path: &Path) -> bool {
-    run_metadata(path).is_ok_and(|m| m.get("kind").map(String::as_str) == Some("sweep"))
+    // Through the summary's index: a map shard of gigabytes is not read to find out.
+    wsmap_mcap::stream::read_metadata(path, wsmap_mcap::METADATA_RUN)
+        .is_ok_and(|m| m.as_ref().and_then(|m| m.get("kind")).map(String::as_str) == Some("sweep"))
 }
 
 /// `OUT.csv` beside `OUT.mcap`.

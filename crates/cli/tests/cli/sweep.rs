@@ -287,7 +287,7 @@ fn hexapod_and_three_finger_examples_print_their_pareto_fronts() {
         );
         let t = Table::read(&dir.join(format!("{file}.csv")));
         assert!(
-            t.rows.iter().all(|r| r[t.col("invalid")].is_empty()),
+            t.rows.iter().all(|r| r[t.col("invalid_reason")].is_empty()),
             "{file}"
         );
         // The printed front is the table's non-dominated designs (the definition) among the
