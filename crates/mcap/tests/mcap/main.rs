@@ -8,4 +8,5 @@ mod common;
 mod corrupt;
 mod python_reader;
 mod roundtrip;
+mod stream;
 mod temp_rename;
