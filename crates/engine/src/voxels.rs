@@ -4,14 +4,14 @@
 //! A map job touches tens of thousands of voxels in random order (the samples are spread over
 //! the whole workspace), so a general hash map spends its time waiting for cache misses: it
 //! was 15% of a one-thread UR5 run. Here keys that fit 21 bits per axis are packed into one
-//! `u64` and kept in an open-addressing table (linear probing, Fibonacci hashing) of 32-byte
-//! slots, and [`VoxelTable::add_batch`] prefetches the slot of a configuration a few places
-//! ahead, so the misses overlap. A slot holds what nearly every sample updates (32-bit counts,
-//! the sum, the best values as `f32`, which is what the map stores): two per cache line, so
-//! the 31k voxels of the UR5 map fit a core's L2. The rest — unstable and non-finite counts,
-//! and the high part of a count past `u32::MAX` — lives in a side map touched only by the
-//! samples that need it, and so does a sum's exact spill (see [`crate::exact`]). Keys outside the packed range (a tiny resolution over a huge
-//! workspace) go to a plain hash map: correct, only slower.
+//! `u64` and kept in an open-addressing table (linear probing, Fibonacci hashing) of
+//! cache-line slots, and [`VoxelTable::add_batch`] prefetches the slot of a configuration a few
+//! places ahead, so the misses overlap. A slot holds what nearly every sample updates (32-bit
+//! counts, the best values as `f32`, which is what the map stores, and the cheap tier of the
+//! exact sum of w, see [`crate::exact`]). The rest — unstable and non-finite counts, the high
+//! part of a count past `u32::MAX`, what a sum's window cannot hold — lives in a side map
+//! touched only by the samples that need it. Keys outside the packed range (a tiny resolution
+//! over a huge workspace) go to a plain hash map: correct, only slower.
 //!
 //! Sums are exact, so a voxel's statistics are the same whatever the order of its samples:
 //! shards of a job merge into the map of one run.
