@@ -133,6 +133,9 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         arch: None,
     };
     watch_signals();
+    // A bad thread count is refused before the built-in example announces itself.
+    wsmap_engine::run::resolve_threads(&job_file, opts.threads, job.threads)
+        .map_err(CliError::Engine)?;
     if builtin && !args.quiet {
         errln!("wsmap: no job given: running the built-in example (UR5, 1,000,000 Sobol configurations)");
     }

@@ -337,6 +337,10 @@ fn thread_counts_are_bounded_with_an_error() {
     assert!(!out.exists() && temps(&dir).is_empty());
     let o = wsmap(&["run", s(&small), "-o", s(&out), "--threads", "3", "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // The built-in example: the error alone, not announced first.
+    let o = wsmap(&["run", "-o", s(&out), "--threads", "1000"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(stderr(&o).lines().count(), 1, "{}", stderr(&o));
 }
 
 #[test]
