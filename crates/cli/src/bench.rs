@@ -1,5 +1,6 @@
 //! `wsmap bench`: map-job throughput (1 and all threads, maps only and with `--raw`) and the
-//! share of time outside the SVD; `wsmap bench svd`: the SVD backend comparison.
+//! share of time outside the SVD; `wsmap bench svd`: the SVD backend comparison; `wsmap bench
+//! sweep`: a sweep's designs × configurations per second beside the map job's rate.
 
 use std::path::{Path, PathBuf};
 
@@ -27,6 +28,29 @@ pub enum BenchCommand {
     /// Compare SVD backends: ns per matrix, matrices/s, accuracy; for the batched kernel also
     /// its flop rate and fraction of the core's FMA peak (measured in the same run).
     Svd(crate::bench_svd::SvdBenchArgs),
+    /// A sweep's throughput: designs × configurations per second at a fixed number of
+    /// configurations per design, beside the rate of a map job over as many configurations
+    /// (the sweep's job on its base mechanism) on the same threads in the same run, and the
+    /// cost of building one design's model.
+    Sweep(SweepBenchArgs),
+}
+
+/// The sweep `wsmap bench sweep` measures when none is given.
+const DEFAULT_SWEEP: &str = "data/sweeps/ur5_links.toml";
+
+#[derive(Args, Debug)]
+pub struct SweepBenchArgs {
+    /// Sweep file (default: data/sweeps/ur5_links.toml, from the repository's root).
+    pub sweep: Option<PathBuf>,
+    /// Designs to evaluate (the sweep's first; all if it has fewer).
+    #[arg(long, default_value_t = 50)]
+    pub designs: u64,
+    /// Configurations per design.
+    #[arg(long, default_value_t = 10_000)]
+    pub configurations: u64,
+    /// Thread counts to measure (default: 1 and all cores; 0: all cores).
+    #[arg(long, value_delimiter = ',')]
+    pub threads: Vec<usize>,
 }
 
 #[derive(Args, Debug)]
@@ -90,6 +114,7 @@ pub(crate) fn parse_isas(names: &[String]) -> Result<Vec<Arch>, CliError> {
 pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     match &args.command {
         Some(BenchCommand::Svd(a)) => crate::bench_svd::run(a),
+        Some(BenchCommand::Sweep(a)) => run_sweep(a),
         None => run_map(&args.map),
     }
 }
@@ -190,6 +215,88 @@ fn run_map(args: &MapBenchArgs) -> Result<(), CliError> {
             ),
             None => outln!("share outside the SVD: measured for serial arms only"),
         }
+    }
+    Ok(())
+}
+
+fn run_sweep(args: &SweepBenchArgs) -> Result<(), CliError> {
+    let file = args
+        .sweep
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_SWEEP));
+    if args.sweep.is_none() && !file.exists() {
+        return Err(CliError::Usage(format!(
+            "bench sweep: no sweep file given and {DEFAULT_SWEEP} is not here: give one, or run from the repository's root"
+        )));
+    }
+    let sweep = wsmap_sweep::Sweep::load(&file).map_err(CliError::Sweep)?;
+    let threads: Vec<Option<usize>> = if args.threads.is_empty() {
+        vec![Some(1), Some(0)]
+    } else {
+        args.threads.iter().copied().map(Some).collect()
+    };
+    sweep_bench(&sweep, &threads, args.designs, args.configurations)
+}
+
+/// Measures `sweep` on each thread count (`None`: the job's) and prints, for each, the sweep's
+/// rate, the map job's over as many configurations and the model-building cost per design
+/// (`wsmap bench sweep` and `wsmap sweep --bench`).
+pub(crate) fn sweep_bench(
+    sweep: &wsmap_sweep::Sweep,
+    threads: &[Option<usize>],
+    designs: u64,
+    configurations: u64,
+) -> Result<(), CliError> {
+    let mut results = Vec::new();
+    for &t in threads {
+        let n = wsmap_engine::run::resolve_threads(&sweep.job_file, t, sweep.job.threads)
+            .map_err(CliError::Engine)?;
+        let opts = wsmap_sweep::SweepOptions {
+            threads: t,
+            ..wsmap_sweep::SweepOptions::default()
+        };
+        let b =
+            wsmap_sweep::bench::bench(sweep, &opts, configurations, designs, &std::env::temp_dir())
+                .map_err(CliError::Sweep)?;
+        results.push((n, b));
+    }
+    let counts: Vec<String> = results.iter().map(|(n, _)| n.to_string()).collect();
+    let b0 = &results[0].1;
+    outln!(
+        "sweep {} ({} designs × {} configurations, {} {}; {})",
+        sweep.file.display(),
+        b0.designs,
+        b0.configurations_per_design,
+        counts.join(" and "),
+        if counts.len() == 1 && results[0].0 == 1 {
+            "thread"
+        } else {
+            "threads"
+        },
+        crate::cpu_name()
+    );
+    for (n, b) in &results {
+        if results.len() > 1 {
+            outln!("{}:", crate::output::counted(*n, "thread", "threads"));
+        }
+        outln!(
+            "  sweep      {:>12.0} designs × configurations/s  ({:.3} s, {:.2} ms per design; {:.2}× the map job's rate)",
+            b.sweep_rate(),
+            b.sweep_seconds,
+            1e3 * b.sweep_seconds / b.designs as f64,
+            b.sweep_rate() / b.map_rate().max(1e-12)
+        );
+        outln!(
+            "  map job    {:>12.0} configurations/s            ({:.3} s for {} configurations, MCAP written)",
+            b.map_rate(),
+            b.map_seconds,
+            b.map_configurations
+        );
+        outln!(
+            "  model      {:>12.3} ms to build one design ({:.1}% of a design's time)",
+            1e3 * b.build_seconds_per_design(),
+            100.0 * b.build_seconds / b.sweep_seconds.max(1e-12)
+        );
     }
     Ok(())
 }

@@ -125,49 +125,14 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// `wsmap sweep SWEEP --bench`.
+/// `wsmap sweep SWEEP --bench`: `wsmap bench sweep SWEEP` on the given threads.
 fn bench(args: &SweepArgs, sweep: &Sweep) -> Result<(), CliError> {
-    let opts = SweepOptions {
-        threads: args.threads,
-        ..SweepOptions::default()
-    };
-    let threads =
-        wsmap_engine::run::resolve_threads(&sweep.job_file, args.threads, sweep.job.threads)
-            .map_err(CliError::Engine)?;
-    let b = wsmap_sweep::bench::bench(
+    crate::bench::sweep_bench(
         sweep,
-        &opts,
-        args.bench_configurations,
+        &[args.threads],
         args.bench_designs,
-        &std::env::temp_dir(),
+        args.bench_configurations,
     )
-    .map_err(CliError::Sweep)?;
-    outln!(
-        "sweep {} ({} designs × {} configurations, {}; {})",
-        sweep.file.display(),
-        b.designs,
-        b.configurations_per_design,
-        crate::output::counted(threads, "thread", "threads"),
-        crate::cpu_name()
-    );
-    outln!(
-        "  sweep      {:>12.0} designs × configurations/s  ({:.3} s, {:.2} ms per design)",
-        b.sweep_rate(),
-        b.sweep_seconds,
-        1e3 * b.sweep_seconds / b.designs as f64
-    );
-    outln!(
-        "  map job    {:>12.0} configurations/s            ({:.3} s for {} configurations, MCAP written)",
-        b.map_rate(),
-        b.map_seconds,
-        b.map_configurations
-    );
-    outln!(
-        "  model      {:>12.3} ms to build one design ({:.1}% of a design's time)",
-        1e3 * b.build_seconds_per_design(),
-        100.0 * b.build_seconds / b.sweep_seconds.max(1e-12)
-    );
-    Ok(())
 }
 
 fn with_ext(stem: &Path, ext: &str) -> PathBuf {

@@ -58,6 +58,7 @@ pub fn bench(
     let all = Designs::new(sweep)?;
     let n = designs.min(all.len()).max(1);
     let ctx = Context::new(sweep, opts)?;
+    let todo: Vec<u64> = (0..n).collect();
     // Warm-up: one design (page faults, thread start-up, first-use tables).
     ctx.evaluate(&all, 0, 0, Some(configurations.min(1000)), &stop)?;
     // Each measurement REPEATS times, the median kept (the machine may be shared), the three
@@ -78,13 +79,13 @@ pub fn bench(
     };
     for _ in 0..REPEATS {
         let t0 = Instant::now();
-        for d in 0..n {
-            if let Some(r) = ctx.evaluate(&all, d, 0, Some(configurations), &stop)? {
-                let c = r.indices.get("configurations").copied().unwrap_or(0.0);
-                evaluated = evaluated.max(c as u64);
-            }
-        }
+        // As `wsmap sweep` evaluates a stage (several short designs at once).
+        let rows = ctx.evaluate_many(&all, &todo, 0, Some(configurations), &stop, &mut |_| {})?;
         sweep_s.push(t0.elapsed().as_secs_f64());
+        for r in rows.iter().flatten() {
+            let c = r.indices.get("configurations").copied().unwrap_or(0.0);
+            evaluated = evaluated.max(c as u64);
+        }
         let t1 = Instant::now();
         for d in 0..n {
             if let Ok(values) = all.design(d, &sweep.parameters) {

@@ -4,7 +4,8 @@
 use std::collections::BTreeMap;
 use std::ops::Range;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc;
 
 use wsmap_analysis::Measure;
 use wsmap_engine::chunk::flag;
@@ -91,7 +92,6 @@ pub fn run(
     stop: &AtomicBool,
     on_design: &mut dyn FnMut(Progress),
 ) -> Result<Vec<Row>, SweepError> {
-    let job = &sweep.job;
     let designs = Designs::new(sweep)?;
     let all = 0..designs.len();
     let range = match opts.shard {
@@ -116,10 +116,8 @@ pub fn run(
             ),
         });
     }
+    // Fails on a bad thread count before the first design.
     let ctx = Context::new(sweep, opts)?;
-    // Fail on a bad thread count before the first design.
-    wsmap_engine::run::resolve_threads(&sweep.job_file, opts.threads, job.threads)
-        .map_err(SweepError::Engine)?;
 
     let stages: Vec<(Option<u64>, f64)> = if sweep.stages.is_empty() {
         vec![(None, 1.0)]
@@ -133,7 +131,6 @@ pub fn run(
     let mut rows = Vec::new();
     let mut alive: Vec<u64> = range.collect();
     for (stage, &(configs, keep)) in stages.iter().enumerate() {
-        let mut stage_rows = Vec::with_capacity(alive.len());
         let total = alive.len() as u64;
         let done_before: BTreeMap<u64, &Row> = opts
             .resume
@@ -141,38 +138,53 @@ pub fn run(
             .filter(|r| r.stage == stage)
             .map(|r| (r.design, r))
             .collect();
-        for (done, &d) in alive.iter().enumerate() {
-            if let Some(r) = done_before.get(&d) {
-                stage_rows.push(Row {
-                    rank: None,
-                    ..(*r).clone()
-                });
+        let todo: Vec<u64> = alive
+            .iter()
+            .copied()
+            .filter(|d| !done_before.contains_key(d))
+            .collect();
+        // Progress in the stage's design order: a design taken from the earlier run is
+        // reported when the designs before it are done.
+        let mut reported = 0;
+        let mut report = |upto: usize, on_design: &mut dyn FnMut(Progress)| {
+            while reported < upto {
                 on_design(Progress {
                     stage,
                     stages: stages.len(),
-                    done: done as u64 + 1,
+                    done: reported as u64 + 1,
                     total,
                     configurations: configs,
-                    resumed: true,
+                    resumed: done_before.contains_key(&alive[reported]),
                 });
-                continue;
+                reported += 1;
             }
-            if stop.load(Ordering::Relaxed) {
-                break;
+        };
+        // Position in `alive` of each design to evaluate.
+        let at: Vec<usize> = (0..alive.len())
+            .filter(|&i| !done_before.contains_key(&alive[i]))
+            .collect();
+        let evaluated = ctx.evaluate_many(&designs, &todo, stage, configs, stop, &mut |k| {
+            report(at[k] + 1, on_design)
+        })?;
+        if evaluated.iter().all(Option::is_some) {
+            report(alive.len(), on_design);
+        } else {
+            // Stopped: the designs before the first one not done were reported.
+            let first = evaluated.iter().position(Option::is_none).unwrap_or(0);
+            report(at[first], on_design);
+        }
+        // A design cut short by a stop (or not started) is left out, not recorded on a
+        // shorter prefix; every design done (evaluated now or before) is kept.
+        let mut evaluated = evaluated.into_iter();
+        let mut stage_rows = Vec::with_capacity(alive.len());
+        for d in &alive {
+            match done_before.get(d) {
+                Some(r) => stage_rows.push(Row {
+                    rank: None,
+                    ..(*r).clone()
+                }),
+                None => stage_rows.extend(evaluated.next().flatten()),
             }
-            // A design cut short by a stop is left out, not recorded on a shorter prefix.
-            match ctx.evaluate(&designs, d, stage, configs, stop)? {
-                Some(row) => stage_rows.push(row),
-                None => break,
-            }
-            on_design(Progress {
-                stage,
-                stages: stages.len(),
-                done: done as u64 + 1,
-                total,
-                configurations: configs,
-                resumed: false,
-            });
         }
         rank(sweep, &mut stage_rows);
         let last = stage + 1 == stages.len();
@@ -187,24 +199,157 @@ pub fn run(
     Ok(rows)
 }
 
+/// Several designs are evaluated at once, one per thread and each on one thread, when a
+/// design has fewer than `threads × chunk_size × DESIGNS_AT_ONCE_BELOW` configurations: a
+/// short design split over the threads spends much of its time starting and joining them and
+/// waiting on its last, uneven chunks. The rows are the same either way (a design's chunks and
+/// the order they are aggregated in do not depend on the threads).
+pub const DESIGNS_AT_ONCE_BELOW: u64 = 4;
+
+/// Stack of a design's thread (as the engine's workers: unoptimised builds need more than 2 MiB).
+const DESIGN_STACK: usize = 8 << 20;
+
 /// What every design's evaluation shares: the sweep, its base mechanism, the engine options.
 pub(crate) struct Context<'a> {
     sweep: &'a Sweep,
     base: Base,
     opts: RunOptions,
+    /// The same, one thread per design (several designs at once).
+    opts1: RunOptions,
+    /// The sweep's threads, resolved.
+    threads: usize,
 }
 
 impl<'a> Context<'a> {
     pub(crate) fn new(sweep: &'a Sweep, opts: &SweepOptions) -> Result<Self, SweepError> {
+        let base = load_base(sweep)?;
+        let threads =
+            wsmap_engine::run::resolve_threads(&sweep.job_file, opts.threads, sweep.job.threads)
+                .map_err(SweepError::Engine)?;
+        let opts = RunOptions {
+            threads: opts.threads,
+            yes_large: true,
+            ..RunOptions::default()
+        };
         Ok(Self {
             sweep,
-            base: load_base(sweep)?,
-            opts: RunOptions {
-                threads: opts.threads,
-                yes_large: true,
-                ..RunOptions::default()
+            base,
+            opts1: RunOptions {
+                threads: Some(1),
+                ..opts.clone()
             },
+            opts,
+            threads,
         })
+    }
+
+    /// How many designs to evaluate at once at `configs` configurations per design (see
+    /// [`DESIGNS_AT_ONCE_BELOW`]).
+    pub(crate) fn designs_at_once(&self, configs: Option<u64>) -> usize {
+        let job = &self.sweep.job;
+        let per_design = match configs.or(job.sampler.count) {
+            Some(c) => c,
+            None => return 1,
+        };
+        let below = (self.threads as u64)
+            .saturating_mul(job.chunk_size.max(1) as u64)
+            .saturating_mul(DESIGNS_AT_ONCE_BELOW);
+        if self.threads > 1 && per_design < below {
+            self.threads
+        } else {
+            1
+        }
+    }
+
+    /// Evaluates the designs `todo`, in order, on `configs` configurations each — several at
+    /// once when they are short (see [`Self::designs_at_once`]). Returns each design's row,
+    /// or `None` for one a stop cut short or left unstarted; `done(k)` is called, in order,
+    /// after `todo[k]` for every `k` before the first `None`. On an error the designs in
+    /// flight finish and the error of the first design (in `todo`'s order) that failed is
+    /// returned.
+    pub(crate) fn evaluate_many(
+        &self,
+        designs: &Designs,
+        todo: &[u64],
+        stage: usize,
+        configs: Option<u64>,
+        stop: &AtomicBool,
+        done: &mut dyn FnMut(usize),
+    ) -> Result<Vec<Option<Row>>, SweepError> {
+        let workers = self.designs_at_once(configs).min(todo.len());
+        let mut out: Vec<Option<Row>> = Vec::with_capacity(todo.len());
+        if workers <= 1 {
+            for (k, &d) in todo.iter().enumerate() {
+                if stop.load(Ordering::Relaxed) {
+                    break;
+                }
+                match self.evaluate_with(designs, d, stage, configs, stop, &self.opts)? {
+                    Some(row) => out.push(Some(row)),
+                    None => break,
+                }
+                done(k);
+            }
+            out.resize_with(todo.len(), || None);
+            return Ok(out);
+        }
+        type Outcome = Result<Option<Row>, SweepError>;
+        let next = AtomicUsize::new(0);
+        let halt = AtomicBool::new(false);
+        let mut results: Vec<Option<Outcome>> = (0..todo.len()).map(|_| None).collect();
+        let mut spawn_error = None;
+        std::thread::scope(|scope| {
+            let (tx, rx) = mpsc::channel::<(usize, Outcome)>();
+            for w in 0..workers {
+                let tx = tx.clone();
+                let (next, halt) = (&next, &halt);
+                let work = move || loop {
+                    if stop.load(Ordering::Relaxed) || halt.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&d) = todo.get(k) else { break };
+                    let r = self.evaluate_with(designs, d, stage, configs, stop, &self.opts1);
+                    if r.is_err() {
+                        halt.store(true, Ordering::Relaxed);
+                    }
+                    if tx.send((k, r)).is_err() {
+                        break;
+                    }
+                };
+                let spawned = std::thread::Builder::new()
+                    .name(format!("wsmap-design-{}", w + 1))
+                    .stack_size(DESIGN_STACK)
+                    .spawn_scoped(scope, work);
+                if let Err(e) = spawned {
+                    halt.store(true, Ordering::Relaxed);
+                    spawn_error = Some(SweepError::Engine(EngineError::Threads(format!(
+                        "cannot start {workers} threads for the designs: {e}"
+                    ))));
+                    break;
+                }
+            }
+            drop(tx);
+            // The calling thread only reports, in order, as the designs come in.
+            let mut reported = 0;
+            for (k, r) in rx {
+                results[k] = Some(r);
+                while let Some(Some(Ok(Some(_)))) = results.get(reported) {
+                    done(reported);
+                    reported += 1;
+                }
+            }
+        });
+        if let Some(e) = spawn_error {
+            return Err(e);
+        }
+        for r in results {
+            match r {
+                Some(Err(e)) => return Err(e),
+                Some(Ok(row)) => out.push(row),
+                None => out.push(None),
+            }
+        }
+        Ok(out)
     }
 
     pub(crate) fn evaluate(
@@ -214,6 +359,18 @@ impl<'a> Context<'a> {
         stage: usize,
         configs: Option<u64>,
         stop: &AtomicBool,
+    ) -> Result<Option<Row>, SweepError> {
+        self.evaluate_with(designs, d, stage, configs, stop, &self.opts)
+    }
+
+    fn evaluate_with(
+        &self,
+        designs: &Designs,
+        d: u64,
+        stage: usize,
+        configs: Option<u64>,
+        stop: &AtomicBool,
+        opts: &RunOptions,
     ) -> Result<Option<Row>, SweepError> {
         let (sweep, job) = (self.sweep, &self.sweep.job);
         let invalid = |values: Vec<f64>, why: String| Row {
@@ -229,7 +386,7 @@ impl<'a> Context<'a> {
             Ok(v) => v,
             Err(why) => return Ok(Some(invalid(vec![f64::NAN; sweep.parameters.len()], why))),
         };
-        let prep = match self.build(&values)? {
+        let prep = match self.build_with(&values, opts)? {
             Ok(p) => p,
             Err(why) => return Ok(Some(invalid(values, why))),
         };
@@ -298,6 +455,14 @@ impl<'a> Context<'a> {
         &self,
         values: &[f64],
     ) -> Result<Result<wsmap_engine::run::Prepared, String>, SweepError> {
+        self.build_with(values, &self.opts)
+    }
+
+    fn build_with(
+        &self,
+        values: &[f64],
+        opts: &RunOptions,
+    ) -> Result<Result<wsmap_engine::run::Prepared, String>, SweepError> {
         let sweep = self.sweep;
         let mut doc = self.base.doc.clone();
         for (p, &v) in sweep.parameters.iter().zip(values) {
@@ -315,7 +480,7 @@ impl<'a> Context<'a> {
             Ok(l) => l,
             Err(e) => return Ok(Err(one_line(&e.to_string()))),
         };
-        match prepare_loaded(&sweep.job, &sweep.job_file, &self.opts, loaded) {
+        match prepare_loaded(&sweep.job, &sweep.job_file, opts, loaded) {
             Ok(p) => Ok(Ok(p)),
             // The design's mechanism does not fit the job (e.g. its task): the design is invalid.
             Err(e @ (EngineError::Analysis { .. } | EngineError::Mechanism(_))) => {

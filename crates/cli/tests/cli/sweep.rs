@@ -287,7 +287,7 @@ fn hexapod_and_three_finger_examples_print_their_pareto_fronts() {
         );
         let t = Table::read(&dir.join(format!("{file}.csv")));
         assert!(
-            t.rows.iter().all(|r| r[t.col("invalid")].is_empty()),
+            t.rows.iter().all(|r| r[t.col("invalid_reason")].is_empty()),
             "{file}"
         );
         // The printed front is the table's non-dominated designs (the definition) among the
@@ -534,4 +534,82 @@ fn sweep_bench_prints_the_sweep_rate_beside_the_map_jobs_and_the_model_cost() {
     ] {
         assert!(out.contains(line), "{line}: {out}");
     }
+}
+
+#[test]
+fn a_sweep_of_short_designs_writes_the_same_table_on_1_2_and_3_threads_byte_for_byte() {
+    // Both stages are short (fewer than threads × chunk_size × 4 configurations a design):
+    // on 2 and 3 threads several designs are evaluated at once, each on one thread.
+    let dir = tmpdir("sweep-threads");
+    let file = dir.join("short.toml");
+    let mech = crate::common::root().join("data/robots/planar_2r.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "maximize = [\"mean_yoshikawa\", \"gci\"]\nkeep_maps = 2\n\
+             stages = [{{ configurations = 3000, keep = 0.5 }}, {{ configurations = 9000 }}]\n\
+             [[parameters]]\nname = \"l1\"\npath = \"serial.joints[0].a\"\nrange = [0.3, 1.5]\ncount = 7\n\
+             [[parameters]]\nname = \"l2\"\npath = \"serial.joints[1].a\"\nvalues = [0.4, 0.9, 1.6]\n\
+             [designs]\nkind = \"grid\"\n\
+             [job]\nmechanism = {mech:?}\nchunk_size = 1000\nsampler = {{ kind = \"sobol\", count = 20000, seed = 5 }}\nmaps = {{ voxel_resolution = 0.1 }}\n"
+        ),
+    )
+    .unwrap();
+    let mut tables = Vec::new();
+    for threads in ["1", "2", "3"] {
+        let out = dir.join(format!("t{threads}"));
+        let o = wsmap(&[
+            "sweep",
+            s(&file),
+            "-o",
+            s(&out),
+            "--quiet",
+            "--threads",
+            threads,
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        tables.push((
+            threads,
+            std::fs::read(dir.join(format!("t{threads}.csv"))).unwrap(),
+            crate::common::messages(&dir.join(format!("t{threads}.mcap"))),
+        ));
+    }
+    assert_eq!(Table::read(&dir.join("t1.csv")).rows.len(), 21 + 11);
+    for (threads, csv, mcap) in &tables[1..] {
+        assert!(csv == &tables[0].1, "{threads} threads: the CSV differs");
+        assert!(
+            mcap == &tables[0].2,
+            "{threads} threads: MCAP messages differ"
+        );
+    }
+}
+
+#[test]
+fn bench_sweep_prints_each_thread_counts_sweep_and_map_rates_and_the_model_cost() {
+    let o = wsmap(&[
+        "bench",
+        "sweep",
+        "data/sweeps/planar_2r_length.toml",
+        "--designs",
+        "3",
+        "--configurations",
+        "2000",
+        "--threads",
+        "1,2",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("3 designs × 2000 configurations, 1 and 2 threads"),
+        "{out}"
+    );
+    for line in ["1 thread:", "2 threads:", "× the map job's rate"] {
+        assert!(out.contains(line), "{line}: {out}");
+    }
+    assert_eq!(
+        out.matches("designs × configurations/s").count(),
+        2,
+        "{out}"
+    );
+    assert_eq!(out.matches("ms to build one design").count(), 2, "{out}");
 }
