@@ -332,10 +332,21 @@ fn successive_halving_keeps_the_designs_a_full_evaluation_ranks_best() {
     }
 }
 
-/// Runs `s` stopping (as SIGINT does) once `after` designs of stage `stage` are done.
-fn interrupted(s: &Sweep, stage: usize, after: u64) -> Vec<wsmap_sweep::Row> {
+/// Runs `s` on `threads` stopping (as SIGINT does) once `after` designs of stage `stage` are
+/// done. On several threads short designs run side by side: those in flight at the stop are
+/// finished and kept too.
+fn interrupted(
+    s: &Sweep,
+    stage: usize,
+    after: u64,
+    threads: Option<usize>,
+) -> Vec<wsmap_sweep::Row> {
     let stop = AtomicBool::new(false);
-    run(s, &SweepOptions::default(), &stop, &mut |p| {
+    let opts = SweepOptions {
+        threads,
+        ..SweepOptions::default()
+    };
+    run(s, &opts, &stop, &mut |p| {
         if p.stage == stage && p.done == after {
             stop.store(true, std::sync::atomic::Ordering::SeqCst);
         }
@@ -358,8 +369,15 @@ fn an_interrupted_sweep_resumed_gives_the_uninterrupted_table_byte_for_byte() {
     let want = wsmap_sweep::run::to_csv(&s, &full);
     assert_eq!(full.len(), 12 + 6);
     // Stopped in the first stage, in the second, and resumed twice over.
-    for (stage, after) in [(0, 5), (1, 2), (0, 12)] {
-        let part = interrupted(&s, stage, after);
+    for (stage, after, threads) in [
+        (0, 5, 1),
+        (1, 2, 1),
+        (0, 12, 1),
+        (0, 5, 2),
+        (1, 2, 2),
+        (0, 3, 3),
+    ] {
+        let part = interrupted(&s, stage, after, Some(threads));
         assert!(part.len() < full.len());
         let text = wsmap_sweep::run::to_csv(&s, &part);
         let csv = d.join("part.csv");
@@ -378,9 +396,13 @@ fn an_interrupted_sweep_resumed_gives_the_uninterrupted_table_byte_for_byte() {
         assert_eq!(
             evaluated as usize,
             full.len() - part.len(),
-            "{stage} {after}"
+            "{stage} {after} {threads}"
         );
-        assert_eq!(wsmap_sweep::run::to_csv(&s, &rows), want, "{stage} {after}");
+        assert_eq!(
+            wsmap_sweep::run::to_csv(&s, &rows),
+            want,
+            "{stage} {after} {threads}"
+        );
         let json = |rows: &[wsmap_sweep::Row]| -> Vec<String> {
             rows.iter()
                 .map(|r| wsmap_sweep::output::row_json(&s, r).to_string())
@@ -397,7 +419,7 @@ fn resume_refuses_another_sweeps_table_and_reads_its_own() {
          [[parameters]]\nname = \"l1\"\npath = \"serial.joints[0].a\"\nrange = [0.5, 1.5]\ncount = 3\n\
          [designs]\nkind = \"grid\"\n";
     let s = sweep(&d, body);
-    let rows = interrupted(&s, 0, 2);
+    let rows = interrupted(&s, 0, 2, Some(1));
     assert_eq!(rows.len(), 2);
     let (csv, mcap) = (d.join("out.csv"), d.join("out.mcap"));
     std::fs::write(&csv, wsmap_sweep::run::to_csv(&s, &rows)).unwrap();
