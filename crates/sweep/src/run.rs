@@ -200,11 +200,13 @@ pub fn run(
 }
 
 /// Several designs are evaluated at once, one per thread and each on one thread, when a
-/// design has fewer than `threads × chunk_size × DESIGNS_AT_ONCE_BELOW` configurations: a
-/// short design split over the threads spends much of its time starting and joining them and
-/// waiting on its last, uneven chunks. The rows are the same either way (a design's chunks and
-/// the order they are aggregated in do not depend on the threads).
-pub const DESIGNS_AT_ONCE_BELOW: u64 = 4;
+/// design has fewer than `threads × chunk_size × DESIGNS_AT_ONCE_BELOW` configurations and
+/// there are at least as many designs as threads: a short design split over the threads spends
+/// much of its time starting and joining them and waiting on its last, uneven chunks. The rows
+/// are the same either way (a design's chunks and the order they are aggregated in do not
+/// depend on the threads). Measured (UR5, 2 threads, AVX-512 EPYC): side by side is 18% faster
+/// at 10⁴ configurations a design, 6% at 10⁵ (12 chunks a thread), even at 3·10⁵.
+pub const DESIGNS_AT_ONCE_BELOW: u64 = 16;
 
 /// Stack of a design's thread (as the engine's workers: unoptimised builds need more than 2 MiB).
 const DESIGN_STACK: usize = 8 << 20;
@@ -243,9 +245,9 @@ impl<'a> Context<'a> {
         })
     }
 
-    /// How many designs to evaluate at once at `configs` configurations per design (see
-    /// [`DESIGNS_AT_ONCE_BELOW`]).
-    pub(crate) fn designs_at_once(&self, configs: Option<u64>) -> usize {
+    /// How many of `designs` designs to evaluate at once at `configs` configurations per
+    /// design (see [`DESIGNS_AT_ONCE_BELOW`]).
+    pub(crate) fn designs_at_once(&self, configs: Option<u64>, designs: usize) -> usize {
         let job = &self.sweep.job;
         let per_design = match configs.or(job.sampler.count) {
             Some(c) => c,
@@ -254,7 +256,7 @@ impl<'a> Context<'a> {
         let below = (self.threads as u64)
             .saturating_mul(job.chunk_size.max(1) as u64)
             .saturating_mul(DESIGNS_AT_ONCE_BELOW);
-        if self.threads > 1 && per_design < below {
+        if self.threads > 1 && per_design < below && designs >= self.threads {
             self.threads
         } else {
             1
@@ -276,7 +278,7 @@ impl<'a> Context<'a> {
         stop: &AtomicBool,
         done: &mut dyn FnMut(usize),
     ) -> Result<Vec<Option<Row>>, SweepError> {
-        let workers = self.designs_at_once(configs).min(todo.len());
+        let workers = self.designs_at_once(configs, todo.len());
         let mut out: Vec<Option<Row>> = Vec::with_capacity(todo.len());
         if workers <= 1 {
             for (k, &d) in todo.iter().enumerate() {
