@@ -613,3 +613,56 @@ fn bench_sweep_prints_each_thread_counts_sweep_and_map_rates_and_the_model_cost(
     );
     assert_eq!(out.matches("ms to build one design").count(), 2, "{out}");
 }
+
+#[test]
+fn a_sweep_of_short_designs_side_by_side_stopped_by_sigterm_and_resumed_is_the_same_table() {
+    use std::io::BufRead;
+    // 200 designs of 60,000 configurations (short: evaluated side by side on 2 threads).
+    let dir = tmpdir("sweep-resume-short");
+    let file = dir.join("short.toml");
+    let mech = crate::common::root().join("data/robots/planar_2r.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "maximize = [\"mean_yoshikawa\", \"gci\"]\n\
+             [[parameters]]\nname = \"l1\"\npath = \"serial.joints[0].a\"\nrange = [0.3, 1.5]\ncount = 20\n\
+             [[parameters]]\nname = \"l2\"\npath = \"serial.joints[1].a\"\nrange = [0.4, 1.6]\ncount = 10\n\
+             [designs]\nkind = \"grid\"\n\
+             [job]\nmechanism = {mech:?}\nsampler = {{ kind = \"sobol\", count = 60000, seed = 3 }}\nmaps = {{ voxel_resolution = 0.1 }}\n"
+        ),
+    )
+    .unwrap();
+    let (full, part) = (dir.join("full"), dir.join("part"));
+    let o = wsmap(&[
+        "sweep",
+        s(&file),
+        "-o",
+        s(&full),
+        "--quiet",
+        "--threads",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut child = crate::common::spawn(&["sweep", s(&file), "-o", s(&part), "--threads", "2"]);
+    let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    err.read_line(&mut line).unwrap();
+    assert!(line.contains("design 1/200"), "{line}");
+    crate::common::send(&child, libc::SIGTERM);
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(143), "SIGTERM: 128 + 15");
+    let done = Table::read(&dir.join("part.csv")).rows.len();
+    assert!((1..200).contains(&done), "{done} designs written");
+    let o = wsmap(&["sweep", s(&file), "-o", s(&part), "--threads", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr)
+            .contains(&format!("{done} design evaluations done before")),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(
+        std::fs::read(dir.join("part.csv")).unwrap(),
+        std::fs::read(dir.join("full.csv")).unwrap()
+    );
+}
