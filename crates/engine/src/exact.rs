@@ -304,6 +304,14 @@ impl ExactSum {
         }
     }
 
+    /// Adds `m · 2^(p − 1074)` exactly.
+    fn add_parts(&mut self, m: u128, p: u32) {
+        if !self.window.try_add_parts(m, p) {
+            let big = self.big.get_or_insert_with(Box::default);
+            big.add_parts(false, m, p);
+        }
+    }
+
     #[cold]
     fn add_slow(&mut self, x: f64) {
         if !x.is_finite() {
@@ -435,6 +443,71 @@ impl ExactSum {
     }
 }
 
+/// Values added per exponent bucket before a flush: 2^11 mantissas of < 2^53 fit a `u64`.
+const BUCKET_ADDS: u32 = 1 << 11;
+
+/// A faster front for an [`ExactSum`] fed many values: each non-negative value's mantissa is
+/// added to a `u64` bucket for its exponent (a shift, a mask and an add, no branch on the
+/// data), and the buckets go into the sum every [`BUCKET_ADDS`] values and on
+/// [`BucketSum::flush`] — exact, so the sum's value is the same as adding the values one by one.
+#[derive(Clone, Debug)]
+pub struct BucketSum {
+    /// By biased exponent (0 = subnormals, which share exponent 1's scale).
+    buckets: Box<[u64; 2048]>,
+    /// The range of buckets touched since the last flush.
+    lo: usize,
+    hi: usize,
+    adds: u32,
+}
+
+impl Default for BucketSum {
+    fn default() -> Self {
+        Self {
+            buckets: Box::new([0; 2048]),
+            lo: usize::MAX,
+            hi: 0,
+            adds: 0,
+        }
+    }
+}
+
+impl BucketSum {
+    /// Adds `x` to `sum` (through a bucket when `x` is finite and not negative).
+    #[inline(always)]
+    pub fn add(&mut self, x: f64, sum: &mut ExactSum) {
+        let bits = x.to_bits();
+        let biased = (bits >> 52) as usize;
+        // Sign bit set (negative) or all exponent bits (non-finite): straight into the sum.
+        if biased >= 0x7ff {
+            sum.add(x);
+            return;
+        }
+        let m = (bits & ((1 << 52) - 1)) | ((biased != 0) as u64) << 52;
+        self.buckets[biased] += m;
+        self.lo = self.lo.min(biased);
+        self.hi = self.hi.max(biased);
+        self.adds += 1;
+        if self.adds == BUCKET_ADDS {
+            self.flush(sum);
+        }
+    }
+
+    /// Moves the buckets into `sum`.
+    pub fn flush(&mut self, sum: &mut ExactSum) {
+        if self.lo <= self.hi {
+            for e in self.lo..=self.hi {
+                let m = std::mem::take(&mut self.buckets[e]);
+                if m != 0 {
+                    sum.add_parts(m as u128, e.max(1) as u32 - 1);
+                }
+            }
+        }
+        self.lo = usize::MAX;
+        self.hi = 0;
+        self.adds = 0;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -525,6 +598,26 @@ mod tests {
     }
 
     proptest! {
+        // Through buckets (flushed every 2048 and at the end) as one by one: the same value.
+        #[test]
+        fn buckets_give_the_sum_of_the_values(
+            xs in proptest::collection::vec(value(), 0..5000),
+            negative in proptest::collection::vec(-1e3..0.0f64, 0..5),
+        ) {
+            let mut all = xs.clone();
+            all.extend(&negative);
+            all.push(f64::INFINITY.min(1e308));
+            let (mut direct, mut through) = (ExactSum::default(), ExactSum::default());
+            let mut b = BucketSum::default();
+            for &x in &all {
+                direct.add(x);
+                b.add(x, &mut through);
+            }
+            b.flush(&mut through);
+            prop_assert_eq!(through.value().to_bits(), direct.value().to_bits());
+            prop_assert_eq!(through.value().to_bits(), reference(&all).to_bits());
+        }
+
         // Order and grouping do not change a sum's value: in order, reversed, and split at
         // any point into two sums merged.
         #[test]

@@ -2,7 +2,7 @@
 //! (and so every number written) are the same for any thread count.
 
 use crate::chunk::{flag, ChunkBuf, EvalError};
-use crate::exact::ExactSum;
+use crate::exact::{BucketSum, ExactSum};
 pub use crate::voxels::{Sample, VoxelStats, VoxelTable};
 use wsmap_analysis::Measure;
 use wsmap_simd::Arch;
@@ -173,6 +173,9 @@ pub struct Aggregate {
     pub max_near: usize,
     /// Bound on 1/κ of the near-singular class (0: off).
     pub near_threshold: f64,
+    /// The fast fronts of the totals' exact sums, flushed at the end of every chunk.
+    bucket_w: BucketSum,
+    bucket_inv_k: BucketSum,
     pub ellipsoids: Vec<EllipsoidSample>,
     pub ellipsoid_stride: u64,
     pub max_ellipsoids: usize,
@@ -194,6 +197,8 @@ impl Aggregate {
             near: Vec::new(),
             max_near: 0,
             near_threshold: 0.0,
+            bucket_w: BucketSum::default(),
+            bucket_inv_k: BucketSum::default(),
             ellipsoids: Vec::new(),
             ellipsoid_stride: ellipsoid_stride.max(1),
             max_ellipsoids,
@@ -244,10 +249,10 @@ impl Aggregate {
             }
             if w.is_finite() {
                 t.finite_w += 1;
-                t.sum_yoshikawa.add(w);
+                self.bucket_w.add(w, &mut t.sum_yoshikawa);
                 t.max_yoshikawa = t.max_yoshikawa.max(w);
             }
-            t.sum_inv_condition.add(inv_k);
+            self.bucket_inv_k.add(inv_k, &mut t.sum_inv_condition);
             let p = c.position[i];
             if let Some(v) = &mut self.voxels {
                 v.batch.push(Sample {
@@ -277,6 +282,8 @@ impl Aggregate {
                 self.ellipsoids.push(EllipsoidSample { index, position: p });
             }
         }
+        self.bucket_w.flush(&mut self.totals.sum_yoshikawa);
+        self.bucket_inv_k.flush(&mut self.totals.sum_inv_condition);
         if let Some(v) = &mut self.voxels {
             // In index order, like the loop above: the same sums as one sample at a time.
             v.cells.add_batch(&v.batch);
