@@ -180,7 +180,8 @@ fn check(shards: &[Shard], partial: bool) -> Result<(Vec<u64>, Vec<PathBuf>), En
             ("svd_backend", "used different SVD backends ("),
             ("job_hash", "are shards of different jobs (job hashes"),
         ] {
-            let (a, b) = (&first.run[key], &s.run[key]);
+            let get = |s: &Shard| s.run.get(key).cloned().unwrap_or_default();
+            let (a, b) = (get(first), get(s));
             if a != b {
                 return Err(merge_error(format!(
                     "{} and {} {what} {a} and {b})",
@@ -419,8 +420,9 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
             first.path.display()
         ))
     })?;
-    let mut run = RunInfo::now(job_text, first.run["svd_backend"].clone());
-    run.wsmap_version = first.run["wsmap_version"].clone();
+    let get = |k: &str| first.run.get(k).cloned().unwrap_or_default();
+    let mut run = RunInfo::now(job_text, get("svd_backend"));
+    run.wsmap_version = get("wsmap_version");
     const OWN: [&str; 9] = [
         "format",
         "job",

@@ -707,15 +707,20 @@ fn job_hash(
         })?,
     };
     let len = prep.sampler.len().to_string();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for part in [
+    Ok(fingerprint(&[
         job_text,
         &mechanism,
         &prep.svd_name,
         &len,
         if raw { "raw" } else { "" },
-    ] {
-        // Length-prefixed, so that parts cannot run into each other.
+    ]))
+}
+
+/// FNV-1a (64 bits, as 16 hex digits) over `parts`, each prefixed with its length so that
+/// parts cannot run into each other: the identity of a job or sweep in its output's metadata.
+pub fn fingerprint(parts: &[&str]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for part in parts {
         for b in (part.len() as u64)
             .to_le_bytes()
             .iter()
@@ -725,7 +730,7 @@ fn job_hash(
             h = h.wrapping_mul(0x0100_0000_01b3);
         }
     }
-    Ok(format!("{h:016x}"))
+    format!("{h:016x}")
 }
 
 /// Where a job writes without `-o`: its `output.path`, else `wsmap-out/<job file stem>.mcap`.

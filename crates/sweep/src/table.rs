@@ -35,19 +35,13 @@ pub fn sweep_hash(sweep: &Sweep) -> Result<String, SweepError> {
         DesignKind::List(p) => read(p, "designs.file")?,
         _ => String::new(),
     };
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for part in [VERSION, &sweep.text, &sweep.job_text, &mechanism, &list] {
-        // Length-prefixed, so that parts cannot run into each other.
-        for b in (part.len() as u64)
-            .to_le_bytes()
-            .iter()
-            .chain(part.as_bytes())
-        {
-            h ^= *b as u64;
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-    Ok(format!("{h:016x}"))
+    Ok(wsmap_engine::run::fingerprint(&[
+        VERSION,
+        &sweep.text,
+        &sweep.job_text,
+        &mechanism,
+        &list,
+    ]))
 }
 
 /// The fields of one CSV line (RFC 4180 quoting, as [`crate::run::to_csv`] writes it).
