@@ -378,7 +378,13 @@ fn an_interrupted_sweep_resumed_gives_the_uninterrupted_table_byte_for_byte() {
         (0, 3, 3),
     ] {
         let part = interrupted(&s, stage, after, Some(threads));
-        assert!(part.len() < full.len());
+        // On one thread the stop lands where asked; designs side by side may all finish
+        // before the flag is seen (tiny designs), and resuming such a table must still agree.
+        if threads == 1 {
+            assert!(part.len() < full.len(), "{stage} {after}");
+        } else {
+            assert!(part.len() <= full.len(), "{stage} {after} {threads}");
+        }
         let text = wsmap_sweep::run::to_csv(&s, &part);
         let csv = d.join("part.csv");
         let resume = wsmap_sweep::table::parse_csv(&s, &text, &csv).unwrap();
