@@ -310,7 +310,8 @@ fn plot_error(path: &Path, e: wsmap_plot::PlotError) -> CliError {
     }
 }
 
-/// A topic turned into a file-name part: `/a/b c` → `a-b_c`.
+/// A topic turned into a file-name part: leading and trailing slashes dropped, the others `-`,
+/// spaces `_` (topic `wsmap/map/slice/0` gives `wsmap-map-slice-0`).
 fn sanitize(topic: &str) -> String {
     topic
         .trim_matches('/')

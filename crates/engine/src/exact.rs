@@ -257,6 +257,19 @@ impl Window {
         other.m() == 0 || self.try_add_parts(other.m(), other.e)
     }
 
+    /// Adds a finite `x` that [`Window::try_add`] refused: a negative one into `big`, else the
+    /// window into `big` and `x` into the emptied window. The window's value plus `big`'s grows
+    /// by exactly `x`.
+    pub fn add_spilling(&mut self, x: f64, big: &mut BigSum) {
+        if x < 0.0 {
+            big.add_f64(x);
+        } else {
+            self.spill(big);
+            let fits = self.try_add(x);
+            debug_assert!(fits);
+        }
+    }
+
     /// Moves the window's value into `big` and empties it.
     pub fn spill(&mut self, big: &mut BigSum) {
         if self.m() != 0 {
@@ -319,13 +332,7 @@ impl ExactSum {
             return;
         }
         let big = self.big.get_or_insert_with(Box::default);
-        if x < 0.0 {
-            big.add_f64(x);
-        } else {
-            self.window.spill(big);
-            let fits = self.window.try_add(x);
-            debug_assert!(fits);
-        }
+        self.window.add_spilling(x, big);
     }
 
     /// Adds `other` exactly.

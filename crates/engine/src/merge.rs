@@ -54,6 +54,14 @@ struct Shard {
     raw: Option<ConfigurationLayout>,
 }
 
+/// A read error of an input file: bad input (exit 2), not a failure to write.
+fn as_input(e: EngineError) -> EngineError {
+    match e {
+        EngineError::Output(e) => EngineError::Input(e),
+        e => e,
+    }
+}
+
 fn merge_error(message: String) -> EngineError {
     EngineError::Merge(message)
 }
@@ -119,10 +127,7 @@ fn read_shard(path: &Path) -> Result<Shard, EngineError> {
         }
         Ok(())
     })
-    .map_err(|e| match e {
-        EngineError::Output(e) => EngineError::Input(e),
-        e => e,
-    })?;
+    .map_err(as_input)?;
     let run = run.ok_or_else(|| {
         merge_error(format!(
             "{shown}: not a wsmap map file (no `{METADATA_RUN}` metadata)"
@@ -374,10 +379,7 @@ fn copy_raw(
             }
             Ok(())
         })
-        .map_err(|e| match e {
-            EngineError::Output(e) => EngineError::Input(e),
-            e => e,
-        })?;
+        .map_err(as_input)?;
     }
     flush(writer, &mut pending)
 }

@@ -332,13 +332,7 @@ impl VoxelTable {
                         if !slot.sum_yoshikawa.try_add(s.w) {
                             let r = self.rare.entry(p).or_default();
                             let big = r.spill.get_or_insert_with(Box::default);
-                            if s.w < 0.0 {
-                                big.add_f64(s.w);
-                            } else {
-                                slot.sum_yoshikawa.spill(big);
-                                let fits = slot.sum_yoshikawa.try_add(s.w);
-                                debug_assert!(fits);
-                            }
+                            slot.sum_yoshikawa.add_spilling(s.w, big);
                         }
                         slot.best_yoshikawa = slot.best_yoshikawa.max(s.w as f32);
                     }

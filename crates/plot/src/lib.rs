@@ -168,17 +168,8 @@ pub fn scatter(path: &Path, s: &Scatter<'_>) -> Result<PathBuf, PlotError> {
                 .map_err(|e| err(&e))?;
         }
 
-        // Colour bar: 100 bands from the smallest value (bottom) to the largest (top).
         let (top, bottom, left) = (60i32, 560i32, 20i32);
-        for k in 0..100 {
-            let y0 = bottom - (k + 1) * (bottom - top) / 100;
-            let y1 = bottom - k * (bottom - top) / 100;
-            bar.draw(&Rectangle::new(
-                [(left, y0), (left + 24, y1)],
-                viridis(k as f64 / 99.0).filled(),
-            ))
-            .map_err(|e| err(&e))?;
-        }
+        colour_bar(&bar, top, bottom, left).map_err(|e| err(&e))?;
         let label = |v: f64| {
             if !v.is_finite() {
                 "-".into()
@@ -455,17 +446,8 @@ pub fn heatmap(path: &Path, r: &Raster<'_>) -> Result<PathBuf, PlotError> {
         let (px, py) = chart.plotting_area().get_pixel_range();
         area = (px.start, py.start, px.end, py.end);
 
-        // Colour bar: 100 bands from the smallest value (bottom) to the largest (top).
         let (top, bottom, left) = (70i32, 330i32, 740i32);
-        for k in 0..100 {
-            let y0 = bottom - (k + 1) * (bottom - top) / 100;
-            let y1 = bottom - k * (bottom - top) / 100;
-            root.draw(&Rectangle::new(
-                [(left, y0), (left + 24, y1)],
-                viridis(k as f64 / 99.0).filled(),
-            ))
-            .map_err(|e| err(&e))?;
-        }
+        colour_bar(&root, top, bottom, left).map_err(|e| err(&e))?;
         root.draw(&Rectangle::new([(left, top), (left + 24, bottom)], BLACK))
             .map_err(|e| err(&e))?;
         let text = |t: String, x: i32, y: i32| Text::new(t, (x, y), (FAMILY, 13).into_font());
@@ -588,6 +570,25 @@ fn write_png(
     }
     let file = out.into_inner().map_err(|e| err(&e.into_error()))?;
     Ok(guard.persist(file)?)
+}
+
+/// A colour bar 24 pixels wide at `left`: 100 viridis bands from the smallest value (at
+/// `bottom`) to the largest (at `top`).
+fn colour_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    top: i32,
+    bottom: i32,
+    left: i32,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    for k in 0..100 {
+        let y0 = bottom - (k + 1) * (bottom - top) / 100;
+        let y1 = bottom - k * (bottom - top) / 100;
+        area.draw(&Rectangle::new(
+            [(left, y0), (left + 24, y1)],
+            viridis(k as f64 / 99.0).filled(),
+        ))?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]
