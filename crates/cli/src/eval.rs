@@ -3,10 +3,11 @@
 use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
-use wsmap_analysis::{Analyzer, Evaluation, Measure, Settings, TaskSelection, Weighting};
+use wsmap_analysis::{Analyzer, Measure, Settings, TaskSelection, Weighting};
+use wsmap_engine::table::Row;
+use wsmap_engine::Evaluator;
 use wsmap_mechanism::error::{clip, read_text, MAX_MAGNITUDE};
 use wsmap_mechanism::{load_mechanism, Mechanism};
-use wsmap_svd::SvdBackend;
 
 use crate::output::{fmt_f64, Output};
 use crate::CliError;
@@ -32,9 +33,9 @@ pub struct EvalArgs {
     /// Weight the ellipsoids by joint limits.
     #[arg(long, value_enum, default_value_t = WeightArg::None)]
     pub weight: WeightArg,
-    /// SVD backend (default: the one-sided Jacobi, accurate in relative terms near
-    /// singularities, as for `wsmap run`).
-    #[arg(long, default_value = "jacobi")]
+    /// SVD backend (default: the one-sided Jacobi, batched across configurations where it
+    /// can be, accurate in relative terms near singularities, as for `wsmap run`).
+    #[arg(long, default_value = "jacobi-batch")]
     pub svd: String,
     /// Joint-limit penalty: `normalized` (1 at the centre of every range) or `tsai`
     /// (Tsai's original product; docs/theory.md §4).
@@ -43,6 +44,9 @@ pub struct EvalArgs {
     /// Also print the principal axes (u{i}_{row} columns).
     #[arg(long)]
     pub axes: bool,
+    /// Worker threads (0: all cores). The numbers do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -89,12 +93,10 @@ impl WeightArg {
     }
 }
 
-/// Pick an SVD backend by name (a batched kernel's name selects its scalar counterpart: eval
-/// decomposes one configuration at a time).
-pub fn backend(name: &str) -> Result<&'static dyn SvdBackend, CliError> {
-    wsmap_svd::resolve(name)
-        .map(|b| b.per_matrix())
-        .map_err(|e| CliError::Usage(format!("--svd {name}: {e}")))
+/// An SVD backend by name, as `--svd` gives it (a batched kernel serves the serial fast path;
+/// configurations off it take its scalar counterpart, the same algorithm).
+fn resolve_backend(name: &str) -> Result<wsmap_svd::Backend, CliError> {
+    wsmap_svd::resolve(name).map_err(|e| CliError::Usage(format!("--svd {name}: {e}")))
 }
 
 /// Build the task selection from the flag, else the mechanism's default (the file's `task`,
@@ -142,34 +144,38 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
     let mut settings = Settings::new(task);
     settings.weighting = args.weight.weighting();
     settings.penalty = args.penalty.form();
+    // The axes only when printed: without them a serial arm takes the batch path.
+    settings.axes = args.axes;
     let analyzer = Analyzer::new(model, settings)?;
-    let svd = backend(&args.svd)?;
+    let svd = resolve_backend(&args.svd)?;
+    let threads = wsmap_engine::run::resolve_threads(&args.configs, Some(args.threads), 0)
+        .map_err(CliError::Engine)?;
     let csv = read_text(&args.configs).map_err(|e| CliError::Input {
         file: args.configs.clone(),
         message: format!("cannot read: {e}"),
     })?;
     let rows = read_configs(&csv, &args.configs, model)?;
+    let q: Vec<f64> = rows.iter().flat_map(|(_, q)| q.iter().copied()).collect();
 
     // Evaluate everything first: a configuration that fails leaves no partial output.
+    let kernel = svd.batch();
+    let ev = Evaluator::new(model, &analyzer, svd.per_matrix()).with_kernel(kernel.as_ref());
+    let table = wsmap_engine::table::evaluate(ev, &q, model.config_columns().len(), threads)
+        .map_err(CliError::Engine)?;
+    if let Some((row, e)) = &table.first_error {
+        return Err(CliError::Config {
+            file: args.configs.clone(),
+            line: rows[*row].0,
+            message: e.describe(model),
+        });
+    }
     let m = analyzer.task_dim();
     let names = analyzer.settings().task.names();
     let mut text = header(m, &names, args.axes);
     text.push('\n');
-    let mut data = model.new_data();
-    let mut ws = analyzer.workspace(svd);
-    for (index, (lineno, q)) in rows.iter().enumerate() {
-        let fail = |message: String| CliError::Config {
-            file: args.configs.clone(),
-            line: *lineno,
-            message,
-        };
-        model
-            .compute(q, &mut data)
-            .map_err(|e| fail(e.named(model.config_columns())))?;
-        let ev = analyzer
-            .evaluate(&data, &mut ws, svd)
-            .map_err(|e| fail(e.to_string()))?;
-        format_row(&mut text, index, &ev, args.axes);
+    for index in 0..table.rows {
+        let row = table.row(index).expect("every row evaluated");
+        format_row(&mut text, index, &row);
         text.push('\n');
     }
     let mut out = Output::open(args.out.as_deref())?;
@@ -212,41 +218,42 @@ pub fn header(m: usize, rows: &[&str], axes: bool) -> String {
     h
 }
 
-pub fn format_row(out: &mut String, index: usize, ev: &Evaluation, axes: bool) {
+pub fn format_row(out: &mut String, index: usize, r: &Row) {
     use std::fmt::Write as _;
     let b = |x: bool| if x { 1 } else { 0 };
-    let kind = ev.singularity.map_or("none", |s| s.label());
+    let kind = SINGULARITY_LABELS[r.singularity as usize];
     let _ = write!(
         out,
         "{index},{},{},{},{},{kind},{}",
-        ev.case as u8,
-        b(ev.stable),
-        b(ev.manipulable),
-        b(ev.singular),
-        ev.rank
+        r.case,
+        b(r.stable),
+        b(r.manipulable),
+        b(r.singular),
+        r.rank
     );
-    for s in ev.sigma() {
+    for s in r.sigma {
         let _ = write!(out, ",{}", fmt_f64(*s));
     }
-    for x in ev.measures.values() {
+    for x in r.measures {
         let _ = write!(out, ",{}", fmt_f64(x));
     }
-    for f in &ev.force[..ev.m] {
+    for f in r.force {
         let _ = write!(out, ",{}", fmt_f64(*f));
     }
     let _ = write!(
         out,
         ",{},{},{}",
-        ev.unbounded, ev.passive_motions, ev.feasible_dim
+        r.unbounded, r.passive_motions, r.feasible_dim
     );
-    if axes {
-        for a in &ev.axes[..ev.m] {
-            for x in &a[..ev.m] {
-                let _ = write!(out, ",{}", fmt_f64(*x));
-            }
+    if let Some(axes) = r.axes {
+        for x in axes {
+            let _ = write!(out, ",{}", fmt_f64(*x));
         }
     }
 }
+
+/// The `singularity` column's labels by code (0 none, 1 I, 2 II, 3 III).
+pub const SINGULARITY_LABELS: [&str; 4] = ["none", "I", "II", "III"];
 
 /// Parse CONFIGS.csv: comma-separated numbers in the model's column order; an optional first
 /// row of column names; blank lines and `#` lines skipped. Returns (line number, values).

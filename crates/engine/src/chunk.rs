@@ -2,7 +2,8 @@
 //! This is the hot loop: it must not allocate (see tests/engine/no_alloc.rs).
 
 use wsmap_analysis::{
-    AnalysisError, Analyzer, LaneBatch, Measure, Summary, SummaryLanes, Workspace, MEASURE_LANES,
+    AnalysisError, Analyzer, Evaluation, LaneBatch, Measure, Summary, SummaryLanes, Workspace,
+    MEASURE_LANES,
 };
 use wsmap_mechanism::{BatchData, BatchKinematics, ConfigError, Data, Mechanism, BATCH_LANES};
 use wsmap_sampler::Sampler;
@@ -141,26 +142,44 @@ impl<'a> Evaluator<'a> {
         Self { kernel, ..self }
     }
 
-    /// Configuration `i` of `buf` alone, through the general path, into `buf`.
-    fn evaluate_one(&self, data: &mut Data, ws: &mut Workspace, i: usize, buf: &mut ChunkBuf) {
-        let dq = buf.dim_q;
-        let q = &buf.q[i * dq..(i + 1) * dq];
+    /// Configuration `q` alone, through the general path, into row `i` of `sink`.
+    fn evaluate_one<S: Sink>(
+        &self,
+        data: &mut Data,
+        ws: &mut Workspace,
+        q: &[f64],
+        i: usize,
+        sink: &mut S,
+    ) {
         let r = self
             .model
             .compute(q, data)
             .map_err(EvalError::from)
             .and_then(|()| Ok(self.analyzer.evaluate(data, ws, self.svd)?));
         match r {
-            Ok(ev) => store(
-                buf,
-                i,
-                ev.sigma(),
-                &ev.summary(),
-                data.task_pose.translation.to_array(),
-            ),
-            Err(e) => invalid(buf, i, e),
+            Ok(ev) => sink.one(i, &ev, data.task_pose.translation.to_array()),
+            Err(e) => sink.invalid(i, e),
         }
     }
+}
+
+/// Where a worker puts its results, row by row (a chunk of a map run, or a table of `wsmap
+/// eval`'s columns). Row numbers count from the first row handed to [`Worker::evaluate`].
+pub(crate) trait Sink {
+    /// Rows `slots` (ascending), settled by one lane batch: lane `l` is row `slots[l]`, with
+    /// `σ_r` at `s[r·stride + l]`, its summary in `sums` and its task pose `poses[l]`.
+    fn lanes(
+        &mut self,
+        slots: &[usize],
+        s: &[f64],
+        stride: usize,
+        sums: &SummaryLanes,
+        poses: &[glam::DAffine3],
+    );
+    /// Row `i`, evaluated on its own.
+    fn one(&mut self, i: usize, ev: &Evaluation, position: [f64; 3]);
+    /// Row `i` cannot be evaluated.
+    fn invalid(&mut self, i: usize, err: EvalError);
 }
 
 /// One worker's state: model data and analysis workspace, created once per thread.
@@ -233,44 +252,50 @@ impl<'a> Worker<'a> {
         buf.errors = 0;
         let dq = buf.dim_q;
         sampler.fill_chunk(start, count, &mut buf.q[..count * dq]);
+        // The rows are read while the results go into the same buffer: take them out (no
+        // allocation: an empty Vec takes their place) and put them back.
+        let q = std::mem::take(&mut buf.q);
+        self.evaluate(&q[..count * dq], dq, count, buf);
+        buf.q = q;
+    }
+
+    /// Evaluate the `count` rows of `q` (`dq` values each, back to back) into `sink`.
+    pub(crate) fn evaluate<S: Sink>(&mut self, q: &[f64], dq: usize, count: usize, sink: &mut S) {
         if self.lockstep.is_some() {
-            self.run_lockstep(count, buf);
+            self.run_lockstep(q, dq, count, sink);
             return;
         }
         for i in 0..count {
-            self.ev.evaluate_one(&mut self.data, &mut self.ws, i, buf);
+            let row = &q[i * dq..(i + 1) * dq];
+            self.ev
+                .evaluate_one(&mut self.data, &mut self.ws, row, i, sink);
         }
     }
 
     /// The serial fast path: groups of [`BATCH_LANES`] valid configurations through the
     /// kinematics into one [`BatchData`], evaluated by the analysis in one call; lanes it does
     /// not settle (near a singularity) go through the general path.
-    fn run_lockstep(&mut self, count: usize, buf: &mut ChunkBuf) {
+    fn run_lockstep<S: Sink>(&mut self, q: &[f64], dq: usize, count: usize, sink: &mut S) {
         let Some(ls) = self.lockstep.as_mut() else {
             unreachable!("run_lockstep needs the lockstep state")
         };
         let ev = self.ev;
-        let m = ev.analyzer.task_dim();
-        let dq = buf.dim_q;
         let mut slot = [0usize; BATCH_LANES];
-        let mut sigma = [0.0; 6];
         // Usually every configuration is valid; then one pass checks the whole chunk.
-        let all_valid = ls
-            .kin
-            .is_some_and(|k| k.check_all(&buf.q[..count * dq], dq));
+        let all_valid = ls.kin.is_some_and(|k| k.check_all(&q[..count * dq], dq));
         let mut i = 0;
         while i < count {
             // Gather up to BATCH_LANES valid configurations.
             let mut filled = 0;
             while filled < BATCH_LANES && i < count {
-                let q = &buf.q[i * dq..(i + 1) * dq];
+                let row = &q[i * dq..(i + 1) * dq];
                 let valid = match ls.kin {
                     _ if all_valid => Ok(()),
-                    Some(k) => k.check(q),
+                    Some(k) => k.check(row),
                     // No lockstep kinematics: `compute` one lane at a time into the batch.
                     None => ev
                         .model
-                        .compute(q, &mut self.data)
+                        .compute(row, &mut self.data)
                         .map(|()| scatter_lane(&self.data, filled, &mut ls.bd)),
                 };
                 match valid {
@@ -278,7 +303,7 @@ impl<'a> Worker<'a> {
                         slot[filled] = i;
                         filled += 1;
                     }
-                    Err(e) => invalid(buf, i, e.into()),
+                    Err(e) => sink.invalid(i, e.into()),
                 }
                 i += 1;
             }
@@ -287,8 +312,8 @@ impl<'a> Worker<'a> {
             }
             if let Some(k) = ls.kin {
                 let mut qs: [&[f64]; BATCH_LANES] = [&[]; BATCH_LANES];
-                for (q, &s) in qs.iter_mut().zip(&slot[..filled]) {
-                    *q = &buf.q[s * dq..(s + 1) * dq];
+                for (r, &s) in qs.iter_mut().zip(&slot[..filled]) {
+                    *r = &q[s * dq..(s + 1) * dq];
                 }
                 k.compute_batch(ev.arch, &qs[..filled], &mut ls.bd);
             }
@@ -301,30 +326,60 @@ impl<'a> Worker<'a> {
                 ev.svd,
             );
             let (s, stride) = ls.lanes.sigma();
-            let sums = &ls.lanes.summary;
-            let poses = &ls.bd.task_pose[..filled];
             let slots = &slot[..filled];
-            if slots[filled - 1] - slots[0] == filled - 1 {
-                // Consecutive slots (every configuration valid): whole-array copies into the
-                // chunk's columns.
-                store_lanes(buf, slots[0], s, stride, sums, poses);
-            } else {
-                for (lane, (&at, pose)) in slots.iter().zip(poses).enumerate() {
-                    for (r, x) in sigma[..m].iter_mut().enumerate() {
-                        *x = s[r * stride + lane];
-                    }
-                    let position = pose.translation.to_array();
-                    store(buf, at, &sigma[..m], &sums.lane(lane), position);
-                }
-            }
+            sink.lanes(
+                slots,
+                s,
+                stride,
+                &ls.lanes.summary,
+                &ls.bd.task_pose[..filled],
+            );
             // The exact path decides these lanes and overwrites what was stored for them.
             let mut rest = undecided;
             while rest != 0 {
                 let lane = rest.trailing_zeros() as usize;
                 rest &= rest - 1;
-                ev.evaluate_one(&mut self.data, &mut self.ws, slots[lane], buf);
+                let at = slots[lane];
+                let row = &q[at * dq..(at + 1) * dq];
+                ev.evaluate_one(&mut self.data, &mut self.ws, row, at, sink);
             }
         }
+    }
+}
+
+impl Sink for ChunkBuf {
+    fn lanes(
+        &mut self,
+        slots: &[usize],
+        s: &[f64],
+        stride: usize,
+        sums: &SummaryLanes,
+        poses: &[glam::DAffine3],
+    ) {
+        let n = slots.len();
+        if slots[n - 1] - slots[0] == n - 1 {
+            // Consecutive slots (every configuration valid): whole-array copies into the
+            // chunk's columns.
+            store_lanes(self, slots[0], s, stride, sums, poses);
+            return;
+        }
+        let mut sigma = [0.0; 6];
+        let m = self.m;
+        for (lane, (&at, pose)) in slots.iter().zip(poses).enumerate() {
+            for (r, x) in sigma[..m].iter_mut().enumerate() {
+                *x = s[r * stride + lane];
+            }
+            let position = pose.translation.to_array();
+            store(self, at, &sigma[..m], &sums.lane(lane), position);
+        }
+    }
+
+    fn one(&mut self, i: usize, ev: &Evaluation, position: [f64; 3]) {
+        store(self, i, ev.sigma(), &ev.summary(), position);
+    }
+
+    fn invalid(&mut self, i: usize, err: EvalError) {
+        invalid(self, i, err);
     }
 }
 

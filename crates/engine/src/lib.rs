@@ -16,6 +16,7 @@ pub mod merge;
 pub mod pipeline;
 pub mod run;
 pub mod state;
+pub mod table;
 mod voxels;
 
 pub use chunk::{ChunkBuf, EvalError, Evaluator, Worker, MEASURES};

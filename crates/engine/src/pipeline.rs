@@ -61,7 +61,7 @@ pub struct Progress {
 }
 
 /// Stack of each helper worker thread.
-const WORKER_STACK: usize = 8 << 20;
+pub(crate) const WORKER_STACK: usize = 8 << 20;
 
 /// The worker threads could not be started (e.g. a process or memory limit).
 #[derive(Debug)]

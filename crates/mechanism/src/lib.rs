@@ -217,6 +217,10 @@ pub enum ConfigError {
     /// `column` is the 0-based index into [`Mechanism::config_columns`].
     #[error("configuration value {} = {value} is not finite", column + 1)]
     NonFinite { column: usize, value: f64 },
+    /// Beyond the bound of every mechanism value ([`error::MAX_MAGNITUDE`]): the kinematics
+    /// could overflow.
+    #[error("configuration value {} = {value:?} is outside [-1e6, 1e6]", column + 1)]
+    OutOfRange { column: usize, value: f64 },
     /// Leg `leg` (1-based) of a parallel mechanism has a non-finite length.
     #[error("leg {leg} length is not finite ({length})")]
     LegNotFinite { leg: usize, length: f64 },
@@ -240,6 +244,10 @@ impl ConfigError {
                 "configuration value {} = {value} is not finite",
                 columns[column].name
             ),
+            Self::OutOfRange { column, value } if column < columns.len() => format!(
+                "configuration value {} = {value:?} is outside [-1e6, 1e6]",
+                columns[column].name
+            ),
             _ => self.to_string(),
         }
     }
@@ -256,6 +264,9 @@ pub(crate) fn check_config(q: &[f64], cols: &[ConfigColumn]) -> Result<(), Confi
     for (column, &value) in q.iter().enumerate() {
         if !value.is_finite() {
             return Err(ConfigError::NonFinite { column, value });
+        }
+        if value.abs() > error::MAX_MAGNITUDE {
+            return Err(ConfigError::OutOfRange { column, value });
         }
     }
     Ok(())
