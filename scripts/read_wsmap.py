@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
 """Read wsmap MCAP files into numpy arrays.
 
-Needs only the PyPI packages ``mcap``, ``protobuf`` and ``numpy``. Every channel is decoded
-from the schema stored in the file (a serialized ``google.protobuf.FileDescriptorSet``), so no
-generated ``_pb2`` modules are needed.
+Needs only the PyPI packages ``mcap``, ``protobuf`` and ``numpy``. The reader itself is the
+``wsmap`` Python package's, ``crates/python/python/wsmap/_reader.py``: this script loads that
+file by path (so it works from a clone, with nothing built or installed), re-exports its public
+names and runs its command line.
 
 As a module::
 
-    from read_wsmap import read_configurations, read_point_cloud, read_metadata
+    from read_wsmap import read, read_configurations, read_point_cloud, read_metadata
+    m = read("run.mcap")                    # everything: m.configurations, m.voxels, m.slices, ...
     cfg = read_configurations("run.mcap")  # {"index": (N,), "q": (N, dim_q), ...}
     vox = read_point_cloud("run.mcap")      # {"x": (M,), "y": ..., "yoshikawa": ...}
 
@@ -17,451 +19,74 @@ As a script::
     python3 scripts/read_wsmap.py run.mcap --json          # summary as JSON
     python3 scripts/read_wsmap.py run.mcap --json --full   # ... plus every array (small files)
 
-Install what it needs with ``python3 -m pip install -r scripts/requirements.txt``.
-
-JSON output: numbers are JSON numbers. JSON has no infinities or NaN, so a non-finite value is
-the string ``"inf"``, ``"-inf"`` or ``"nan"`` (``float(x)`` reads each back); ``null`` means
-"no value" (e.g. the minimum of an array without finite entries). ``metadata`` holds the file's
-metadata records verbatim (MCAP metadata values are strings); ``run`` and ``summary`` are the
-``wsmap`` and ``wsmap_summary`` records with numbers as numbers and ``true``/``false`` as
-booleans.
+Install what it needs with ``python3 -m pip install -r scripts/requirements.txt``. The JSON
+output is described in the reader's docstring.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import math
+import importlib.util
 import os
-import re
 import sys
-from typing import Dict, Iterable, List, Optional, Union
 
-REQUIREMENTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "requirements.txt")
+_HERE = os.path.dirname(os.path.abspath(__file__))
+REQUIREMENTS = os.path.join(_HERE, "requirements.txt")
+READER = os.path.normpath(
+    os.path.join(_HERE, os.pardir, "crates", "python", "python", "wsmap", "_reader.py")
+)
+
+
+def _fail(message: str, cause: BaseException) -> None:
+    """Exit with ``message`` when run as the script; raise ImportError when imported."""
+    if __name__ == "__main__":
+        print(message, file=sys.stderr)
+        sys.exit(2)
+    raise ImportError(message) from cause
+
+
+def _load_reader():
+    # A private module name: an installed `wsmap` package keeps its own `wsmap._reader`.
+    spec = importlib.util.spec_from_file_location("_read_wsmap_reader", READER)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[spec.name]
+        raise
+    return module
+
 
 try:
-    import numpy as np
-    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-    from google.protobuf.message import DecodeError
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-except ImportError as _missing:
-    # The PyPI package that provides each top-level module.
-    _package = {"google": "protobuf", "numpy": "numpy", "mcap": "mcap"}.get(
-        (_missing.name or "").split(".")[0], _missing.name or "?"
+    _reader = _load_reader()
+except FileNotFoundError as _gone:
+    _fail(
+        f"read_wsmap: the reader {READER} is missing (this script runs the wsmap package's "
+        "reader from the repository: keep scripts/ and crates/python/ together)",
+        _gone,
     )
+except ImportError as _error:
+    _package = getattr(_error, "package", None)
+    if _package is None:
+        raise
+    # The reader's error names the package; this one points at the script's requirements.
+    _missing = _error.__cause__ or _error
     _where = os.path.relpath(REQUIREMENTS)
     if _where.startswith(".."):
         _where = REQUIREMENTS
-    _message = (
+    _fail(
         f"read_wsmap: needs the Python package `{_package}` ({_missing}); install what it "
-        f"needs with: python3 -m pip install -r {_where}"
+        f"needs with: python3 -m pip install -r {_where}",
+        _missing,
     )
-    if __name__ == "__main__":
-        print(_message, file=sys.stderr)
-        sys.exit(2)
-    raise ImportError(_message) from _missing
 
-CONFIG_SCHEMA = "wsmap.ConfigurationBatch"
-CONFIG_TOPIC = "/wsmap/configurations"
-VOXEL_TOPIC = "/wsmap/map/voxels"
-# Slices are on SLICE_TOPIC/<i>, one channel each.
-SLICE_TOPIC = "/wsmap/map/slice"
-SINGULARITY_TOPIC = "/wsmap/singularities"
-
-# Field numbers below this are fixed fields; measures are numbered from here in order.
-FIRST_MEASURE_FIELD = 16
-FIXED_U32 = ("flags", "case", "singularity_type")
-
-# foxglove.PackedElementField.NumericType -> little-endian numpy dtype.
-NUMERIC_TYPES = {
-    1: "u1",
-    2: "i1",
-    3: "<u2",
-    4: "<i2",
-    5: "<u4",
-    6: "<i4",
-    7: "<f4",
-    8: "<f8",
-}
-
-
-def message_class(schema):
-    """Build a protobuf message class from an MCAP schema (encoding ``protobuf``)."""
-    if schema is None or schema.encoding != "protobuf":
-        raise ValueError(f"not a protobuf schema: {schema!r}")
-    fds = descriptor_pb2.FileDescriptorSet.FromString(schema.data)
-    # A fresh pool: the file's descriptors must not clash with anything already loaded.
-    pool = descriptor_pool.DescriptorPool()
-    pending = list(fds.file)
-    added = set()
-    # Files must be added after their dependencies; the set's order is not guaranteed.
-    while pending:
-        ready = [f for f in pending if all(d in added for d in f.dependency)]
-        if not ready:
-            missing = sorted({d for f in pending for d in f.dependency} - added)
-            raise ValueError(f"schema {schema.name}: unresolved imports {missing}")
-        for f in ready:
-            pool.AddSerializedFile(f.SerializeToString())
-            added.add(f.name)
-            pending.remove(f)
-    descriptor = pool.FindMessageTypeByName(schema.name)
-    if hasattr(message_factory, "GetMessageClass"):
-        return message_factory.GetMessageClass(descriptor)
-    return message_factory.MessageFactory(pool).GetPrototype(descriptor)  # protobuf < 4.22
-
-
-def _iter_schema_messages(path: str, schema_name: str, topic: Optional[str]):
-    """Yield (channel, decoded message) for every message whose schema is ``schema_name``."""
-    classes: Dict[int, type] = {}
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        for schema, channel, message in reader.iter_messages(
-            topics=[topic] if topic else None
-        ):
-            if schema is None or schema.name != schema_name:
-                continue
-            cls = classes.get(schema.id)
-            if cls is None:
-                cls = classes[schema.id] = message_class(schema)
-            yield channel, cls.FromString(message.data)
-
-
-def _array(values, dtype) -> np.ndarray:
-    return np.fromiter(values, dtype=dtype, count=len(values))
-
-
-def measure_names(cls) -> List[str]:
-    """The measure field names of a ConfigurationBatch class, in field-number order."""
-    fields = sorted(cls.DESCRIPTOR.fields, key=lambda f: f.number)
-    return [f.name for f in fields if f.number >= FIRST_MEASURE_FIELD]
-
-
-def read_configurations(path: str, topic: Optional[str] = None) -> Dict[str, np.ndarray]:
-    """Read every per-configuration batch (schema ``wsmap.ConfigurationBatch``) of the file.
-
-    Returns ``index`` (N,) uint64, ``q`` (N, dim_q) and ``sigma`` (N, dim_sigma) float64, one
-    float64 (N,) array per measure (named as in the schema), and ``flags``, ``case``,
-    ``singularity_type`` as uint32 (N,) arrays. A u32 column that no batch recorded is an
-    empty array; batches that omit a column others have are filled with zeros.
-    """
-    parts: Dict[str, list] = {}
-    dims = None
-    measures: Optional[List[str]] = None
-    for _channel, msg in _iter_schema_messages(path, CONFIG_SCHEMA, topic):
-        n = len(msg.index)
-        if measures is None:
-            measures = measure_names(type(msg))
-            dims = (msg.dim_q, msg.dim_sigma)
-            parts = {k: [] for k in ["index", "q", "sigma", *measures, *FIXED_U32]}
-        elif (msg.dim_q, msg.dim_sigma) != dims:
-            raise ValueError("batches with different dimensions; pass topic= to pick one")
-        parts["index"].append(_array(msg.index, np.uint64))
-        parts["q"].append(_array(msg.q, np.float64).reshape(n, msg.dim_q))
-        parts["sigma"].append(_array(msg.sigma, np.float64).reshape(n, msg.dim_sigma))
-        for name in measures:
-            parts[name].append(_array(getattr(msg, name), np.float64))
-        for name in FIXED_U32:
-            values = getattr(msg, name)
-            parts[name].append(_array(values, np.uint32) if len(values) else None)
-    if measures is None:
-        return _empty_configurations(path, topic)
-    out: Dict[str, np.ndarray] = {}
-    for name, chunks in parts.items():
-        if name in FIXED_U32:
-            if all(c is None for c in chunks):
-                out[name] = np.zeros(0, dtype=np.uint32)
-                continue
-            sizes = [len(i) for i in parts["index"]]
-            chunks = [np.zeros(s, np.uint32) if c is None else c for c, s in zip(chunks, sizes)]
-        out[name] = np.concatenate(chunks)
-    return out
-
-
-def _empty_configurations(path: str, topic: Optional[str]) -> Dict[str, np.ndarray]:
-    """Zero-length arrays for a configurations channel without messages (an empty shard), shaped
-    from the channel's metadata; ``{}`` when the file has no such channel (no ``--raw``)."""
-    with open(path, "rb") as f:
-        summary = make_reader(f).get_summary()
-    if summary is None:
-        return {}
-    for channel in summary.channels.values():
-        schema = summary.schemas.get(channel.schema_id)
-        if schema is None or schema.name != CONFIG_SCHEMA:
-            continue
-        if topic is not None and channel.topic != topic:
-            continue
-        meta = channel.metadata
-        dim_q, dim_sigma = int(meta["dim_q"]), int(meta["dim_sigma"])
-        names = [m for m in meta.get("measures", "").split(",") if m]
-        out: Dict[str, np.ndarray] = {
-            "index": np.zeros(0, np.uint64),
-            "q": np.zeros((0, dim_q), np.float64),
-            "sigma": np.zeros((0, dim_sigma), np.float64),
-        }
-        out.update({name: np.zeros(0, np.float64) for name in names})
-        out.update({name: np.zeros(0, np.uint32) for name in FIXED_U32})
-        return out
-    return {}
-
-
-def _packed_to_arrays(data: bytes, fields, stride: int, count: int) -> Dict[str, np.ndarray]:
-    dtype = np.dtype(
-        {
-            "names": [f.name for f in fields],
-            "formats": [NUMERIC_TYPES[f.type] for f in fields],
-            "offsets": [f.offset for f in fields],
-            "itemsize": stride,
-        }
-    )
-    records = np.frombuffer(data, dtype=dtype, count=count)
-    return {f.name: records[f.name].copy() for f in fields}
-
-
-def decode_point_cloud(msg) -> Dict[str, np.ndarray]:
-    """Unpack a decoded ``foxglove.PointCloud`` into one array per field (x, y, z, ...)."""
-    stride = msg.point_stride
-    count = len(msg.data) // stride if stride else 0
-    return _packed_to_arrays(msg.data, msg.fields, stride, count)
-
-
-def read_point_cloud(path: str, topic: str = VOXEL_TOPIC, which: int = -1) -> Dict[str, np.ndarray]:
-    """Read message ``which`` (default: the last) of a ``foxglove.PointCloud`` topic."""
-    clouds = [m for _c, m in _iter_schema_messages(path, "foxglove.PointCloud", topic)]
-    if not clouds:
-        return {}
-    return decode_point_cloud(clouds[which])
-
-
-def slice_topics(path: str) -> List[str]:
-    """The slice topics of the file (``foxglove.Grid`` channels on ``.../slice/<i>``), by index."""
-    found = []
-    for ch in read_channels(path):
-        head, _, index = ch["topic"].rpartition("/")
-        if ch["schema"] == "foxglove.Grid" and head.endswith("slice") and index.isdigit():
-            found.append((head, int(index), ch["topic"]))
-    return [t for _h, _i, t in sorted(found)]
-
-
-def read_grid(
-    path: str, topic: Union[str, int, None] = None, which: int = -1
-) -> Dict[str, np.ndarray]:
-    """Read message ``which`` (default: the last) of a ``foxglove.Grid`` topic: one
-    (rows, columns) array per field; row ``r``, column ``c`` is the cell at local
-    ``(x, y) = (c, r)``.
-
-    ``topic`` is a topic name, or an int ``i`` for slice ``i`` (``/wsmap/map/slice/<i>``), or
-    ``None`` for the file's first slice. Raises ``LookupError`` naming the file and the slices
-    it has when there is no such slice or the topic holds no grid.
-    """
-    slices = slice_topics(path)
-    if topic is None:
-        if not slices:
-            raise LookupError(f"{path}: no slice (no foxglove.Grid on {SLICE_TOPIC}/<i>)")
-        topic = slices[0]
-    elif isinstance(topic, int):
-        topic = f"{SLICE_TOPIC}/{topic}"
-    grids = [m for _c, m in _iter_schema_messages(path, "foxglove.Grid", topic)]
-    if not grids:
-        have = ", ".join(slices) if slices else "none"
-        raise LookupError(f"{path}: no foxglove.Grid on {topic} (slices: {have})")
-    g = grids[which]
-    cols = g.column_count
-    rows = len(g.data) // g.row_stride if g.row_stride else 0
-    out: Dict[str, list] = {f.name: [] for f in g.fields}
-    for r in range(rows):
-        row = g.data[r * g.row_stride : r * g.row_stride + cols * g.cell_stride]
-        for name, values in _packed_to_arrays(row, g.fields, g.cell_stride, cols).items():
-            out[name].append(values)
-    return {name: np.stack(v) if v else np.zeros((0, cols)) for name, v in out.items()}
-
-
-def read_metadata(path: str) -> Dict[str, Dict[str, str]]:
-    """All metadata records, by name (``wsmap``, ``wsmap_summary``, ...)."""
-    with open(path, "rb") as f:
-        return {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
-
-
-def read_channels(path: str) -> List[dict]:
-    """``{"topic", "schema", "count"}`` per channel, from the summary section."""
-    with open(path, "rb") as f:
-        summary = make_reader(f).get_summary()
-    if summary is None:
-        return []
-    counts = summary.statistics.channel_message_counts if summary.statistics else {}
-    out = []
-    for cid in sorted(summary.channels):
-        ch = summary.channels[cid]
-        schema = summary.schemas.get(ch.schema_id)
-        out.append(
-            {
-                "topic": ch.topic,
-                "schema": schema.name if schema else "",
-                "count": int(counts.get(cid, 0)),
-            }
-        )
-    return out
-
-
-def _finite(x: float):
-    """A float for JSON, which has no NaN or infinities: those become "nan", "inf", "-inf"."""
-    x = float(x)
-    if math.isfinite(x):
-        return x
-    return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
-
-
-_INT = re.compile(r"[+-]?[0-9]+")
-_FLOAT = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?|[+-]?(inf|infinity|nan)", re.I)
-
-
-def _typed(value: str):
-    """A metadata value as JSON would have it: integers, floats (non-finite as in _finite),
-    true/false as booleans, anything else the string itself."""
-    if value in ("true", "false"):
-        return value == "true"
-    if _INT.fullmatch(value):
-        return int(value)
-    if _FLOAT.fullmatch(value):
-        return _finite(float(value))
-    return value
-
-
-# Fields of the `wsmap` record that hold numbers or booleans; the others (the job file, the
-# version, the host name, ...) stay strings whatever they look like.
-_RUN_TYPED = ("threads", "complete", "start_time_unix_ns")
-
-
-def _stats(a: np.ndarray) -> dict:
-    a = np.asarray(a, dtype=np.float64)
-    finite = a[np.isfinite(a)]
-    if finite.size == 0:
-        return {"count": int(a.size), "finite": 0, "min": None, "max": None, "mean": None, "sum": None}
-    # Sums of huge finite values may overflow: they are reported as "inf", quietly.
-    with np.errstate(over="ignore", invalid="ignore"):
-        return {
-            "count": int(a.size),
-            "finite": int(finite.size),
-            "min": _finite(finite.min()),
-            "max": _finite(finite.max()),
-            "mean": _finite(finite.mean()),
-            "sum": _finite(finite.sum()),
-        }
-
-
-def _to_json(a: np.ndarray):
-    if a.dtype.kind == "f":
-        return [[_finite(v) for v in row] for row in a.tolist()] if a.ndim == 2 else [
-            _finite(v) for v in a.tolist()
-        ]
-    return a.tolist()
-
-
-def summarize(path: str, full: bool = False) -> dict:
-    """Everything the CLI prints, as a JSON-ready dict (arrays only when ``full``)."""
-    metadata = read_metadata(path)
-    out: dict = {
-        "file": path,
-        "metadata": metadata,
-        "channels": read_channels(path),
-    }
-    if "wsmap" in metadata:
-        run = metadata["wsmap"]
-        out["run"] = {k: _typed(v) if k in _RUN_TYPED else v for k, v in run.items()}
-    if "wsmap_summary" in metadata:
-        out["summary"] = {
-            k: v if k == "first_error" else _typed(v)
-            for k, v in metadata["wsmap_summary"].items()
-        }
-    cfg = read_configurations(path)
-    if cfg:
-        fixed = {"index", "q", "sigma", *FIXED_U32}
-        names = [k for k in cfg if k not in fixed]
-        c = {
-            "count": int(cfg["index"].size),
-            "dim_q": int(cfg["q"].shape[1]),
-            "dim_sigma": int(cfg["sigma"].shape[1]),
-            "measures": names,
-            "stats": {k: _stats(cfg[k]) for k in ["q", "sigma", *names]},
-        }
-        if full:
-            c["arrays"] = {k: _to_json(v) for k, v in cfg.items()}
-        out["configurations"] = c
-    for key, topic in (("voxels", VOXEL_TOPIC), ("singularities", SINGULARITY_TOPIC)):
-        cloud = read_point_cloud(path, topic)
-        if cloud:
-            entry = {
-                "count": int(next(iter(cloud.values())).size),
-                "fields": list(cloud),
-                "stats": {k: _stats(v) for k, v in cloud.items()},
-            }
-            if full:
-                entry["arrays"] = {k: _to_json(v) for k, v in cloud.items()}
-            out[key] = entry
-    return out
-
-
-def _print_summary(s: dict, out=sys.stdout) -> None:
-    run = s["metadata"].get("wsmap", {})
-    print(f"{s['file']}", file=out)
-    print(
-        f"  wsmap {run.get('wsmap_version', '?')}  svd={run.get('svd_backend', '?')}  "
-        f"host={run.get('host', '?')}  start={run.get('start_time', '?')}  "
-        f"complete={run.get('complete', '?')}",
-        file=out,
-    )
-    for ch in s["channels"]:
-        print(f"  {ch['topic']:<28} {ch['schema']:<26} {ch['count']:>8} messages", file=out)
-    summary = s["metadata"].get("wsmap_summary")
-    if summary:
-        for k, v in summary.items():
-            print(f"  summary {k} = {v}", file=out)
-    c = s.get("configurations")
-    if c:
-        print(
-            f"  configurations: {c['count']}  dim_q={c['dim_q']}  dim_sigma={c['dim_sigma']}",
-            file=out,
-        )
-        for name in c["measures"]:
-            st = c["stats"][name]
-            print(
-                f"    {name:<20} min={st['min']} mean={st['mean']} max={st['max']}",
-                file=out,
-            )
-    for key in ("voxels", "singularities"):
-        v = s.get(key)
-        if v:
-            print(f"  {key}: {v['count']} points, fields {', '.join(v['fields'])}", file=out)
-
-
-def main(argv: Optional[Iterable[str]] = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("file", help="wsmap MCAP file")
-    p.add_argument(
-        "--json",
-        action="store_true",
-        help='print the summary as JSON: numbers as JSON numbers, non-finite values as the '
-        'strings "inf", "-inf", "nan", null for no value; `metadata` verbatim (strings), '
-        "`run` and `summary` typed",
-    )
-    p.add_argument("--full", action="store_true", help="with --json: include all arrays")
-    args = p.parse_args(None if argv is None else list(argv))
-    try:
-        s = summarize(args.file, full=args.full)
-    except (OSError, ValueError, McapError, DecodeError) as e:
-        print(f"read_wsmap: {args.file}: {e}", file=sys.stderr)
-        return 2
-    if args.json:
-        json.dump(s, sys.stdout, indent=None, allow_nan=False)
-        print()
-    else:
-        _print_summary(s)
-    return 0
+__all__ = list(_reader.__all__)
+globals().update({_name: getattr(_reader, _name) for _name in __all__})
 
 
 if __name__ == "__main__":
     try:
-        sys.exit(main())
+        sys.exit(_reader.main())
     except BrokenPipeError:
         # Output piped into `head` and the like: stop quietly, as other command-line tools do.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

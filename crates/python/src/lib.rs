@@ -23,14 +23,19 @@ use wsmap_mechanism::{Loaded, MechanismError, Unit};
 const DEFAULT_SVD: &str = "jacobi-batch";
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
-    PyValueError::new_err(e.to_string())
+    PyValueError::new_err(message(e))
+}
+
+/// An error's message as the command line prints it (which ends the line itself).
+fn message(e: impl std::fmt::Display) -> String {
+    e.to_string().trim_end().to_string()
 }
 
 /// A mechanism error as Python sees it: unreadable files are `OSError`s, the rest
 /// `ValueError`s; the message is the command line's.
 fn mechanism_error(e: MechanismError) -> PyErr {
     match e {
-        MechanismError::Io { .. } => PyOSError::new_err(e.to_string()),
+        MechanismError::Io { .. } => PyOSError::new_err(message(e)),
         e => value_error(e),
     }
 }
@@ -38,8 +43,8 @@ fn mechanism_error(e: MechanismError) -> PyErr {
 fn engine_error(e: EngineError) -> PyErr {
     match e {
         EngineError::Mechanism(e) => mechanism_error(e),
-        EngineError::Output(_) => PyOSError::new_err(e.to_string()),
-        EngineError::Resources(_) => PyRuntimeError::new_err(e.to_string()),
+        EngineError::Output(_) => PyOSError::new_err(message(e)),
+        EngineError::Resources(_) => PyRuntimeError::new_err(message(e)),
         e => value_error(e),
     }
 }
@@ -353,6 +358,33 @@ fn toml_of(v: &Bound<'_, PyAny>, at: &str) -> PyResult<toml::Value> {
     Err(bad())
 }
 
+/// A job dict's deserialisation error, naming the field (`sampler.kind`) from the line of the
+/// generated TOML text that it points at.
+fn dict_field_error(text: &str, e: &toml::de::Error) -> String {
+    let field = e.span().and_then(|span| {
+        let start = span.start.min(text.len());
+        let lines: Vec<&str> = text[..start].split('\n').collect();
+        let here = text[start..].split('\n').next().unwrap_or("");
+        let line = format!("{}{here}", lines.last().copied().unwrap_or(""));
+        let key = line.split_once(" = ").map(|(k, _)| k.trim().to_string());
+        let table = lines.iter().rev().find_map(|l| {
+            l.trim()
+                .strip_prefix('[')
+                .map(|t| t.trim_matches(|c| c == '[' || c == ']').to_string())
+        });
+        match (table, key) {
+            (Some(t), Some(k)) => Some(format!("{t}.{k}")),
+            (None, Some(k)) => Some(k),
+            (Some(t), None) => Some(t),
+            (None, None) => None,
+        }
+    });
+    match field {
+        Some(f) => format!("job field `{f}`: {}", e.message()),
+        None => format!("job: {}", e.message()),
+    }
+}
+
 /// A summary value as Python sees it: numbers as numbers, true/false as booleans.
 fn typed<'py>(py: Python<'py>, s: &str) -> PyResult<Bound<'py, PyAny>> {
     Ok(match s {
@@ -386,6 +418,11 @@ fn run<'py>(
     let (job_file, text) = if let Ok(d) = job.cast::<PyDict>() {
         let value = toml_of(d.as_any(), "")?;
         let text = toml::to_string(&value).map_err(value_error)?;
+        // The text is ours, not the user's: a parse error names the dict's field instead of
+        // quoting a line of it.
+        if let Err(e) = toml::from_str::<Job>(&text) {
+            return Err(value_error(dict_field_error(&text, &e)));
+        }
         // Relative paths in the dict are relative to the current directory.
         (PathBuf::from("<job>"), text)
     } else {
