@@ -51,20 +51,20 @@ impl Table {
         Self {
             rows,
             m,
-            valid: vec![false; rows],
-            case: vec![0; rows],
-            stable: vec![false; rows],
-            manipulable: vec![false; rows],
-            singular: vec![false; rows],
-            singularity: vec![0; rows],
-            rank: vec![0; rows],
-            sigma: vec![0.0; rows * m],
-            measures: vec![vec![0.0; rows]; Measure::COUNT],
-            force: vec![0.0; rows * m],
-            unbounded: vec![0; rows],
-            passive_motions: vec![0; rows],
-            feasible_dim: vec![0; rows],
-            axes: axes.then(|| vec![0.0; rows * m * m]),
+            valid: column(rows),
+            case: column(rows),
+            stable: column(rows),
+            manipulable: column(rows),
+            singular: column(rows),
+            singularity: column(rows),
+            rank: column(rows),
+            sigma: column(rows * m),
+            measures: (0..Measure::COUNT).map(|_| column(rows)).collect(),
+            force: column(rows * m),
+            unbounded: column(rows),
+            passive_motions: column(rows),
+            feasible_dim: column(rows),
+            axes: axes.then(|| column(rows * m * m)),
             first_error: None,
             errors: 0,
         }
@@ -93,6 +93,34 @@ impl Table {
         })
     }
 }
+
+/// A zeroed column of `len` values (untouched pages: the allocator's zeroed memory). A large
+/// one is advised onto transparent huge pages: every page of a table is written once, by the
+/// workers, and with 4-KiB pages the faults alone took a third of `evaluate`'s time on 10⁶ UR5
+/// rows (48 thousand faults; 1 thousand with 2-MiB pages).
+fn column<T: Clone + Default>(len: usize) -> Vec<T> {
+    let v = vec![T::default(); len];
+    advise_huge_pages(&v);
+    v
+}
+
+#[cfg(target_os = "linux")]
+fn advise_huge_pages<T>(v: &[T]) {
+    const HUGE: usize = 2 << 20;
+    let (start, bytes) = (v.as_ptr() as usize, std::mem::size_of_val(v));
+    let (first, end) = (start.next_multiple_of(HUGE), (start + bytes) / HUGE * HUGE);
+    if end > first {
+        // SAFETY: advice on whole pages inside `v`'s own allocation; it changes how they are
+        // backed, never their contents. A kernel without transparent huge pages refuses it,
+        // which changes nothing.
+        unsafe {
+            libc::madvise(first as *mut libc::c_void, end - first, libc::MADV_HUGEPAGE);
+        }
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn advise_huge_pages<T>(_: &[T]) {}
 
 /// One row of a [`Table`].
 #[derive(Clone, Copy, Debug)]

@@ -161,7 +161,7 @@ def main():
 
         mech = wsmap.Mechanism.load(str(ROBOTS / "ur5.toml"))
         Q = uniform(mech.limits[:, 0], mech.limits[:, 1], args.n, args.seed)
-        mech.evaluate(Q[:10_000], svd=args.svd, threads=threads)  # warm up: pages, thread pool
+        mech.evaluate(Q, svd=args.svd, threads=threads)  # warm up: pages, thread pool, huge pages
 
     # (1) and (2), alternated.
     ev, en, backend = [], [], "?"
