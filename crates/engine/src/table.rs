@@ -6,6 +6,8 @@
 
 use rayon::prelude::*;
 use wsmap_analysis::{Evaluation, Measure, SummaryLanes};
+use wsmap_mechanism::error::MAX_MAGNITUDE;
+use wsmap_mechanism::ConfigError;
 
 use crate::chunk::{EvalError, Evaluator, Sink, Worker};
 use crate::pipeline::{ThreadsUnavailable, WORKER_STACK};
@@ -150,20 +152,15 @@ pub fn evaluate(ev: Evaluator, q: &[f64], dq: usize, threads: usize) -> Result<T
     let mut table = Table::new(rows, m, ev.analyzer.settings().axes);
     let mut parts = parts(&mut table, n);
     let run = |parts: &mut [Part]| {
-        parts.par_iter_mut().for_each_init(
-            || Worker::new(ev),
-            |w, p| {
-                let rows = &q[p.start * dq..(p.start + p.len) * dq];
-                w.evaluate(rows, dq, p.len, p);
-            },
-        )
+        parts
+            .par_iter_mut()
+            .for_each_init(|| Worker::new(ev), |w, p| evaluate_part(w, q, dq, p))
     };
     if parts.len() <= 1 || threads == 1 {
         // One chunk (a call from an optimisation loop) or one thread: no pool to start.
         let mut w = Worker::new(ev);
         for p in &mut parts {
-            let rows = &q[p.start * dq..(p.start + p.len) * dq];
-            w.evaluate(rows, dq, p.len, p);
+            evaluate_part(&mut w, q, dq, p);
         }
     } else {
         let threads = if threads == 0 {
@@ -190,6 +187,67 @@ pub fn evaluate(ev: Evaluator, q: &[f64], dq: usize, threads: usize) -> Result<T
     table.first_error = first;
     table.errors = errors;
     Ok(table)
+}
+
+/// The rows of `p`, except values beyond ±[`MAX_MAGNITUDE`] (the bound of every value a user
+/// gives, as `wsmap eval` checks its CSV): such rows are invalid, the runs of rows between
+/// them evaluated as usual.
+fn evaluate_part(w: &mut Worker, q: &[f64], dq: usize, p: &mut Part) {
+    let rows = &q[p.start * dq..(p.start + p.len) * dq];
+    // Non-finite values are the model's to refuse (`ConfigError::NonFinite`).
+    let beyond = |x: &f64| x.is_finite() && x.abs() > MAX_MAGNITUDE;
+    if dq == 0 || !rows.iter().any(beyond) {
+        w.evaluate(rows, dq, p.len, p);
+        return;
+    }
+    let mut from = 0;
+    for i in 0..=p.len {
+        let bad = (i < p.len)
+            .then(|| rows[i * dq..(i + 1) * dq].iter().position(beyond))
+            .flatten();
+        if i == p.len || bad.is_some() {
+            if i > from {
+                let run = &rows[from * dq..i * dq];
+                w.evaluate(run, dq, i - from, &mut Shifted { part: p, by: from });
+            }
+            if let Some(column) = bad {
+                let value = rows[i * dq + column];
+                p.invalid(i, ConfigError::OutOfRange { column, value }.into());
+            }
+            from = i + 1;
+        }
+    }
+}
+
+/// A [`Part`] seen from row `by`: a run of its rows evaluated on its own.
+struct Shifted<'p, 'a> {
+    part: &'p mut Part<'a>,
+    by: usize,
+}
+
+impl Sink for Shifted<'_, '_> {
+    fn lanes(
+        &mut self,
+        slots: &[usize],
+        s: &[f64],
+        stride: usize,
+        sums: &SummaryLanes,
+        poses: &[glam::DAffine3],
+    ) {
+        let mut at = [0usize; wsmap_mechanism::BATCH_LANES];
+        for (a, &i) in at.iter_mut().zip(slots) {
+            *a = i + self.by;
+        }
+        self.part.lanes(&at[..slots.len()], s, stride, sums, poses);
+    }
+
+    fn one(&mut self, i: usize, ev: &Evaluation, position: [f64; 3]) {
+        self.part.one(i + self.by, ev, position);
+    }
+
+    fn invalid(&mut self, i: usize, err: EvalError) {
+        self.part.invalid(i + self.by, err);
+    }
 }
 
 /// The rows `start..start + len` of a [`Table`]'s columns, for one worker.

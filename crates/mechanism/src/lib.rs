@@ -217,8 +217,8 @@ pub enum ConfigError {
     /// `column` is the 0-based index into [`Mechanism::config_columns`].
     #[error("configuration value {} = {value} is not finite", column + 1)]
     NonFinite { column: usize, value: f64 },
-    /// Beyond the bound of every mechanism value ([`error::MAX_MAGNITUDE`]): the kinematics
-    /// could overflow.
+    /// Beyond the bound of every value a user gives ([`error::MAX_MAGNITUDE`]); models
+    /// themselves take any finite value (a direct Jacobian of 1e300 is a test of scaling).
     #[error("configuration value {} = {value:?} is outside [-1e6, 1e6]", column + 1)]
     OutOfRange { column: usize, value: f64 },
     /// Leg `leg` (1-based) of a parallel mechanism has a non-finite length.
@@ -264,9 +264,6 @@ pub(crate) fn check_config(q: &[f64], cols: &[ConfigColumn]) -> Result<(), Confi
     for (column, &value) in q.iter().enumerate() {
         if !value.is_finite() {
             return Err(ConfigError::NonFinite { column, value });
-        }
-        if value.abs() > error::MAX_MAGNITUDE {
-            return Err(ConfigError::OutOfRange { column, value });
         }
     }
     Ok(())

@@ -267,3 +267,27 @@ def test_mechanism_attributes():
     planar = wsmap.Mechanism.from_toml((ROOT / "data/robots/planar_2r.toml").read_text())
     assert planar.default_task == "vx,vy" and planar.evaluate([0.3, 0.4])["sigma"].shape == (1, 2)
     assert "UR5" in repr(ur5)
+
+
+def test_evaluate_releases_the_gil():
+    import threading
+
+    mech = wsmap.Mechanism.load(ROOT / "data/robots/ur5.toml")
+    q = configurations(mech, n=400_000, seed=2)
+    started, done = threading.Event(), threading.Event()
+
+    def work():
+        started.set()
+        mech.evaluate(q, threads=1)
+        done.set()
+
+    worker = threading.Thread(target=work)
+    ticks = 0
+    worker.start()
+    started.wait()
+    # This thread runs Python while the other evaluates only if evaluate let go of the GIL
+    # (else it gets the GIL back when the call is over, and `done` is already set).
+    while not done.is_set():
+        ticks += 1
+    worker.join()
+    assert ticks > 1000, ticks

@@ -92,3 +92,22 @@ def test_run_errors_name_the_field(tmp_path):
     with pytest.raises(ValueError, match=r'svd "nope"'):
         wsmap.run(job(), output=tmp_path / "x.mcap", svd="nope")
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_ctrl_c_finishes_a_valid_file_marked_incomplete(tmp_path):
+    import os
+    import signal
+    import threading
+
+    out = tmp_path / "big.mcap"
+    big = job(sampler={"kind": "sobol", "count": 50_000_000})
+    timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            wsmap.run(big, output=out, threads=1)
+    finally:
+        timer.cancel()
+    maps = wsmap.read(out)
+    assert maps.complete is False
+    assert 0 < maps.summary["configurations"] < 50_000_000

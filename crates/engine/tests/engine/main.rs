@@ -13,3 +13,4 @@ mod alloc_count {
 mod job;
 mod no_alloc;
 mod pipeline;
+mod table;

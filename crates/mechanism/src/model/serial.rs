@@ -105,11 +105,10 @@ impl BatchKinematics for SerialMechanism {
         check_config(q, &self.columns)
     }
     fn check_all(&self, qs: &[f64], dim: usize) -> bool {
-        // `check_config` is arity plus finite values within ±MAX_MAGNITUDE: one comparison per
-        // value (false for NaN and infinities), which vectorises over a whole chunk.
+        // `check_config` is arity plus finiteness; the finiteness of a whole chunk vectorises.
         dim == self.columns.len()
             && qs.len().is_multiple_of(dim)
-            && qs.iter().all(|x| x.abs() <= crate::error::MAX_MAGNITUDE)
+            && qs.iter().all(|x| x.is_finite())
     }
     fn new_batch_data(&self) -> BatchData {
         BatchData::new(self.chain.dof(), self.limited.len())
