@@ -39,7 +39,7 @@ import math
 import os
 import re
 import sys
-from typing import Dict, Iterable, List, Optional, Union
+from typing import Any, Dict, Iterable, List, Optional, Union
 
 try:
     import numpy as np
@@ -477,6 +477,19 @@ class Maps:
         channels (list[dict]): ``{"topic", "schema", "count"}`` per channel
             (:func:`read_channels`).
     """
+
+    path: str
+    metadata: Dict[str, Dict[str, str]]
+    run: Dict[str, Any]
+    summary: Dict[str, Any]
+    complete: bool
+    configurations: Optional[Dict[str, np.ndarray]]
+    voxels: Optional[Dict[str, np.ndarray]]
+    slices: List[Dict[str, Any]]
+    singularities: Optional[Dict[str, np.ndarray]]
+    near_singularities: Optional[Dict[str, np.ndarray]]
+    ellipsoids: Optional[Dict[str, np.ndarray]]
+    channels: List[Dict[str, Any]]
 
     __slots__ = (
         "path",
