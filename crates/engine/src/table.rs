@@ -142,10 +142,12 @@ pub struct Row<'a> {
     pub axes: Option<&'a [f64]>,
 }
 
-/// Evaluate `q` (rows of `dq` values, back to back) on `threads` threads (0: one per core). The principal axes are filled when `ev`'s analysis computes
-/// them ([`wsmap_analysis::Settings::axes`]). Rows that cannot be evaluated are marked in the
-/// table ([`Table::first_error`]); the caller decides whether that is an error.
+/// Evaluate `q` (rows of `dq` values, back to back) on `threads` threads (0: one per core).
+/// The principal axes are filled when `ev`'s analysis computes them
+/// ([`wsmap_analysis::Settings::axes`]). Rows that cannot be evaluated are marked in the table
+/// ([`Table::first_error`]); the caller decides whether that is an error.
 pub fn evaluate(ev: Evaluator, q: &[f64], dq: usize, threads: usize) -> Result<Table, EngineError> {
+    debug_assert!(dq == 0 || q.len().is_multiple_of(dq), "whole rows");
     let rows = q.len().checked_div(dq).unwrap_or(0);
     let m = ev.analyzer.task_dim();
     let n = ev.model.coordinates().len() as u32;

@@ -2,7 +2,8 @@
 //! compare the whole-workspace quality of every design, in process on the batch engine.
 //!
 //! Stages: the sweep file ([`spec`]) → the design sequence ([`designs`]: design `i` depends
-//! only on `i`) → per design, the base mechanism file with its parameters set ([`path`]),
+//! only on `i`) → per design, the base mechanism file with its parameters set ([`path`], and
+//! [`urdf`] for numbers inside its URDF),
 //! evaluated on a prefix of the job's configuration sequence ([`run`]) → Pareto ranks
 //! ([`pareto`]) → a table. See docs/sweep.md.
 
@@ -15,6 +16,7 @@ pub mod path;
 pub mod run;
 pub mod spec;
 pub mod table;
+pub mod urdf;
 
 use std::path::PathBuf;
 

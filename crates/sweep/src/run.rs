@@ -53,6 +53,8 @@ pub struct SweepOptions {
 /// The base mechanism, parsed once.
 struct Base {
     doc: toml::Value,
+    /// The base mechanism's URDF, parsed, when parameters set numbers inside it.
+    urdf: Option<urdf_rs::Robot>,
 }
 
 fn load_base(sweep: &Sweep) -> Result<Base, SweepError> {
@@ -67,7 +69,27 @@ fn load_base(sweep: &Sweep) -> Result<Base, SweepError> {
         file: sweep.mechanism.clone(),
         message: e.to_string(),
     })?;
-    Ok(Base { doc })
+    let targets: Vec<_> = sweep
+        .parameters
+        .iter()
+        .filter_map(|p| p.urdf.as_ref().map(|t| (p, t)))
+        .collect();
+    let urdf = match targets.first() {
+        None => None,
+        Some((first, _)) => {
+            let bad = |name: &str, message: String| SweepError::Input {
+                file: sweep.file.clone(),
+                message: format!("parameter {name:?}: {message}"),
+            };
+            let (robot, _) = crate::urdf::load(&doc, &sweep.mechanism)
+                .map_err(|e| bad(&first.name, format!("`{}`: {e}", first.path)))?;
+            for (p, t) in &targets {
+                crate::urdf::check(&robot, &p.path, t).map_err(|e| bad(&p.name, e))?;
+            }
+            Some(robot)
+        }
+    };
+    Ok(Base { doc, urdf })
 }
 
 /// Where a sweep is, after each design.
@@ -467,14 +489,25 @@ impl<'a> Context<'a> {
     ) -> Result<Result<wsmap_engine::run::Prepared, String>, SweepError> {
         let sweep = self.sweep;
         let mut doc = self.base.doc.clone();
+        let mut robot = self.base.urdf.clone();
         for (p, &v) in sweep.parameters.iter().zip(values) {
             if p.steps.is_empty() {
+                continue;
+            }
+            if let (Some(t), Some(r)) = (&p.urdf, robot.as_mut()) {
+                crate::urdf::set(r, t, v);
                 continue;
             }
             // A path that does not fit the base file is the sweep's error, not the design's.
             path::set(&mut doc, &p.path, &p.steps, v).map_err(|e| SweepError::Input {
                 file: sweep.file.clone(),
                 message: format!("parameter {:?}: {e}", p.name),
+            })?;
+        }
+        if let Some(r) = &robot {
+            crate::urdf::inline(&mut doc, r).map_err(|e| SweepError::Input {
+                file: sweep.mechanism.clone(),
+                message: e,
             })?;
         }
         let text = toml::to_string(&doc).expect("a parsed TOML document serialises");

@@ -106,6 +106,8 @@ pub struct Parameter {
     /// Empty (with no steps) for a variable that only other parameters' `expr` use.
     pub path: String,
     pub steps: Vec<Step>,
+    /// Where in the base mechanism's URDF the number goes (`urdf.joints.…` paths).
+    pub urdf: Option<crate::urdf::Target>,
     pub source: Source,
 }
 
@@ -273,6 +275,13 @@ impl Sweep {
                 Some(path) => path::parse(path).map_err(|e| bad(format!("{}: {e}", at("path"))))?,
                 None => Vec::new(),
             };
+            let urdf = match &p.path {
+                Some(path) if crate::urdf::is_urdf(&steps) => Some(
+                    crate::urdf::target(path, &steps)
+                        .map_err(|e| bad(format!("{}: {e}", at("path"))))?,
+                ),
+                _ => None,
+            };
             let source = match (&p.range, &p.values, &p.expr) {
                 (_, _, Some(e)) if p.range.is_none() && p.values.is_none() => {
                     Source::Derived(e.clone())
@@ -326,6 +335,7 @@ impl Sweep {
                 name: p.name,
                 path: p.path.unwrap_or_default(),
                 steps,
+                urdf,
                 source,
             });
         }

@@ -20,9 +20,9 @@ pub const KEY_DESIGN_RANGE: &str = "design_range";
 pub const KEY_DESIGNS: &str = "designs";
 
 /// A sweep's identity: FNV-1a (64 bits) over wsmap's version, the sweep file's text, the job's
-/// text, the base mechanism file's text and (for `kind = "list"`) the design list's text —
-/// everything that decides the table's numbers. Files the mechanism names (a URDF) are not read
-/// into it.
+/// text, the base mechanism file's text, (for `kind = "list"`) the design list's text and (where
+/// parameters set numbers inside it) the base mechanism's URDF — everything that decides the
+/// table's numbers. A URDF that no parameter touches is not read into it.
 pub fn sweep_hash(sweep: &Sweep) -> Result<String, SweepError> {
     let read = |p: &Path, field: &str| {
         std::fs::read_to_string(p).map_err(|e| SweepError::Input {
@@ -35,13 +35,27 @@ pub fn sweep_hash(sweep: &Sweep) -> Result<String, SweepError> {
         DesignKind::List(p) => read(p, "designs.file")?,
         _ => String::new(),
     };
-    Ok(wsmap_engine::run::fingerprint(&[
-        VERSION,
-        &sweep.text,
-        &sweep.job_text,
-        &mechanism,
-        &list,
-    ]))
+    let urdf = match sweep.parameters.iter().find(|p| p.urdf.is_some()) {
+        Some(p) => {
+            let doc: toml::Value = toml::from_str(&mechanism).map_err(|e| SweepError::Input {
+                file: sweep.mechanism.clone(),
+                message: e.to_string(),
+            })?;
+            crate::urdf::load(&doc, &sweep.mechanism)
+                .map_err(|e| SweepError::Input {
+                    file: sweep.file.clone(),
+                    message: format!("parameter {:?}: `{}`: {e}", p.name, p.path),
+                })?
+                .1
+        }
+        None => String::new(),
+    };
+    let mut parts = vec![VERSION, &sweep.text, &sweep.job_text, &mechanism, &list];
+    // Only where it matters: the hashes of other sweeps stay as they were.
+    if !urdf.is_empty() {
+        parts.push(&urdf);
+    }
+    Ok(wsmap_engine::run::fingerprint(&parts))
 }
 
 /// The fields of one CSV line (RFC 4180 quoting, as [`crate::run::to_csv`] writes it).

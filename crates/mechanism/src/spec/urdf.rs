@@ -24,7 +24,9 @@ fn clip_lines(message: &str) -> String {
 #[serde(deny_unknown_fields)]
 pub struct UrdfSpec {
     /// Path of the URDF file, relative to the mechanism file.
-    pub file: String,
+    pub file: Option<String>,
+    /// The URDF itself, instead of `file` (what a sweep of the URDF's numbers builds).
+    pub xml: Option<String>,
     /// First link of the chain (default: the tree's root).
     pub base_link: Option<String>,
     /// Link whose frame is the tool (before `tool`).
@@ -38,19 +40,36 @@ pub struct UrdfSpec {
 impl UrdfSpec {
     pub fn build(&self, name: &str, ctx: &Ctx) -> Result<SerialMechanism, MechanismError> {
         let dir = ctx.file.parent().map(Path::to_path_buf).unwrap_or_default();
-        let path: PathBuf = dir.join(&self.file);
+        let (path, text) = match (&self.file, &self.xml) {
+            (Some(file), None) => {
+                let path: PathBuf = dir.join(file);
+                // The mechanism file's field is what to fix.
+                let text = crate::error::read_text(&path).map_err(|e| {
+                    ctx.field(
+                        "urdf.file",
+                        file,
+                        format!("cannot read {}: {e}", clip(&path.display().to_string())),
+                    )
+                })?;
+                (path, text)
+            }
+            // Inline: errors in the URDF are the mechanism file's.
+            (None, Some(xml)) => (ctx.file.clone(), xml.clone()),
+            (file, xml) => {
+                return Err(ctx.field(
+                    "urdf.file | urdf.xml",
+                    format!(
+                        "file = {file:?}, xml = {}",
+                        if xml.is_some() { "…" } else { "None" }
+                    ),
+                    "give exactly one: the URDF's path or its text",
+                ))
+            }
+        };
         let err = |message: String| MechanismError::Urdf {
             file: path.clone(),
             message,
         };
-        // The mechanism file's field is what to fix.
-        let text = crate::error::read_text(&path).map_err(|e| {
-            ctx.field(
-                "urdf.file",
-                &self.file,
-                format!("cannot read {}: {e}", clip(&path.display().to_string())),
-            )
-        })?;
         // Values read from the URDF are reported against it.
         let urdf_ctx = Ctx::new(&path);
         let robot =

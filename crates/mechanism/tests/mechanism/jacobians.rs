@@ -276,3 +276,42 @@ fn tool_frame_jacobian_is_the_rotated_base_frame_jacobian() {
         }
     }
 }
+
+#[test]
+fn an_inline_urdf_is_the_urdf_file() {
+    let urdf = std::fs::read_to_string(robot("ur5.urdf")).unwrap();
+    let file = load_mechanism(robot("ur5_urdf.toml")).unwrap().model;
+    let inline = format!(
+        "name = \"inline\"\n[urdf]\nxml = {urdf:?}\nbase_link = \"world\"\ntip_link = \"tool0\"\n"
+    );
+    let inline = wsmap_mechanism::load_mechanism_str(&inline, "inline.toml")
+        .unwrap()
+        .model;
+    assert_eq!(inline.config_columns(), file.config_columns());
+    let q = [0.3, -1.1, 1.4, -0.2, 0.9, 0.4];
+    let (mut a, mut b) = (file.new_data(), inline.new_data());
+    file.compute(&q, &mut a).unwrap();
+    inline.compute(&q, &mut b).unwrap();
+    assert_eq!(a.jt, b.jt);
+    // Exactly one of `file` and `xml`; the URDF's errors then name the mechanism file.
+    for (body, needles) in [
+        (
+            "file = \"ur5.urdf\"\nxml = \"<robot/>\"",
+            vec!["urdf.file | urdf.xml", "exactly one"],
+        ),
+        ("", vec!["urdf.file | urdf.xml"]),
+        (
+            "xml = \"<robot name='x'><joint/></robot>\"",
+            vec!["inline.toml: URDF"],
+        ),
+    ] {
+        let text = format!("name = \"x\"\n[urdf]\n{body}\ntip_link = \"tool0\"\n");
+        let e = wsmap_mechanism::load_mechanism_str(&text, "inline.toml")
+            .map(|_| ())
+            .unwrap_err()
+            .to_string();
+        for n in needles {
+            assert!(e.contains(n), "{n}: {e}");
+        }
+    }
+}

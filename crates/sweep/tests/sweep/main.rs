@@ -535,3 +535,115 @@ fn bad_parameters_name_the_file_the_parameter_and_the_value() {
         }
     }
 }
+
+/// The UR5's upper-arm/forearm split swept as numbers inside its URDF (the x offsets of the
+/// elbow and wrist_1 origins) gives the table of the same split swept in its DH table (a2, a3):
+/// ur5.urdf is written from ur5.toml's DH table, and both give the same kinematics bit for bit.
+#[test]
+fn numbers_inside_a_urdf_sweep_like_the_dh_table_they_came_from() {
+    let d = dir("urdf");
+    let body = |mechanism: &str, a2: &str, a3: &str| {
+        format!(
+            "job = {{ mechanism = {mechanism:?}, svd = \"jacobi-batch\", sampler = {{ kind = \"sobol\", count = 3000, seed = 3 }}, maps = {{ voxel_resolution = 0.1 }} }}\n\
+             maximize = [\"gci\", \"workspace_volume\"]\n\
+             [[parameters]]\nname = \"a2\"\npath = \"{a2}\"\nrange = [-0.55, -0.30]\ncount = 6\n\
+             [[parameters]]\nname = \"a3\"\npath = \"{a3}\"\nexpr = \"-0.81725 - a2\"\n\
+             [[parameters]]\nname = \"tool\"\npath = \"{tool}\"\nvalues = [0.0823, 0.2]\n\
+             [designs]\nkind = \"grid\"\n",
+            tool = if a2.starts_with("urdf") {
+                "urdf.joints.flange.origin.xyz[2]"
+            } else {
+                "serial.joints[5].d"
+            }
+        )
+    };
+    let robot = |f: &str| wsmap_test_support::robot(f).display().to_string();
+    let table = |name: &str, text: String| {
+        let file = d.join(name);
+        std::fs::write(&file, text).unwrap();
+        let s = Sweep::load(&file).unwrap();
+        wsmap_sweep::run::to_csv(&s, &go(&s, &SweepOptions::default()))
+    };
+    let dh = table(
+        "dh.toml",
+        body(
+            &robot("ur5.toml"),
+            "serial.joints[1].a",
+            "serial.joints[2].a",
+        ),
+    );
+    let urdf = table(
+        "urdf.toml",
+        body(
+            &robot("ur5_urdf.toml"),
+            "urdf.joints.elbow.origin.xyz[0]",
+            "urdf.joints.wrist_1.origin.xyz[0]",
+        ),
+    );
+    assert_eq!(dh.lines().count(), 13, "{dh}");
+    assert_eq!(urdf, dh);
+    // The designs differ (the sweep changed the URDF it read).
+    let gci: Vec<&str> = dh
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(8).unwrap())
+        .collect();
+    assert!(gci.windows(2).any(|w| w[0] != w[1]), "{gci:?}");
+
+    // Paths into the URDF that do not fit it name the sweep file, the parameter and the path.
+    for (path, needles) in [
+        (
+            "urdf.joints.knee.origin.xyz[0]",
+            vec!["\"a2\"", "no joint `knee`", "shoulder_pan"],
+        ),
+        (
+            "urdf.joints.elbow.origin.xyz[3]",
+            vec!["\"a2\"", "origin.xyz[i]", "limit.effort"],
+        ),
+        (
+            "urdf.joints.elbow.mass",
+            vec!["\"a2\"", "urdf.joints.elbow.mass"],
+        ),
+    ] {
+        let file = d.join("bad.toml");
+        let text = body(
+            &robot("ur5_urdf.toml"),
+            path,
+            "urdf.joints.wrist_1.origin.xyz[0]",
+        );
+        std::fs::write(&file, text).unwrap();
+        let e = match Sweep::load(&file) {
+            Err(e) => e.to_string(),
+            Ok(s) => run(
+                &s,
+                &SweepOptions::default(),
+                &AtomicBool::new(false),
+                &mut |_| {},
+            )
+            .unwrap_err()
+            .to_string(),
+        };
+        assert!(e.contains("bad.toml"), "{e}");
+        for n in needles {
+            assert!(e.contains(n), "{n}: {e}");
+        }
+    }
+    // A URDF path on a mechanism without `[urdf]`.
+    let file = d.join("dh-urdf.toml");
+    let text = body(
+        &robot("ur5.toml"),
+        "urdf.joints.elbow.origin.xyz[0]",
+        "serial.joints[2].a",
+    );
+    std::fs::write(&file, text).unwrap();
+    let s = Sweep::load(&file).unwrap();
+    let e = run(
+        &s,
+        &SweepOptions::default(),
+        &AtomicBool::new(false),
+        &mut |_| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("no `[urdf]` table"), "{e}");
+}
