@@ -247,6 +247,7 @@ pub(crate) fn sweep_bench(
     designs: u64,
     configurations: u64,
 ) -> Result<(), CliError> {
+    crate::sweep::keep_freed_memory();
     let mut results = Vec::new();
     for &t in threads {
         let n = wsmap_engine::run::resolve_threads(&sweep.job_file, t, sweep.job.threads)

@@ -53,6 +53,7 @@ pub struct SweepArgs {
 }
 
 pub fn run(args: &SweepArgs) -> Result<(), CliError> {
+    keep_freed_memory();
     let sweep = Sweep::load(&args.sweep).map_err(CliError::Sweep)?;
     if args.bench {
         return bench(args, &sweep);
@@ -123,6 +124,20 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         });
     }
     Ok(())
+}
+
+/// Keeps memory that a design frees for the next design instead of handing it back to the
+/// system: each design's engine allocates its chunk buffers, maps and workspaces afresh, and
+/// glibc's default trimming returned them every time, about 100 page faults a design (22,000
+/// to 31,000 for 200 designs of 10⁴ configurations on one thread). What
+/// `MALLOC_TOP_PAD_=64 MiB MALLOC_TRIM_THRESHOLD_=128 MiB` would set, set in process; glibc only.
+pub(crate) fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only changes glibc's thresholds (called before the sweep's threads).
+    unsafe {
+        libc::mallopt(libc::M_TOP_PAD, 64 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 128 << 20);
+    }
 }
 
 /// `wsmap sweep SWEEP --bench`: `wsmap bench sweep SWEEP` on the given threads.
