@@ -39,6 +39,10 @@ pub struct SweepArgs {
     /// from it.
     #[arg(long)]
     pub fresh: bool,
+    /// Save the table of the designs done so far every SECONDS (complete = false), so that a
+    /// sweep killed outright resumes from there; 0: only at the end.
+    #[arg(long, value_name = "SECONDS", default_value_t = 30.0)]
+    pub checkpoint: f64,
     /// Measure instead of sweeping (nothing written): designs × configurations per second at
     /// 10,000 configurations per design over the first designs, the cost of building one
     /// design's model, and a map job's rate over as many configurations, in the same run.
@@ -107,9 +111,30 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
             out.display()
         );
     }
+    if !(args.checkpoint.is_finite() && args.checkpoint >= 0.0) {
+        return Err(CliError::Usage(format!(
+            "--checkpoint {}: give the seconds between saves (0: only at the end)",
+            args.checkpoint
+        )));
+    }
+    let save_opts = SweepOptions {
+        resume: Vec::new(),
+        ..opts.clone()
+    };
+    let mut save = |rows: &[wsmap_sweep::Row]| save_table(&sweep, rows, &stem, &save_opts);
+    let checkpoint = (args.checkpoint > 0.0).then(|| wsmap_sweep::Checkpoint {
+        every: std::time::Duration::from_secs_f64(args.checkpoint),
+        save: &mut save,
+    });
     let mut progress = Progress::new(args.quiet);
-    let rows = wsmap_sweep::run(&sweep, &opts, &STOP, &mut |p| progress.update(p))
-        .map_err(CliError::Sweep)?;
+    let rows = wsmap_sweep::run_checkpointed(
+        &sweep,
+        &opts,
+        &STOP,
+        &mut |p| progress.update(p),
+        checkpoint,
+    )
+    .map_err(CliError::Sweep)?;
     progress.finish();
     let complete = !STOP.load(Ordering::SeqCst);
     let opts = SweepOptions {
@@ -124,6 +149,26 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
         });
     }
     Ok(())
+}
+
+/// A checkpoint: the table of the designs done so far, as `OUT.mcap` (complete = false, no
+/// maps) and then `OUT.csv`, each written whole and renamed into place.
+fn save_table(
+    sweep: &Sweep,
+    rows: &[wsmap_sweep::Row],
+    stem: &Path,
+    opts: &SweepOptions,
+) -> Result<(), wsmap_sweep::SweepError> {
+    let (out, mcap) = (with_ext(stem, ".csv"), with_ext(stem, ".mcap"));
+    let fail = |e: String| wsmap_sweep::SweepError::Input {
+        file: out.clone(),
+        message: format!("cannot save the sweep's checkpoint: {e}"),
+    };
+    wsmap_sweep::output::write_mcap(sweep, rows, false, &mcap, opts, &STOP)?;
+    let mut file = Output::open(Some(&out)).map_err(|e| fail(e.to_string()))?;
+    let csv = wsmap_sweep::run::to_csv(sweep, rows);
+    std::io::Write::write_all(file.writer(), csv.as_bytes()).map_err(|e| fail(e.to_string()))?;
+    file.commit().map_err(|e| fail(e.to_string()))
 }
 
 /// Keeps memory that a design frees for the next design instead of handing it back to the

@@ -80,7 +80,8 @@ pub fn bench(
     for _ in 0..REPEATS {
         let t0 = Instant::now();
         // As `wsmap sweep` evaluates a stage (several short designs at once).
-        let rows = ctx.evaluate_many(&all, &todo, 0, Some(configurations), &stop, &mut |_| {})?;
+        let rows =
+            ctx.evaluate_many(&all, &todo, 0, Some(configurations), &stop, &mut |_, _| {})?;
         sweep_s.push(t0.elapsed().as_secs_f64());
         for r in rows.iter().flatten() {
             let c = r.indices.get("configurations").copied().unwrap_or(0.0);

@@ -20,7 +20,7 @@ pub mod urdf;
 
 use std::path::PathBuf;
 
-pub use run::{run, Progress, Row, SweepOptions};
+pub use run::{run, run_checkpointed, Checkpoint, Progress, Row, SweepOptions};
 pub use spec::Sweep;
 
 /// Sweep errors: each names the file and field (or the parameter) and the value.

@@ -114,6 +114,28 @@ pub fn run(
     stop: &AtomicBool,
     on_design: &mut dyn FnMut(Progress),
 ) -> Result<Vec<Row>, SweepError> {
+    run_checkpointed(sweep, opts, stop, on_design, None)
+}
+
+/// When and where [`run_checkpointed`] saves the rows done so far.
+pub struct Checkpoint<'a> {
+    /// At most this often.
+    pub every: std::time::Duration,
+    /// Writes the table of `rows` (every design done so far, in table order). An error ends
+    /// the sweep with it.
+    pub save: &'a mut dyn FnMut(&[Row]) -> Result<(), SweepError>,
+}
+
+/// [`run`], handing the rows done so far to `checkpoint` as it goes, so that a sweep killed
+/// outright resumes from its last checkpoint ([`SweepOptions::resume`]).
+pub fn run_checkpointed(
+    sweep: &Sweep,
+    opts: &SweepOptions,
+    stop: &AtomicBool,
+    on_design: &mut dyn FnMut(Progress),
+    mut checkpoint: Option<Checkpoint>,
+) -> Result<Vec<Row>, SweepError> {
+    let mut last_save = std::time::Instant::now();
     let designs = Designs::new(sweep)?;
     let all = 0..designs.len();
     let range = match opts.shard {
@@ -166,34 +188,66 @@ pub fn run(
             .filter(|d| !done_before.contains_key(d))
             .collect();
         // Progress in the stage's design order: a design taken from the earlier run is
-        // reported when the designs before it are done.
+        // reported when the designs before it are done. The rows reported so far are what a
+        // checkpoint saves.
         let mut reported = 0;
-        let mut report = |upto: usize, on_design: &mut dyn FnMut(Progress)| {
-            while reported < upto {
-                on_design(Progress {
-                    stage,
-                    stages: stages.len(),
-                    done: reported as u64 + 1,
-                    total,
-                    configurations: configs,
-                    resumed: done_before.contains_key(&alive[reported]),
-                });
-                reported += 1;
-            }
-        };
+        let saving = checkpoint.is_some();
+        let mut fresh: BTreeMap<u64, Row> = BTreeMap::new();
+        let mut partial: Vec<Row> = Vec::new();
+        let mut failed = None;
+        let mut report =
+            |upto: usize, fresh: &BTreeMap<u64, Row>, on_design: &mut dyn FnMut(Progress)| {
+                while reported < upto {
+                    let d = alive[reported];
+                    if saving {
+                        partial.extend(
+                            done_before
+                                .get(&d)
+                                .map(|r| (*r).clone())
+                                .or_else(|| fresh.get(&d).cloned()),
+                        );
+                    }
+                    on_design(Progress {
+                        stage,
+                        stages: stages.len(),
+                        done: reported as u64 + 1,
+                        total,
+                        configurations: configs,
+                        resumed: done_before.contains_key(&d),
+                    });
+                    reported += 1;
+                }
+                if let Some(c) = checkpoint
+                    .as_mut()
+                    .filter(|c| last_save.elapsed() >= c.every)
+                {
+                    let so_far: Vec<Row> = rows.iter().chain(&partial).cloned().collect();
+                    if let Err(e) = (c.save)(&so_far) {
+                        // The sweep cannot be saved: end it (the last checkpoint stays).
+                        failed.get_or_insert(e);
+                        stop.store(true, Ordering::Relaxed);
+                    }
+                    last_save = std::time::Instant::now();
+                }
+            };
         // Position in `alive` of each design to evaluate.
         let at: Vec<usize> = (0..alive.len())
             .filter(|&i| !done_before.contains_key(&alive[i]))
             .collect();
-        let evaluated = ctx.evaluate_many(&designs, &todo, stage, configs, stop, &mut |k| {
-            report(at[k] + 1, on_design)
-        })?;
+        let evaluated =
+            ctx.evaluate_many(&designs, &todo, stage, configs, stop, &mut |k, row| {
+                fresh.insert(todo[k], row.clone());
+                report(at[k] + 1, &fresh, on_design)
+            })?;
         if evaluated.iter().all(Option::is_some) {
-            report(alive.len(), on_design);
+            report(alive.len(), &fresh, on_design);
         } else {
             // Stopped: the designs before the first one not done were reported.
             let first = evaluated.iter().position(Option::is_none).unwrap_or(0);
-            report(at[first], on_design);
+            report(at[first], &fresh, on_design);
+        }
+        if let Some(e) = failed {
+            return Err(e);
         }
         // A design cut short by a stop (or not started) is left out, not recorded on a
         // shorter prefix; every design done (evaluated now or before) is kept.
@@ -287,8 +341,8 @@ impl<'a> Context<'a> {
 
     /// Evaluates the designs `todo`, in order, on `configs` configurations each — several at
     /// once when they are short (see [`Self::designs_at_once`]). Returns each design's row,
-    /// or `None` for one a stop cut short or left unstarted; `done(k)` is called, in order,
-    /// after `todo[k]` for every `k` before the first `None`. On an error the designs in
+    /// or `None` for one a stop cut short or left unstarted; `done(k, row)` is called, in
+    /// order, after `todo[k]` for every `k` before the first `None`. On an error the designs in
     /// flight finish and the error of the first design (in `todo`'s order) that failed is
     /// returned.
     pub(crate) fn evaluate_many(
@@ -298,7 +352,7 @@ impl<'a> Context<'a> {
         stage: usize,
         configs: Option<u64>,
         stop: &AtomicBool,
-        done: &mut dyn FnMut(usize),
+        done: &mut dyn FnMut(usize, &Row),
     ) -> Result<Vec<Option<Row>>, SweepError> {
         let workers = self.designs_at_once(configs, todo.len());
         let mut out: Vec<Option<Row>> = Vec::with_capacity(todo.len());
@@ -308,10 +362,12 @@ impl<'a> Context<'a> {
                     break;
                 }
                 match self.evaluate_with(designs, d, stage, configs, stop, &self.opts)? {
-                    Some(row) => out.push(Some(row)),
+                    Some(row) => {
+                        done(k, &row);
+                        out.push(Some(row));
+                    }
                     None => break,
                 }
-                done(k);
             }
             out.resize_with(todo.len(), || None);
             return Ok(out);
@@ -357,8 +413,8 @@ impl<'a> Context<'a> {
             let mut reported = 0;
             for (k, r) in rx {
                 results[k] = Some(r);
-                while let Some(Some(Ok(Some(_)))) = results.get(reported) {
-                    done(reported);
+                while let Some(Some(Ok(Some(row)))) = results.get(reported) {
+                    done(reported, row);
                     reported += 1;
                 }
             }

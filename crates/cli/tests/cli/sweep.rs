@@ -409,6 +409,72 @@ fn a_sweep_stopped_by_sigterm_and_resumed_writes_the_uninterrupted_table_byte_fo
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
+/// Killed outright (SIGKILL: no chance to write anything) after a checkpoint: the resumed
+/// sweep takes the checkpoint's designs and writes the uninterrupted table, byte for byte.
+#[test]
+fn a_sweep_killed_outright_resumes_from_its_last_checkpoint() {
+    use std::time::{Duration, Instant};
+    let dir = tmpdir("sweep-kill");
+    let file = slow_sweep(&dir, "checkpoints");
+    let (full, part) = (dir.join("full"), dir.join("part"));
+    let o = wsmap(&[
+        "sweep",
+        s(&file),
+        "-o",
+        s(&full),
+        "--quiet",
+        "--checkpoint",
+        "0",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let mut child = crate::common::spawn(&[
+        "sweep",
+        s(&file),
+        "-o",
+        s(&part),
+        "--quiet",
+        "--checkpoint",
+        "0.01",
+    ]);
+    let csv = dir.join("part.csv");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !csv.exists() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the sweep ended before a checkpoint"
+        );
+        assert!(Instant::now() < deadline, "no checkpoint after 60 s");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    crate::common::send(&child, libc::SIGKILL);
+    child.wait().unwrap();
+    let saved = Table::read(&csv).rows.len();
+    assert!(
+        (1..24).contains(&saved),
+        "{saved} designs in the checkpoint"
+    );
+    let meta = crate::common::messages(&dir.join("part.mcap"));
+    assert!(!meta.is_empty(), "the checkpoint's MCAP table is readable");
+
+    let o = wsmap(&["sweep", s(&file), "-o", s(&part)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("design evaluations done before"), "{err}");
+    assert_eq!(
+        std::fs::read(&csv).unwrap(),
+        std::fs::read(dir.join("full.csv")).unwrap()
+    );
+    assert!(
+        crate::common::messages(&dir.join("part.mcap"))
+            == crate::common::messages(&dir.join("full.mcap")),
+        "MCAP messages differ"
+    );
+    let o = wsmap(&["sweep", s(&file), "-o", s(&part), "--checkpoint=-1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--checkpoint -1"));
+}
+
 #[test]
 fn merged_sweep_shards_are_the_unsharded_sweep_byte_for_byte_and_bad_sets_are_refused() {
     let dir = tmpdir("sweep-merge");
