@@ -207,6 +207,21 @@ impl Aggregate {
         }
     }
 
+    /// Empties the aggregate for another run with the same settings, keeping its memory (the
+    /// voxel table above all: see [`VoxelTable::clear`]).
+    pub fn reset(&mut self) {
+        if let Some(v) = &mut self.voxels {
+            v.cells.clear();
+        }
+        self.singular.clear();
+        self.near.clear();
+        self.bucket_w = BucketSum::default();
+        self.bucket_inv_k = BucketSum::default();
+        self.ellipsoids.clear();
+        self.totals = Totals::default();
+        self.first_error = None;
+    }
+
     pub fn add_chunk(&mut self, c: &ChunkBuf) {
         let t = &mut self.totals;
         t.evaluated += c.count as u64;

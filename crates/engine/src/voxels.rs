@@ -213,6 +213,21 @@ impl VoxelTable {
         }
     }
 
+    /// Empties the table for another run, keeping its slots (a sweep's designs are alike in
+    /// size: the next one then neither allocates nor grows). A table more than four times
+    /// larger than its contents needed is given back for a smaller one.
+    pub fn clear(&mut self) {
+        let needed = (2 * self.len()).next_power_of_two().max(1024);
+        if self.slots.len() > 4 * needed {
+            *self = Self::with_slots(needed);
+            return;
+        }
+        self.slots.fill(EMPTY_SLOT);
+        self.len = 0;
+        self.rare.clear();
+        self.overflow.clear();
+    }
+
     /// Number of voxels.
     pub fn len(&self) -> usize {
         self.len + self.overflow.len()

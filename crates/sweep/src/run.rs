@@ -357,11 +357,12 @@ impl<'a> Context<'a> {
         let workers = self.designs_at_once(configs, todo.len());
         let mut out: Vec<Option<Row>> = Vec::with_capacity(todo.len());
         if workers <= 1 {
+            let mut lane = DesignLane::new(&self.opts);
             for (k, &d) in todo.iter().enumerate() {
                 if stop.load(Ordering::Relaxed) {
                     break;
                 }
-                match self.evaluate_with(designs, d, stage, configs, stop, &self.opts)? {
+                match self.evaluate_with(designs, d, stage, configs, stop, &mut lane)? {
                     Some(row) => {
                         done(k, &row);
                         out.push(Some(row));
@@ -382,18 +383,21 @@ impl<'a> Context<'a> {
             for w in 0..workers {
                 let tx = tx.clone();
                 let (next, halt) = (&next, &halt);
-                let work = move || loop {
-                    if stop.load(Ordering::Relaxed) || halt.load(Ordering::Relaxed) {
-                        break;
-                    }
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&d) = todo.get(k) else { break };
-                    let r = self.evaluate_with(designs, d, stage, configs, stop, &self.opts1);
-                    if r.is_err() {
-                        halt.store(true, Ordering::Relaxed);
-                    }
-                    if tx.send((k, r)).is_err() {
-                        break;
+                let work = move || {
+                    let mut lane = DesignLane::new(&self.opts1);
+                    loop {
+                        if stop.load(Ordering::Relaxed) || halt.load(Ordering::Relaxed) {
+                            break;
+                        }
+                        let k = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(&d) = todo.get(k) else { break };
+                        let r = self.evaluate_with(designs, d, stage, configs, stop, &mut lane);
+                        if r.is_err() {
+                            halt.store(true, Ordering::Relaxed);
+                        }
+                        if tx.send((k, r)).is_err() {
+                            break;
+                        }
                     }
                 };
                 let spawned = std::thread::Builder::new()
@@ -440,7 +444,14 @@ impl<'a> Context<'a> {
         configs: Option<u64>,
         stop: &AtomicBool,
     ) -> Result<Option<Row>, SweepError> {
-        self.evaluate_with(designs, d, stage, configs, stop, &self.opts)
+        self.evaluate_with(
+            designs,
+            d,
+            stage,
+            configs,
+            stop,
+            &mut DesignLane::new(&self.opts),
+        )
     }
 
     fn evaluate_with(
@@ -450,8 +461,9 @@ impl<'a> Context<'a> {
         stage: usize,
         configs: Option<u64>,
         stop: &AtomicBool,
-        opts: &RunOptions,
+        lane: &mut DesignLane,
     ) -> Result<Option<Row>, SweepError> {
+        let opts = lane.opts;
         let (sweep, job) = (self.sweep, &self.sweep.job);
         let invalid = |values: Vec<f64>, why: String| Row {
             design: d,
@@ -473,7 +485,16 @@ impl<'a> Context<'a> {
         let len = prep.sampler.len();
         let range: Range<u64> = 0..configs.map_or(len, |c| c.min(len));
         let resolution = (job.maps.voxel_resolution > 0.0).then_some(job.maps.voxel_resolution);
-        let mut agg = Aggregate::new(resolution, 0, u64::MAX, 0);
+        // One thread's designs one after another reuse an aggregate: its voxel table would
+        // otherwise be allocated and grown from empty for every design (4 doublings a design
+        // at 10⁴ UR5 configurations). Its sums are exact, so reuse cannot change a number.
+        let agg = match &mut lane.agg {
+            Some(a) => {
+                a.reset();
+                a
+            }
+            none => none.insert(Aggregate::new(resolution, 0, u64::MAX, 0)),
+        };
         let mut stats = MeasureStats::default();
         let plan = Plan::new(range, job.chunk_size, prep.threads);
         let progress = pipeline::run(
@@ -623,6 +644,19 @@ pub fn write_best_maps(
         done.push(r.design);
     }
     Ok(done)
+}
+
+/// What one thread keeps from design to design: the engine's options for its designs and the
+/// aggregate it reuses.
+struct DesignLane<'o> {
+    opts: &'o RunOptions,
+    agg: Option<Aggregate>,
+}
+
+impl<'o> DesignLane<'o> {
+    fn new(opts: &'o RunOptions) -> Self {
+        Self { opts, agg: None }
+    }
 }
 
 /// Mean, min and max of every measure over the valid configurations.
