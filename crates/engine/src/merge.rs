@@ -54,6 +54,49 @@ struct Shard {
     raw: Option<ConfigurationLayout>,
 }
 
+/// Reads the shards `inputs` on up to one thread per core (each read decompresses a whole
+/// file) and hands each to `take` on this thread as it is read, so that only a few shards'
+/// states are in memory at once. The error of the first input (in input order) that fails is
+/// returned.
+fn read_shards(inputs: &[PathBuf], mut take: impl FnMut(usize, Shard)) -> Result<(), EngineError> {
+    let threads = crate::run::available_cores().min(inputs.len()).max(1);
+    if threads == 1 {
+        for (i, p) in inputs.iter().enumerate() {
+            take(i, read_shard(p)?);
+        }
+        return Ok(());
+    }
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut first_error: Option<(usize, EngineError)> = None;
+    std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Result<Shard, EngineError>)>(1);
+        for _ in 0..threads {
+            let (tx, next) = (tx.clone(), &next);
+            scope.spawn(move || loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(p) = inputs.get(i) else { break };
+                if tx.send((i, read_shard(p))).is_err() {
+                    break;
+                }
+            });
+        }
+        drop(tx);
+        for (i, r) in rx {
+            match r {
+                Ok(s) => take(i, s),
+                Err(e) if first_error.as_ref().is_none_or(|(j, _)| i < *j) => {
+                    first_error = Some((i, e))
+                }
+                Err(_) => {}
+            }
+        }
+    });
+    match first_error {
+        Some((_, e)) => Err(e),
+        None => Ok(()),
+    }
+}
+
 /// A read error of an input file: bad input (exit 2), not a failure to write.
 fn as_input(e: EngineError) -> EngineError {
     match e {
@@ -320,7 +363,9 @@ fn combine(shards: &[Shard], voxels: BTreeMap<[i64; 3], VoxelStats>, job: &Job) 
 }
 
 /// Streams the shards' raw records into `writer` in index order, in messages cut where one
-/// run's chunks end (multiples of `chunk_size`, and at gaps).
+/// run's chunks end (multiples of `chunk_size`, and at gaps). A reader thread decompresses,
+/// decodes and cuts the batches while this one encodes and compresses the ones before: the two
+/// halves of the work overlap, and three batches in flight keep the memory flat.
 fn copy_raw(
     writer: &mut MapWriter,
     shards: &[Shard],
@@ -329,13 +374,52 @@ fn copy_raw(
 ) -> Result<(), EngineError> {
     let ch = writer.add_configuration_channel(TOPIC_CONFIGURATIONS, layout.clone())?;
     let n_measures = layout.measures.len();
-    let mut pending = OwnedBatch::new(n_measures);
-    let mut batch = OwnedBatch::new(n_measures);
-    let flush = |writer: &mut MapWriter, pending: &mut OwnedBatch| -> Result<(), EngineError> {
+    let (full_tx, full_rx) = std::sync::mpsc::sync_channel::<OwnedBatch>(1);
+    let (empty_tx, empty_rx) = std::sync::mpsc::channel::<OwnedBatch>();
+    for _ in 0..3 {
+        empty_tx
+            .send(OwnedBatch::new(n_measures))
+            .expect("receiver alive");
+    }
+    std::thread::scope(|scope| {
+        let reader =
+            scope.spawn(move || cut_batches(shards, layout, chunk_size, &empty_rx, &full_tx));
+        let written = (|| -> Result<(), EngineError> {
+            for mut b in full_rx {
+                // The view's measure slices borrow the batch: a small Vec for each.
+                let mut cols = Vec::new();
+                writer.write_configurations(ch, &b.view(&mut cols))?;
+                b.clear();
+                // The reader may have finished: then nobody needs the buffer back.
+                let _ = empty_tx.send(b);
+            }
+            Ok(())
+        })();
+        // On a write error the channels close (dropped here) and the reader stops.
+        drop(empty_tx);
+        let read = reader.join().expect("the raw-record reader panicked");
+        written.and(read)
+    })
+}
+
+/// The reader half of [`copy_raw`]: the shards' batches, cut at the run's chunk ends, sent
+/// on `full` in buffers taken from `empty`.
+fn cut_batches(
+    shards: &[Shard],
+    layout: &ConfigurationLayout,
+    chunk_size: u64,
+    empty: &std::sync::mpsc::Receiver<OwnedBatch>,
+    full: &std::sync::mpsc::SyncSender<OwnedBatch>,
+) -> Result<(), EngineError> {
+    // Only when the writer has stopped (its error is the one reported).
+    let gone = || merge_error("the merged file's writer stopped".to_owned());
+    let mut pending = empty.recv().map_err(|_| gone())?;
+    let mut batch = OwnedBatch::new(layout.measures.len());
+    let flush = |pending: &mut OwnedBatch| -> Result<(), EngineError> {
         if !pending.is_empty() {
-            let mut cols = Vec::new();
-            writer.write_configurations(ch, &pending.view(&mut cols))?;
-            pending.clear();
+            let next = empty.recv().map_err(|_| gone())?;
+            full.send(std::mem::replace(pending, next))
+                .map_err(|_| gone())?;
         }
         Ok(())
     };
@@ -356,7 +440,7 @@ fn copy_raw(
                         // Rows up to the next chunk boundary (or gap).
                         if let Some(&last) = pending.index.last() {
                             if batch.index[row] != last + 1 {
-                                flush(writer, &mut pending)?;
+                                flush(&mut pending)?;
                             }
                         }
                         let start = batch.index[row];
@@ -370,7 +454,7 @@ fn copy_raw(
                         }
                         pending.extend_rows(&batch, row..end, layout);
                         if (pending.index.last().expect("rows") + 1).is_multiple_of(chunk_size) {
-                            flush(writer, &mut pending)?;
+                            flush(&mut pending)?;
                         }
                         row = end;
                     }
@@ -381,7 +465,7 @@ fn copy_raw(
         })
         .map_err(as_input)?;
     }
-    flush(writer, &mut pending)
+    flush(&mut pending)
 }
 
 /// Merges the shard files `inputs` of one job into `output`. Without `partial`, refuses
@@ -396,8 +480,8 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
     // memory holds one shard's cells and the merged map, not every shard's.
     let mut voxels: BTreeMap<[i64; 3], VoxelStats> = BTreeMap::new();
     let mut shards = Vec::with_capacity(inputs.len());
-    for p in inputs {
-        let mut s = read_shard(p)?;
+    let mut order = Vec::with_capacity(inputs.len());
+    read_shards(inputs, |i, mut s| {
         for (k, v) in std::mem::take(&mut s.state.voxels) {
             match voxels.entry(k) {
                 std::collections::btree_map::Entry::Vacant(e) => {
@@ -406,8 +490,13 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
                 std::collections::btree_map::Entry::Occupied(mut e) => e.get_mut().merge(&v),
             }
         }
+        order.push(i);
         shards.push(s);
-    }
+    })?;
+    // Input order, as if read one after another (the checks' messages name files in it).
+    let mut indexed: Vec<(usize, Shard)> = order.into_iter().zip(shards).collect();
+    indexed.sort_by_key(|(i, _)| *i);
+    let mut shards: Vec<Shard> = indexed.into_iter().map(|(_, s)| s).collect();
     let (missing, incomplete) = check(&shards, partial)?;
     shards.sort_by_key(|s| s.k);
     let first = &shards[0];
