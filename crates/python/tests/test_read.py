@@ -1,9 +1,8 @@
 """`wsmap._reader.read` on MCAP files written by the `wsmap` command line.
 
 The reader is loaded by path, not through `import wsmap`: it must work without the compiled
-extension (scripts/read_wsmap.py relies on that). The files come from the `wsmap` binary:
-$WSMAP_BIN, else target/release/wsmap, else target/debug/wsmap under the repository root;
-without one these tests skip.
+extension (scripts/read_wsmap.py relies on that). The files come from the `wsmap` binary that
+conftest.py finds; without one these tests skip (and fail under CI).
 """
 
 from __future__ import annotations
@@ -37,19 +36,16 @@ r = _load_reader()
 
 
 def _wsmap_bin() -> Path:
-    """$WSMAP_BIN when set (and then only it: a wrong one must not quietly test another
-    build), else the release build, else the debug build."""
-    if os.environ.get("WSMAP_BIN"):
-        candidates = [Path(os.environ["WSMAP_BIN"])]
-    else:
-        candidates = [ROOT / "target" / "release" / "wsmap", ROOT / "target" / "debug" / "wsmap"]
-    for c in candidates:
-        if c.is_file() and os.access(c, os.X_OK):
-            return c
-    pytest.skip(
-        "no wsmap binary (tried " + ", ".join(map(str, candidates)) + "): set WSMAP_BIN or "
-        "run `cargo build --release -p wsmap-cli`"
-    )
+    """The CLI that conftest.py finds ($WSMAP_BIN, else the workspace's debug or release
+    build); CI must have one, elsewhere the tests skip without it."""
+    from conftest import wsmap_bin
+
+    b = wsmap_bin()
+    if b is None:
+        if os.environ.get("CI"):
+            pytest.fail("CI must build the wsmap CLI before pytest (cargo test does)")
+        pytest.skip("no wsmap CLI: build it (cargo build -p wsmap-cli) or set WSMAP_BIN")
+    return Path(b)
 
 
 def _run(*args, cwd=None) -> subprocess.CompletedProcess:
