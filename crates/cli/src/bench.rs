@@ -11,8 +11,7 @@ use wsmap_svd::{Arch, Isa};
 
 use crate::CliError;
 
-const BUILTIN_JOB: &str = include_str!("../../../data/jobs/ur5.toml");
-const BUILTIN_MECHANISM: &str = include_str!("../../../data/robots/ur5.toml");
+use crate::run::{BUILTIN_JOB, BUILTIN_MECHANISM};
 
 #[derive(Args, Debug)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -130,7 +129,7 @@ fn run_map(args: &MapBenchArgs) -> Result<(), CliError> {
             (job, p.clone(), text, false)
         }
         None => {
-            let f = Path::new("data/jobs/ur5.toml");
+            let f = Path::new(wsmap_engine::builtin::JOB_FILE);
             (
                 Job::from_str(BUILTIN_JOB, f)?,
                 f.to_path_buf(),

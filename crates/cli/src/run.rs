@@ -13,9 +13,7 @@ use crate::output::{counted, program, shell_word};
 use crate::shard::ShardArg;
 use crate::CliError;
 
-/// The built-in example: `data/jobs/ur5.toml` with the UR5 model, compiled in.
-pub(crate) const BUILTIN_JOB: &str = include_str!("../../../data/jobs/ur5.toml");
-pub(crate) const BUILTIN_MECHANISM: &str = include_str!("../../../data/robots/ur5.toml");
+pub(crate) use wsmap_engine::builtin::{JOB as BUILTIN_JOB, MECHANISM as BUILTIN_MECHANISM};
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
@@ -93,7 +91,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
             (job, p.clone(), text, false)
         }
         None => {
-            let file = Path::new("data/jobs/ur5.toml");
+            let file = Path::new(wsmap_engine::builtin::JOB_FILE);
             (
                 Job::from_str(BUILTIN_JOB, file)?,
                 file.to_path_buf(),

@@ -19,6 +19,17 @@ pub mod state;
 pub mod table;
 mod voxels;
 
+/// The built-in example that `wsmap run`, `wsmap bench` and Python's `wsmap.run()` take when
+/// given no job: `data/jobs/ur5.toml` with its UR5 model, compiled in.
+pub mod builtin {
+    /// The job's text (its `mechanism` is `../robots/ur5.toml`).
+    pub const JOB: &str = include_str!("../../../data/jobs/ur5.toml");
+    /// The mechanism file's text, used in place of reading the job's `mechanism`.
+    pub const MECHANISM: &str = include_str!("../../../data/robots/ur5.toml");
+    /// The job file's path as the example names it (relative to the repository's root).
+    pub const JOB_FILE: &str = "data/jobs/ur5.toml";
+}
+
 pub use chunk::{ChunkBuf, EvalError, Evaluator, Worker, MEASURES};
 pub use error::EngineError;
 pub use job::Job;

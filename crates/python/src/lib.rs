@@ -385,6 +385,27 @@ fn dict_field_error(text: &str, e: &toml::de::Error) -> String {
     }
 }
 
+/// The job file's path (or `<job>` for a dict) and its text.
+fn job_text(job: &Bound<'_, PyAny>) -> PyResult<(PathBuf, String)> {
+    if let Ok(d) = job.cast::<PyDict>() {
+        let value = toml_of(d.as_any(), "")?;
+        let text = toml::to_string(&value).map_err(value_error)?;
+        // The text is ours, not the user's: a parse error names the dict's field instead of
+        // quoting a line of it.
+        if let Err(e) = toml::from_str::<Job>(&text) {
+            return Err(value_error(dict_field_error(&text, &e)));
+        }
+        // Relative paths in the dict are relative to the current directory.
+        return Ok((PathBuf::from("<job>"), text));
+    }
+    let path: PathBuf = job
+        .extract()
+        .map_err(|_| value_error("job: give a job file's path or the job as a dict"))?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| PyOSError::new_err(format!("{}: cannot read: {e}", path.display())))?;
+    Ok((path, text))
+}
+
 /// A summary value as Python sees it: numbers as numbers, true/false as booleans.
 fn typed<'py>(py: Python<'py>, s: &str) -> PyResult<Bound<'py, PyAny>> {
     Ok(match s {
@@ -402,36 +423,27 @@ fn typed<'py>(py: Python<'py>, s: &str) -> PyResult<Bound<'py, PyAny>> {
     })
 }
 
-/// Run a map job (a job file's path, or the job as a dict) and return its summary. See the
-/// type stubs.
+/// Run a map job (a job file's path, or the job as a dict; none: the built-in UR5 example
+/// of `wsmap run`) and return its summary. See the type stubs.
 #[pyfunction]
-#[pyo3(signature = (job, output = None, shard = None, threads = None, raw = false, svd = None))]
+#[pyo3(signature = (job = None, output = None, shard = None, threads = None, raw = false, svd = None))]
 fn run<'py>(
     py: Python<'py>,
-    job: &Bound<'py, PyAny>,
+    job: Option<&Bound<'py, PyAny>>,
     output: Option<PathBuf>,
     shard: Option<(u64, u64)>,
     threads: Option<usize>,
     raw: bool,
     svd: Option<String>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (job_file, text) = if let Ok(d) = job.cast::<PyDict>() {
-        let value = toml_of(d.as_any(), "")?;
-        let text = toml::to_string(&value).map_err(value_error)?;
-        // The text is ours, not the user's: a parse error names the dict's field instead of
-        // quoting a line of it.
-        if let Err(e) = toml::from_str::<Job>(&text) {
-            return Err(value_error(dict_field_error(&text, &e)));
-        }
-        // Relative paths in the dict are relative to the current directory.
-        (PathBuf::from("<job>"), text)
-    } else {
-        let path: PathBuf = job
-            .extract()
-            .map_err(|_| value_error("job: give a job file's path or the job as a dict"))?;
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| PyOSError::new_err(format!("{}: cannot read: {e}", path.display())))?;
-        (path, text)
+    // No job: the built-in example, as `wsmap run` without one (its model compiled in).
+    let builtin = job.is_none();
+    let (job_file, text) = match job {
+        None => (
+            PathBuf::from(wsmap_engine::builtin::JOB_FILE),
+            wsmap_engine::builtin::JOB.to_string(),
+        ),
+        Some(job) => job_text(job)?,
     };
     let parsed = Job::from_str(&text, &job_file).map_err(engine_error)?;
     if let Some(name) = &svd {
@@ -443,6 +455,7 @@ fn run<'py>(
         svd,
         threads,
         shard,
+        mechanism_text: builtin.then_some(wsmap_engine::builtin::MECHANISM),
         ..RunOptions::default()
     };
     let stop = AtomicBool::new(false);

@@ -111,3 +111,13 @@ def test_ctrl_c_finishes_a_valid_file_marked_incomplete(tmp_path):
     maps = wsmap.read(out)
     assert maps.complete is False
     assert 0 < maps.summary["configurations"] < 50_000_000
+
+
+def test_no_job_runs_the_built_in_example(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the example's relative output path, away from the clone
+    summary = wsmap.run(output=tmp_path / "ur5.mcap", threads=2)
+    assert summary["configurations"] == 1_000_000 and summary["complete"] is True
+    # The same job read from its file gives the same indices.
+    again = wsmap.run(ROOT / "data/jobs/ur5.toml", output=tmp_path / "file.mcap", threads=2)
+    for key in ("gci", "mean_yoshikawa", "fraction_singular", "voxels", "workspace_volume"):
+        assert summary[key] == again[key], key

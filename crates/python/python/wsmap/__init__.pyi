@@ -96,7 +96,7 @@ class Mechanism:
         with ``errors="flag"`` is marked invalid (NaN values) and the rest evaluated."""
 
 def run(
-    job: Union[_Path, Mapping[str, Any]],
+    job: Union[_Path, Mapping[str, Any], None] = None,
     output: Optional[_Path] = None,
     shard: Optional[Tuple[int, int]] = None,
     threads: Optional[int] = None,
@@ -104,7 +104,8 @@ def run(
     svd: Optional[str] = None,
 ) -> Dict[str, Any]:
     """Run a map job (``wsmap run``): a job file's path, or the job as a dict (the job
-    file's tables as nested dicts; relative paths from the current directory). ``output``
+    file's tables as nested dicts; relative paths from the current directory), or none: the
+    built-in UR5 example (10⁶ Sobol configurations, written to wsmap-out/ur5.mcap). ``output``
     overrides the job's path, ``shard=(k, n)`` evaluates shard k of n (0-based), ``raw``
     adds every configuration's record. Returns the summary (the file's ``wsmap_summary``
     with numbers as numbers) plus ``path`` and ``evaluated``. Ctrl-C stops the run, leaves a
