@@ -102,6 +102,24 @@ pub struct Weighting {
     pub effort_limits: bool,
 }
 
+impl Weighting {
+    /// The weighting called `name` (`none`, `velocity`, `effort`, `both`), as jobs and
+    /// Python name it.
+    pub fn parse(name: &str) -> Option<Self> {
+        let (velocity_limits, effort_limits) = match name {
+            "none" => (false, false),
+            "velocity" => (true, false),
+            "effort" => (false, true),
+            "both" => (true, true),
+            _ => return None,
+        };
+        Some(Self {
+            velocity_limits,
+            effort_limits,
+        })
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
     pub task: TaskSelection,

@@ -498,6 +498,6 @@ fn flag_bits(stable: bool, manipulable: bool, singular: bool) -> u8 {
 
 /// [`ChunkBuf::singularity`]: 0 none, 1 I, 2 II, 3 III.
 #[inline(always)]
-fn singularity_code(s: Option<wsmap_analysis::Singularity>) -> u8 {
+pub(crate) fn singularity_code(s: Option<wsmap_analysis::Singularity>) -> u8 {
     s.map_or(0, |s| s as u8 + 1)
 }

@@ -85,23 +85,12 @@ impl Prepared {
 }
 
 fn parse_weight(job_file: &Path, w: Option<&str>) -> Result<Weighting, EngineError> {
-    let (v, e) = match w.unwrap_or("none") {
-        "none" => (false, false),
-        "velocity" => (true, false),
-        "effort" => (false, true),
-        "both" => (true, true),
-        other => {
-            return Err(EngineError::Job {
-                file: job_file.to_path_buf(),
-                message: format!(
-                    "field `task.weight`: must be none, velocity, effort or both (got {other:?})"
-                ),
-            })
-        }
-    };
-    Ok(Weighting {
-        velocity_limits: v,
-        effort_limits: e,
+    let name = w.unwrap_or("none");
+    Weighting::parse(name).ok_or_else(|| EngineError::Job {
+        file: job_file.to_path_buf(),
+        message: format!(
+            "field `task.weight`: must be none, velocity, effort or both (got {name:?})"
+        ),
     })
 }
 

@@ -5,11 +5,11 @@
 //! row alone, so the table is the same for any thread count.
 
 use rayon::prelude::*;
-use wsmap_analysis::{Evaluation, Measure, SummaryLanes};
+use wsmap_analysis::{Evaluation, Measure, Summary, SummaryLanes};
 use wsmap_mechanism::error::MAX_MAGNITUDE;
 use wsmap_mechanism::ConfigError;
 
-use crate::chunk::{EvalError, Evaluator, Sink, Worker};
+use crate::chunk::{singularity_code, EvalError, Evaluator, Sink, Worker};
 use crate::pipeline::{ThreadsUnavailable, WORKER_STACK};
 use crate::EngineError;
 
@@ -328,24 +328,18 @@ fn parts(t: &mut Table, n: u32) -> Vec<Part<'_>> {
 }
 
 impl Part<'_> {
-    #[allow(clippy::too_many_arguments)]
-    fn flags(
-        &mut self,
-        i: usize,
-        case: u8,
-        stable: bool,
-        manipulable: bool,
-        singular: bool,
-        singularity: u8,
-        rank: u8,
-    ) {
+    /// Row `i`'s flags, singularity type, rank and measures.
+    fn summary(&mut self, i: usize, s: &Summary) {
         self.valid[i] = true;
-        self.case[i] = case;
-        self.stable[i] = stable;
-        self.manipulable[i] = manipulable;
-        self.singular[i] = singular;
-        self.singularity[i] = singularity;
-        self.rank[i] = rank;
+        self.case[i] = s.case as u8;
+        self.stable[i] = s.stable;
+        self.manipulable[i] = s.manipulable;
+        self.singular[i] = s.singular;
+        self.singularity[i] = singularity_code(s.singularity);
+        self.rank[i] = s.rank as u8;
+        for (k, x) in s.measures.values().into_iter().enumerate() {
+            self.measures[k][i] = x;
+        }
     }
 }
 
@@ -360,28 +354,14 @@ impl Sink for Part<'_> {
     ) {
         let m = self.m;
         for (lane, &i) in slots.iter().enumerate() {
-            let manipulable = sums.manipulable[lane];
-            // A serial arm: case 1, stable, singular (type I) exactly where not manipulable;
-            // every coordinate active and feasible, no passive motion.
-            let singularity = if manipulable { 0 } else { 1 };
-            self.flags(
-                i,
-                1,
-                true,
-                manipulable,
-                !manipulable,
-                singularity,
-                sums.rank[lane],
-            );
+            self.summary(i, &sums.lane(lane));
             for r in 0..m {
                 let x = s[r * stride + lane];
                 self.sigma[i * m + r] = x;
                 // What `Analyzer::evaluate` gives: force semi-axis 1/σ along the same axis.
                 self.force[i * m + r] = 1.0 / x;
             }
-            for (k, col) in Measure::ALL.into_iter().enumerate() {
-                self.measures[k][i] = sums.measures.column(col)[lane];
-            }
+            // A serial arm: every coordinate active and feasible, no passive motion.
             self.unbounded[i] = 0;
             self.passive_motions[i] = 0;
             self.feasible_dim[i] = self.n;
@@ -390,21 +370,9 @@ impl Sink for Part<'_> {
 
     fn one(&mut self, i: usize, ev: &Evaluation, _position: [f64; 3]) {
         let m = self.m;
-        let singularity = ev.singularity.map_or(0, |s| s as u8 + 1);
-        self.flags(
-            i,
-            ev.case as u8,
-            ev.stable,
-            ev.manipulable,
-            ev.singular,
-            singularity,
-            ev.rank as u8,
-        );
+        self.summary(i, &ev.summary());
         self.sigma[i * m..(i + 1) * m].copy_from_slice(ev.sigma());
         self.force[i * m..(i + 1) * m].copy_from_slice(&ev.force[..m]);
-        for (k, x) in ev.measures.values().into_iter().enumerate() {
-            self.measures[k][i] = x;
-        }
         self.unbounded[i] = ev.unbounded as u32;
         self.passive_motions[i] = ev.passive_motions as u32;
         self.feasible_dim[i] = ev.feasible_dim as u32;

@@ -170,21 +170,10 @@ pub fn scatter(path: &Path, s: &Scatter<'_>) -> Result<PathBuf, PlotError> {
 
         let (top, bottom, left) = (60i32, 560i32, 20i32);
         colour_bar(&bar, top, bottom, left).map_err(|e| err(&e))?;
-        let label = |v: f64| {
-            if !v.is_finite() {
-                "-".into()
-            } else if v == v.round() && v.abs() < 1e9 {
-                format!("{v:.0}")
-            } else if v.abs() < 1e-3 || v.abs() >= 1e5 {
-                format!("{v:.3e}")
-            } else {
-                format!("{v:.4}")
-            }
-        };
         let text = |t: String, y: i32| Text::new(t, (left - 8, y), (FAMILY, 13).into_font());
-        bar.draw(&text(label(vmax), top - 22))
+        bar.draw(&text(value_text(vmax), top - 22))
             .map_err(|e| err(&e))?;
-        bar.draw(&text(label(vmin), bottom + 6))
+        bar.draw(&text(value_text(vmin), bottom + 6))
             .map_err(|e| err(&e))?;
         bar.draw(&text(s.value_label.to_owned(), bottom + 24))
             .map_err(|e| err(&e))?;

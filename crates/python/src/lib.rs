@@ -256,21 +256,11 @@ impl Mechanism {
             task = task.with_characteristic_length(l).map_err(value_error)?;
         }
         let mut settings = Settings::new(task);
-        let (v, e) = match weight {
-            "none" => (false, false),
-            "velocity" => (true, false),
-            "effort" => (false, true),
-            "both" => (true, true),
-            other => {
-                return Err(value_error(format!(
-                    "weight = {other:?}: must be \"none\", \"velocity\", \"effort\" or \"both\""
-                )))
-            }
-        };
-        settings.weighting = Weighting {
-            velocity_limits: v,
-            effort_limits: e,
-        };
+        settings.weighting = Weighting::parse(weight).ok_or_else(|| {
+            value_error(format!(
+                "weight = {weight:?}: must be \"none\", \"velocity\", \"effort\" or \"both\""
+            ))
+        })?;
         settings.penalty = PenaltyForm::parse(penalty).ok_or_else(|| {
             value_error(format!(
                 "penalty = {penalty:?}: must be \"normalized\" or \"tsai\""
