@@ -300,7 +300,7 @@ fn notes(
     v
 }
 
-fn plot_error(path: &Path, e: wsmap_plot::PlotError) -> CliError {
+pub(crate) fn plot_error(path: &Path, e: wsmap_plot::PlotError) -> CliError {
     match e {
         wsmap_plot::PlotError::Output(e) => CliError::Mcap(e),
         e @ wsmap_plot::PlotError::Draw { .. } => CliError::Write {

@@ -151,8 +151,10 @@ pub fn run(args: &SweepArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// A checkpoint: the table of the designs done so far, as `OUT.mcap` (complete = false, no
-/// maps) and then `OUT.csv`, each written whole and renamed into place.
+/// A checkpoint: the table of the designs done so far, as `OUT.csv` and then `OUT.mcap`
+/// (complete = false, no maps), each written whole and renamed into place. Rows only ever
+/// grow, in table order, so a kill between the two leaves a CSV whose first rows are the ones
+/// the MCAP counts: resume takes those.
 fn save_table(
     sweep: &Sweep,
     rows: &[wsmap_sweep::Row],
@@ -164,11 +166,12 @@ fn save_table(
         file: out.clone(),
         message: format!("cannot save the sweep's checkpoint: {e}"),
     };
-    wsmap_sweep::output::write_mcap(sweep, rows, false, &mcap, opts, &STOP)?;
     let mut file = Output::open(Some(&out)).map_err(|e| fail(e.to_string()))?;
     let csv = wsmap_sweep::run::to_csv(sweep, rows);
     std::io::Write::write_all(file.writer(), csv.as_bytes()).map_err(|e| fail(e.to_string()))?;
-    file.commit().map_err(|e| fail(e.to_string()))
+    file.commit().map_err(|e| fail(e.to_string()))?;
+    wsmap_sweep::output::write_mcap(sweep, rows, false, &mcap, opts, &STOP)?;
+    Ok(())
 }
 
 /// Keeps memory that a design frees for the next design instead of handing it back to the
@@ -222,9 +225,10 @@ pub fn merge(
     };
     let csv = with_ext(&stem, ".csv");
     if let Some(input) = inputs.iter().find(|p| {
-        [&csv, &with_ext(&stem, ".mcap")]
-            .iter()
-            .any(|o| same_file(p, o) || same_file(&wsmap_sweep::table::csv_beside(p), o))
+        [&csv, &with_ext(&stem, ".mcap")].iter().any(|o| {
+            crate::merge::same_file(p, o)
+                || crate::merge::same_file(&wsmap_sweep::table::csv_beside(p), o)
+        })
     }) {
         return Err(CliError::Usage(format!(
             "the output {} is one of the inputs or their tables ({}): give another -o",
@@ -264,13 +268,6 @@ pub fn merge(
     Ok(())
 }
 
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
-}
-
 /// Writes `OUT.csv` (into `file`, opened on it), `OUT.mcap` and the pictures, and prints the
 /// final stage's Pareto front.
 fn write_outputs(
@@ -288,9 +285,11 @@ fn write_outputs(
         path: out.clone(),
         source,
     })?;
+    // The CSV first: a kill between the two leaves a CSV with at least the rows the MCAP
+    // counts, which resume reads (see `save_table`).
+    file.commit()?;
     wsmap_sweep::output::write_mcap(sweep, rows, complete, &mcap, opts, &STOP)
         .map_err(CliError::Sweep)?;
-    file.commit()?;
     let pngs = pictures(sweep, rows, stem)?;
     if !print {
         return Ok(());
@@ -409,7 +408,6 @@ fn pictures(
         s.push(suffix);
         PathBuf::from(s)
     };
-    let plot_err = |e: wsmap_plot::PlotError| CliError::Usage(e.to_string());
     let obj0 = &sweep.objectives[0].index;
     if sweep.parameters.len() >= 2 {
         let pts: Vec<Point> = rows
@@ -435,7 +433,7 @@ fn pictures(
                 points: &pts,
             },
         )
-        .map_err(plot_err)?;
+        .map_err(|e| crate::plot::plot_error(&path, e))?;
         out.push(path);
     }
     if sweep.objectives.len() >= 2 {
@@ -463,12 +461,12 @@ fn pictures(
                 points: &pts,
             },
         )
-        .map_err(plot_err)?;
+        .map_err(|e| crate::plot::plot_error(&path, e))?;
         out.push(path);
     }
     if let Some(h) = &sweep.heatmap {
         let path = name("-heatmap.png");
-        if heatmap(sweep, rows, h, &path).map_err(plot_err)? {
+        if heatmap(sweep, rows, h, &path).map_err(|e| crate::plot::plot_error(&path, e))? {
             out.push(path);
         }
     }

@@ -116,6 +116,21 @@ pub struct Totals {
 
 impl Totals {
     /// The counts, in the order the shard state stores them.
+    pub fn counts(&self) -> [u64; 9] {
+        [
+            self.evaluated,
+            self.invalid,
+            self.singular,
+            self.unstable,
+            self.type_i,
+            self.type_ii,
+            self.type_iii,
+            self.near_singular,
+            self.finite_w,
+        ]
+    }
+
+    /// [`Self::counts`], to write.
     pub fn counts_mut(&mut self) -> [&mut u64; 9] {
         [
             &mut self.evaluated,
@@ -132,9 +147,8 @@ impl Totals {
 
     /// Adds `other`'s configurations (a merge of two runs' totals).
     pub fn merge(&mut self, other: &Totals) {
-        let mut theirs = other.clone();
-        for (mine, theirs) in self.counts_mut().into_iter().zip(theirs.counts_mut()) {
-            *mine += *theirs;
+        for (mine, theirs) in self.counts_mut().into_iter().zip(other.counts()) {
+            *mine += theirs;
         }
         self.max_yoshikawa = self.max_yoshikawa.max(other.max_yoshikawa);
         self.sum_yoshikawa.add_sum(&other.sum_yoshikawa);
@@ -215,8 +229,7 @@ impl Aggregate {
         }
         self.singular.clear();
         self.near.clear();
-        self.bucket_w = BucketSum::default();
-        self.bucket_inv_k = BucketSum::default();
+        // The buckets are empty: `add_chunk` flushes them at the end of every chunk.
         self.ellipsoids.clear();
         self.totals = Totals::default();
         self.first_error = None;

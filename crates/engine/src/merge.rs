@@ -479,8 +479,9 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
     // Each shard's voxels are folded in as it is read (the sums are exact, so in any order):
     // memory holds one shard's cells and the merged map, not every shard's.
     let mut voxels: BTreeMap<[i64; 3], VoxelStats> = BTreeMap::new();
-    let mut shards = Vec::with_capacity(inputs.len());
-    let mut order = Vec::with_capacity(inputs.len());
+    // Each in its input's slot: input order, as if read one after another (the checks'
+    // messages name files in it).
+    let mut slots: Vec<Option<Shard>> = (0..inputs.len()).map(|_| None).collect();
     read_shards(inputs, |i, mut s| {
         for (k, v) in std::mem::take(&mut s.state.voxels) {
             match voxels.entry(k) {
@@ -490,13 +491,9 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
                 std::collections::btree_map::Entry::Occupied(mut e) => e.get_mut().merge(&v),
             }
         }
-        order.push(i);
-        shards.push(s);
+        slots[i] = Some(s);
     })?;
-    // Input order, as if read one after another (the checks' messages name files in it).
-    let mut indexed: Vec<(usize, Shard)> = order.into_iter().zip(shards).collect();
-    indexed.sort_by_key(|(i, _)| *i);
-    let mut shards: Vec<Shard> = indexed.into_iter().map(|(_, s)| s).collect();
+    let mut shards: Vec<Shard> = slots.into_iter().flatten().collect();
     let (missing, incomplete) = check(&shards, partial)?;
     shards.sort_by_key(|s| s.k);
     let first = &shards[0];

@@ -61,7 +61,7 @@ pub struct Progress {
 }
 
 /// Stack of each helper worker thread.
-pub(crate) const WORKER_STACK: usize = 8 << 20;
+const WORKER_STACK: usize = 8 << 20;
 
 /// The worker threads could not be started (e.g. a process or memory limit).
 #[derive(Debug)]
@@ -77,6 +77,18 @@ impl From<ThreadsUnavailable> for crate::EngineError {
             e.threads, e.source
         ))
     }
+}
+
+/// A pool of `threads` worker threads with the main thread's 8 MiB stack, not a spawned
+/// thread's 2 MiB: unoptimised (dev) builds of the 8-lane kernels need more than 2 MiB.
+/// Untouched pages cost nothing.
+pub(crate) fn worker_pool(threads: usize) -> Result<rayon::ThreadPool, ThreadsUnavailable> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("wsmap-worker-{}", i + 1))
+        .stack_size(WORKER_STACK)
+        .build()
+        .map_err(|source| ThreadsUnavailable { threads, source })
 }
 
 /// Evaluate `plan.range` of `sampler`, calling `consume` for each chunk in index order.
@@ -106,18 +118,10 @@ pub fn run<E: From<ThreadsUnavailable>>(
     // on two cores, preempting the workers thousands of times per run.
     let helpers = plan.threads - 1;
     let pool = if helpers > 0 {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(helpers)
-            .thread_name(|i| format!("wsmap-worker-{}", i + 1))
-            // The main thread's 8 MiB, not a spawned thread's 2 MiB: unoptimised (dev) builds
-            // of the 8-lane kernels need more than 2 MiB of stack. Untouched pages cost nothing.
-            .stack_size(WORKER_STACK)
-            .build()
-            .map_err(|source| ThreadsUnavailable {
-                threads: plan.threads,
-                source,
-            })?;
-        Some(pool)
+        Some(worker_pool(helpers).map_err(|e| ThreadsUnavailable {
+            threads: plan.threads,
+            ..e
+        })?)
     } else {
         None
     };

@@ -562,6 +562,19 @@ pub fn write_maps(
 /// Writes a job's map messages from `state`: the voxels, singularities, ellipsoids and slices
 /// (the same bytes from a run and from a merge of its shards).
 ///
+/// Positions and configuration indices of listed points, as the point clouds store them.
+fn point_columns(points: &[crate::maps::SingularPoint]) -> (Vec<[f32; 3]>, Vec<u32>) {
+    let pos = points
+        .iter()
+        .map(|p| p.position.map(|x| x as f32))
+        .collect();
+    let idx = points
+        .iter()
+        .map(|p| p.index.min(u32::MAX as u64) as u32)
+        .collect();
+    (pos, idx)
+}
+
 /// Returns the factor applied to the ellipsoids (see [`ellipsoid_scale`]), if any were drawn.
 pub fn write_map_messages(
     writer: &mut MapWriter,
@@ -574,28 +587,14 @@ pub fn write_map_messages(
     }
     if job.maps.singularities {
         let ch = writer.add_point_cloud_channel(&topic(prefix, wsmap_mcap::TOPIC_SINGULARITIES))?;
-        let pos: Vec<[f32; 3]> = state
-            .singular
-            .iter()
-            .map(|p| p.position.map(|x| x as f32))
-            .collect();
+        let (pos, idx) = point_columns(&state.singular);
         let types: Vec<u8> = state.singular.iter().map(|p| p.kind).collect();
-        let idx: Vec<u32> = state
-            .singular
-            .iter()
-            .map(|p| p.index.min(u32::MAX as u64) as u32)
-            .collect();
         writer.write_singularities(ch, &pos, &types, &[ScalarField::u32("index", &idx)])?;
     }
     if job.maps.singularities && job.maps.near_singular > 0.0 {
         let ch =
             writer.add_point_cloud_channel(&topic(prefix, wsmap_mcap::TOPIC_NEAR_SINGULARITIES))?;
-        let near = &state.near_singular;
-        let pos: Vec<[f32; 3]> = near.iter().map(|p| p.position.map(|x| x as f32)).collect();
-        let idx: Vec<u32> = near
-            .iter()
-            .map(|p| p.index.min(u32::MAX as u64) as u32)
-            .collect();
+        let (pos, idx) = point_columns(&state.near_singular);
         writer.write_point_cloud(
             ch,
             &PointCloudData {

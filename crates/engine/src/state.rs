@@ -183,8 +183,8 @@ impl MapState {
         let mut out = Vec::new();
         let t = &self.totals;
         let mut r = Out::new(b'T');
-        for v in t.clone().counts_mut() {
-            r.u64(*v);
+        for v in t.counts() {
+            r.u64(v);
         }
         r.f64(t.max_yoshikawa);
         t.sum_yoshikawa.encode(&mut r.0);

@@ -10,7 +10,7 @@ use wsmap_mechanism::error::MAX_MAGNITUDE;
 use wsmap_mechanism::ConfigError;
 
 use crate::chunk::{singularity_code, EvalError, Evaluator, Sink, Worker};
-use crate::pipeline::{ThreadsUnavailable, WORKER_STACK};
+use crate::pipeline::worker_pool;
 use crate::EngineError;
 
 /// Rows per parallel task: large enough to amortise a task, small enough to balance two
@@ -170,13 +170,8 @@ pub fn evaluate(ev: Evaluator, q: &[f64], dq: usize, threads: usize) -> Result<T
         } else {
             threads
         };
-        // The map engine's worker stack (see `pipeline`), not rayon's global pool's.
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .stack_size(WORKER_STACK)
-            .build()
-            .map_err(|source| ThreadsUnavailable { threads, source })?
-            .install(|| run(&mut parts));
+        // No more threads than parts to give them.
+        worker_pool(threads.min(parts.len()))?.install(|| run(&mut parts));
     }
     // The first error by row, whichever thread met it.
     let (first, errors) = parts.into_iter().fold((None, 0), |(first, n), p| {

@@ -37,13 +37,13 @@ use std::io::Read;
 use mcap::records::op;
 
 /// The 8 bytes at both ends of an MCAP file (major version `0`).
-const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+pub(crate) const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 /// Opcode (1) and length (8) in front of every record.
-const RECORD_HEAD: usize = 9;
+pub(crate) const RECORD_HEAD: usize = 9;
 /// The footer's content: summary_start, summary_offset_start, summary_crc.
-const FOOTER_BODY: usize = 8 + 8 + 4;
+pub(crate) const FOOTER_BODY: usize = 8 + 8 + 4;
 /// The Footer record and the end magic.
-const TAIL: usize = RECORD_HEAD + FOOTER_BODY + MAGIC.len();
+pub(crate) const TAIL: usize = RECORD_HEAD + FOOTER_BODY + MAGIC.len();
 /// A length field at least this large cannot come from a cut-off file; it is corrupt.
 const ABSURD_LENGTH: u64 = 1 << 48;
 /// Most bytes one byte of a zstd frame can stand for: a 4-byte RLE block (3-byte header and

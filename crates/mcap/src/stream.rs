@@ -195,18 +195,18 @@ pub fn read_metadata(path: &Path, name: &str) -> Result<Option<BTreeMap<String, 
     };
     let mut file = std::fs::File::open(path).map_err(read_err)?;
     let len = file.metadata().map_err(read_err)?.len();
-    // Footer record (opcode, length, summary start, summary offset start, CRC) + magic.
-    const FOOTER: u64 = 1 + 8 + 8 + 8 + 4;
-    const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
-    if len < 8 + FOOTER + 8 {
+    use crate::check::{MAGIC, RECORD_HEAD, TAIL};
+    // The Footer record (opcode, length, summary start, summary offset start, CRC).
+    const FOOTER: u64 = (TAIL - MAGIC.len()) as u64;
+    if len < (MAGIC.len() + TAIL) as u64 {
         return Err(invalid("too short for an MCAP file"));
     }
-    let mut tail = [0u8; (FOOTER + 8) as usize];
+    let mut tail = [0u8; TAIL];
     let at = |file: &mut std::fs::File, pos: u64, buf: &mut [u8]| -> Result<(), Error> {
         file.seek(SeekFrom::Start(pos)).map_err(read_err)?;
         file.read_exact(buf).map_err(read_err)
     };
-    at(&mut file, len - FOOTER - 8, &mut tail)?;
+    at(&mut file, len - TAIL as u64, &mut tail)?;
     if &tail[FOOTER as usize..] != MAGIC || tail[0] != op::FOOTER {
         return Err(Error::Truncated {
             path: path.to_owned(),
@@ -215,8 +215,8 @@ pub fn read_metadata(path: &Path, name: &str) -> Result<Option<BTreeMap<String, 
         });
     }
     let word = |b: &[u8]| u64::from_le_bytes(b.try_into().expect("8"));
-    let summary_start = word(&tail[9..17]);
-    let footer_at = len - FOOTER - 8;
+    let summary_start = word(&tail[RECORD_HEAD..RECORD_HEAD + 8]);
+    let footer_at = len - TAIL as u64;
     if summary_start == 0 {
         return Ok(None);
     }

@@ -41,6 +41,10 @@ def test_run_then_read_round_trips(tmp_path):
     assert maps.complete and maps.summary["configurations"] == 3000
     for key in ("gci", "fraction_singular", "mean_yoshikawa", "voxels"):
         assert maps.summary[key] == summary[key], key
+    # Every summary value typed alike by `run` and `read` (`seconds` is the run's own clock).
+    for key, value in maps.summary.items():
+        if key != "seconds":
+            assert value == summary[key] or (value != value and summary[key] != summary[key]), key
     # The raw records are what `evaluate` gives for their configurations, bit for bit.
     cfg = maps.configurations
     r = wsmap.Mechanism.load(UR5).evaluate(cfg["q"])

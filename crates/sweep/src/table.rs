@@ -284,11 +284,16 @@ pub fn previous_rows(
             csv.display()
         ))
     })?;
-    let rows = parse_csv(sweep, &text, csv)?;
+    let mut rows = parse_csv(sweep, &text, csv)?;
     let count = wsmap_mcap::inspect(mcap)
         .ok()
         .and_then(|s| s.metadata(wsmap_mcap::METADATA_SUMMARY).cloned())
         .and_then(|m| m.get("rows").and_then(|r| r.parse::<usize>().ok()));
+    // The CSV is written before the MCAP, and rows only grow: a run killed between the two
+    // leaves more CSV rows than the MCAP counts, and the first of them are the ones it counts.
+    if let Some(c) = count.filter(|&c| c < rows.len()) {
+        rows.truncate(c);
+    }
     if count != Some(rows.len()) {
         return Err(fail(format!(
             "cannot resume: {} has {} rows, {} records {}{hint}",

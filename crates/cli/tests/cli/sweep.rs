@@ -439,7 +439,8 @@ fn a_sweep_killed_outright_resumes_from_its_last_checkpoint() {
     ]);
     let csv = dir.join("part.csv");
     let deadline = Instant::now() + Duration::from_secs(60);
-    while !csv.exists() {
+    // A whole checkpoint: the CSV, then the MCAP.
+    while !(csv.exists() && dir.join("part.mcap").exists()) {
         assert!(
             child.try_wait().unwrap().is_none(),
             "the sweep ended before a checkpoint"
@@ -449,18 +450,30 @@ fn a_sweep_killed_outright_resumes_from_its_last_checkpoint() {
     }
     crate::common::send(&child, libc::SIGKILL);
     child.wait().unwrap();
-    let saved = Table::read(&csv).rows.len();
+    // The designs the last whole checkpoint holds: its MCAP's rows (a later CSV may have
+    // been renamed into place before the kill, with more).
+    let saved = crate::common::messages(&dir.join("part.mcap"))
+        .iter()
+        .filter(|(t, _)| t == "/wsmap/sweep/designs")
+        .count();
     assert!(
         (1..24).contains(&saved),
         "{saved} designs in the checkpoint"
     );
-    let meta = crate::common::messages(&dir.join("part.mcap"));
-    assert!(!meta.is_empty(), "the checkpoint's MCAP table is readable");
+    assert!(Table::read(&csv).rows.len() >= saved);
+    // As if killed between the CSV's rename and the MCAP's: one CSV row more than the MCAP
+    // counts (the next design's, from the full table). Resume takes the rows the MCAP counts.
+    let full_csv = std::fs::read_to_string(dir.join("full.csv")).unwrap();
+    let longer: Vec<&str> = full_csv.lines().take(saved + 2).collect();
+    std::fs::write(&csv, longer.join("\n") + "\n").unwrap();
 
     let o = wsmap(&["sweep", s(&file), "-o", s(&part)]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("design evaluations done before"), "{err}");
+    assert!(
+        err.contains(&format!("{saved} design evaluations done before")),
+        "{err}"
+    );
     assert_eq!(
         std::fs::read(&csv).unwrap(),
         std::fs::read(dir.join("full.csv")).unwrap()

@@ -416,15 +416,16 @@ _INT = re.compile(r"[+-]?[0-9]+")
 _FLOAT = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?|[+-]?(inf|infinity|nan)", re.I)
 
 
-def _typed(value: str):
-    """A metadata value as JSON would have it: integers, floats (non-finite as in _finite),
-    true/false as booleans, anything else the string itself."""
+def _typed(value: str, json: bool = True):
+    """A metadata value typed: integers, floats, true/false as booleans, anything else the
+    string itself. For JSON (``json``) non-finite floats are strings, as in _finite; otherwise
+    they stay floats, as ``wsmap.run`` returns them."""
     if value in ("true", "false"):
         return value == "true"
     if _INT.fullmatch(value):
         return int(value)
     if _FLOAT.fullmatch(value):
-        return _finite(float(value))
+        return _finite(float(value)) if json else float(value)
     return value
 
 
@@ -433,14 +434,14 @@ def _typed(value: str):
 _RUN_TYPED = ("threads", "complete", "start_time_unix_ns")
 
 
-def _typed_run(record: Dict[str, str]) -> dict:
+def _typed_run(record: Dict[str, str], json: bool = True) -> dict:
     """The ``wsmap`` record with its numeric and boolean fields typed."""
-    return {k: _typed(v) if k in _RUN_TYPED else v for k, v in record.items()}
+    return {k: _typed(v, json) if k in _RUN_TYPED else v for k, v in record.items()}
 
 
-def _typed_summary(record: Dict[str, str]) -> dict:
+def _typed_summary(record: Dict[str, str], json: bool = True) -> dict:
     """The ``wsmap_summary`` record typed; ``first_error`` is a message, whatever it says."""
-    return {k: v if k == "first_error" else _typed(v) for k, v in record.items()}
+    return {k: v if k == "first_error" else _typed(v, json) for k, v in record.items()}
 
 
 class Maps:
@@ -451,9 +452,8 @@ class Maps:
         metadata (dict[str, dict[str, str]]): every metadata record, verbatim.
         run (dict): the ``wsmap`` record (job text, version, host, ...), ``threads``,
             ``start_time_unix_ns`` as int and ``complete`` as bool; ``{}`` if absent.
-        summary (dict): the ``wsmap_summary`` record, numbers as int/float (non-finite ones
-            as the strings ``"inf"``, ``"-inf"``, ``"nan"``), ``true``/``false`` as bool;
-            ``{}`` if absent.
+        summary (dict): the ``wsmap_summary`` record, numbers as int/float, ``true``/``false``
+            as bool (as ``wsmap.run`` returns it); ``{}`` if absent.
         complete (bool): whether the run finished (the summary's ``complete``, else the run
             record's).
         configurations (dict[str, ndarray] | None): the raw per-configuration records, as
@@ -618,8 +618,8 @@ def read(path) -> Maps:
         )
         slices.append(s)
 
-    run = _typed_run(metadata.get("wsmap", {}))
-    typed_summary = _typed_summary(metadata.get("wsmap_summary", {}))
+    run = _typed_run(metadata.get("wsmap", {}), json=False)
+    typed_summary = _typed_summary(metadata.get("wsmap_summary", {}), json=False)
     complete = typed_summary.get("complete", run.get("complete", False))
     return Maps(
         path=path,
