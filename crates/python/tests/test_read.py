@@ -380,3 +380,28 @@ def test_the_script_points_at_its_requirements_when_a_package_is_missing(tmp_pat
     assert p.returncode == 2, p.stderr
     assert "needs the Python package `mcap`" in p.stderr
     assert "python3 -m pip install -r scripts/requirements.txt" in p.stderr
+
+
+def test_files_that_are_not_whole_mcap_files_get_one_clear_error(files, tmp_path):
+    whole = files.raw.read_bytes()
+    cases = {
+        "empty.mcap": (b"", "empty file"),
+        "text.mcap": (b"voxel_resolution = 0.05\n", "not an MCAP file"),
+        "magic-only.mcap": (whole[:8], "not a complete MCAP file"),
+        "cut-header.mcap": (whole[:20], "not a complete MCAP file"),
+        "cut-half.mcap": (whole[: len(whole) // 2], "not a complete MCAP file"),
+        "cut-footer.mcap": (whole[:-1], "not a complete MCAP file"),
+    }
+    for name, (data, what) in cases.items():
+        path = tmp_path / name
+        path.write_bytes(data)
+        for reader in (r.read, r.read_metadata, r.read_channels, r.read_configurations):
+            with pytest.raises(ValueError) as e:
+                reader(str(path))
+            assert str(path) in str(e.value) and what in str(e.value), (name, reader, e.value)
+        p = subprocess.run(
+            [sys.executable, SCRIPT, path], capture_output=True, text=True, timeout=60
+        )
+        assert p.returncode == 2, (name, p.stderr)
+        assert p.stderr.count("\n") == 1 and what in p.stderr, (name, p.stderr)
+        assert "Traceback" not in p.stderr

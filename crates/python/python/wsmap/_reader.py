@@ -38,6 +38,7 @@ import json
 import math
 import os
 import re
+import struct
 import sys
 from typing import Any, Dict, Iterable, List, Optional, Union
 
@@ -143,10 +144,43 @@ def message_class(schema):
     return message_factory.MessageFactory(pool).GetPrototype(descriptor)  # protobuf < 4.22
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+class NotMcapError(ValueError):
+    """A file that is not a whole MCAP file (empty, another format, or cut short)."""
+
+
+def _open_mcap(path: str):
+    """``open(path, "rb")`` after checking MCAP's magic at both ends, so that a file of another
+    kind or one cut short gets one clear error instead of the reader's low-level one."""
+    f = open(path, "rb")
+    try:
+        size = os.fstat(f.fileno()).st_size
+        head = f.read(len(MCAP_MAGIC))
+        if size == 0:
+            raise NotMcapError(f"{path}: empty file (0 bytes), not an MCAP file")
+        if head != MCAP_MAGIC[: len(head)] or size < len(MCAP_MAGIC):
+            raise NotMcapError(
+                f"{path}: not an MCAP file (it starts with {head[:8]!r}, not MCAP's magic)"
+            )
+        f.seek(size - len(MCAP_MAGIC))
+        if size < 2 * len(MCAP_MAGIC) or f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise NotMcapError(
+                f"{path}: not a complete MCAP file: {size} bytes ending without MCAP's closing "
+                "magic (cut short, or still being written)"
+            )
+        f.seek(0)
+        return f
+    except BaseException:
+        f.close()
+        raise
+
+
 def _iter_schema_messages(path: str, schema_name: str, topic: Optional[str]):
     """Yield (channel, decoded message) for every message whose schema is ``schema_name``."""
     classes: Dict[int, type] = {}
-    with open(path, "rb") as f:
+    with _open_mcap(path) as f:
         reader = make_reader(f)
         for schema, channel, message in reader.iter_messages(
             topics=[topic] if topic else None
@@ -235,7 +269,7 @@ def read_configurations(path: str, topic: Optional[str] = None) -> Dict[str, np.
 def _empty_configurations(path: str, topic: Optional[str]) -> Dict[str, np.ndarray]:
     """Zero-length arrays for a configurations channel without messages (an empty shard), shaped
     from the channel's metadata; ``{}`` when the file has no such channel (no ``--raw``)."""
-    with open(path, "rb") as f:
+    with _open_mcap(path) as f:
         summary = make_reader(f).get_summary()
     return _empty_configurations_in(summary, topic)
 
@@ -374,13 +408,13 @@ def read_grid(
 
 def read_metadata(path: str) -> Dict[str, Dict[str, str]]:
     """All metadata records, by name (``wsmap``, ``wsmap_summary``, ...)."""
-    with open(path, "rb") as f:
+    with _open_mcap(path) as f:
         return {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
 
 
 def read_channels(path: str) -> List[dict]:
     """``{"topic", "schema", "count"}`` per channel, from the summary section."""
-    with open(path, "rb") as f:
+    with _open_mcap(path) as f:
         summary = make_reader(f).get_summary()
     return _channels_in(summary)
 
@@ -576,7 +610,7 @@ def read(path) -> Maps:
             cls = classes[schema.id] = message_class(schema)
         return cls.FromString(data)
 
-    with open(path, "rb") as f:
+    with _open_mcap(path) as f:
         reader = make_reader(f)
         summary = reader.get_summary()
         metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
@@ -754,7 +788,10 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
     args = p.parse_args(None if argv is None else list(argv))
     try:
         s = summarize(args.file, full=args.full)
-    except (OSError, ValueError, McapError, DecodeError) as e:
+    except NotMcapError as e:
+        print(f"read_wsmap: {e}", file=sys.stderr)
+        return 2
+    except (OSError, ValueError, McapError, DecodeError, struct.error) as e:
         print(f"read_wsmap: {args.file}: {e}", file=sys.stderr)
         return 2
     if args.json:
