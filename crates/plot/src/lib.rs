@@ -625,9 +625,7 @@ mod tests {
 
     #[test]
     fn heatmap_cells_land_where_the_extent_says() {
-        let dir = std::env::temp_dir().join(format!("wsmap-plot-heat-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = wsmap_test_support::ScratchDir::new("plot-heat");
         // 4 columns × 3 rows over x ∈ [0, 4], y ∈ [10, 13]; row 0 (bottom) singular at
         // column 1, the top row's last cell +inf, one NaN cell.
         let mut cells: Vec<Cell> = (0..12).map(|i| Cell::Value(i as f64)).collect();
@@ -693,9 +691,7 @@ mod tests {
 
     #[test]
     fn a_png_is_written_whole_and_nothing_else_is_left() {
-        let dir = std::env::temp_dir().join(format!("wsmap-plot-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = wsmap_test_support::ScratchDir::new("plot");
         let pts: Vec<Point> = (0..50)
             .map(|i| Point {
                 x: i as f64 * 0.1,

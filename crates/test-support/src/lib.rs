@@ -8,11 +8,14 @@
 //! - [`Rng`]: the seeded pseudo-random generator of the tests (SplitMix64).
 //! - [`repo_root`], [`data`], [`robots_dir`], [`robot`], [`robots`]: paths into the
 //!   repository's `data/` tree, independent of the crate the test belongs to.
+//! - [`ScratchDir`]: a test's temporary directory, removed unless the test fails.
 
 mod alloc;
 mod paths;
 mod rng;
+mod scratch;
 
 pub use alloc::allocations;
 pub use paths::{data, repo_root, robot, robots, robots_dir};
 pub use rng::Rng;
+pub use scratch::ScratchDir;

@@ -134,10 +134,8 @@ fn direct(active: &[bool], m: usize, c: usize) -> wsmap_mechanism::Loaded {
 }
 
 /// A fresh directory under the system temp dir for files written by one test.
-fn temp_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("wsmap-corners-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+fn temp_dir(name: &str) -> wsmap_test_support::ScratchDir {
+    wsmap_test_support::ScratchDir::new(&format!("corners-{name}"))
 }
 
 fn read_robot(file: &str) -> String {

@@ -180,7 +180,7 @@ fn array_shards_merged_after_the_array_equal_one_run() {
 
     let dir = tmpdir("slurm");
     let cluster = Cluster {
-        dir: dir.clone(),
+        dir: dir.to_path_buf(),
         path,
     };
     let o = cluster

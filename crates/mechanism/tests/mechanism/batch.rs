@@ -357,8 +357,7 @@ fn urdf_chain_with_non_z_axes_matches_compute_bit_for_bit() {
     <origin xyz="0 0 0.1" rpy="0.1 0.2 0.3"/></joint>
 </robot>
 "#;
-    let dir = std::env::temp_dir().join(format!("wsmap-batch-urdf-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = wsmap_test_support::ScratchDir::new("batch-urdf");
     std::fs::write(dir.join("skew.urdf"), urdf).unwrap();
     let mut rng = Rng::new(0x5eed_0000_0bdf_0004);
     for frame in ["base", "tool"] {

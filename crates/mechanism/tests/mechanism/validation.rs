@@ -93,8 +93,8 @@ fn parallel_closed_and_direct_values_are_bounded() {
 
 /// The shipped UR5 URDF with `from` replaced by `to`, loaded through a mechanism file.
 fn urdf_err(from: &str, to: &str) -> String {
-    let dir = std::env::temp_dir().join(format!("wsmap-validation-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir =
+        wsmap_test_support::ScratchDir::new(&format!("validation-{}", from.len() * 31 + to.len()));
     let urdf = std::fs::read_to_string(robots_dir().join("ur5.urdf")).unwrap();
     assert!(urdf.contains(from), "{from}");
     let name = format!("u{:x}.urdf", from.len() * 31 + to.len());

@@ -2,16 +2,14 @@
 //! w = l1·l2·|sin θ2| (Yoshikawa 1985), so every design's mean w over the same configuration
 //! sequence is l1·l2 times one design-independent constant.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use wsmap_sweep::{run, Sweep, SweepOptions};
+use wsmap_test_support::ScratchDir;
 
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("wsmap-sweep-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn dir(name: &str) -> ScratchDir {
+    ScratchDir::new(&format!("sweep-test-{name}"))
 }
 
 fn mech() -> String {

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 pub const ADDRESS_SPACE: u64 = 4 << 30;
 
 pub use wsmap_test_support::repo_root as root;
+pub use wsmap_test_support::ScratchDir;
 
 pub fn wsmap(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_wsmap"))
@@ -19,12 +20,9 @@ pub fn wsmap(args: &[&str]) -> Output {
         .expect("run wsmap")
 }
 
-/// A fresh scratch directory for one test.
-pub fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("wsmap-cli-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh scratch directory for one test (removed at its end unless it fails).
+pub fn tmpdir(name: &str) -> ScratchDir {
+    ScratchDir::new(&format!("cli-test-{name}"))
 }
 
 /// Sets limit `resource` (`libc::RLIMIT_AS`, `RLIMIT_FSIZE`, …) to `bytes` in the child
