@@ -35,9 +35,6 @@ use wsmap_simd::{Lane, LaneF32};
 /// could save at most 6% of the sweeps, before its own costs.
 pub(crate) const MAX_SWEEPS: usize = 40;
 
-/// Widest lane type (8 × f64).
-const MAX_LANES: usize = wsmap_simd::LANES;
-
 /// Pairs of a round processed together (a round has `⌊q/2⌋` pairs; larger rounds are split).
 const GROUP: usize = 8;
 
@@ -291,11 +288,13 @@ pub(crate) enum KernelError {
     NoConvergence,
 }
 
-/// `2^-e` with `max |b| ∈ [2^e, 2^(e+1))`, clamped so the factor is a normal number.
-fn pow2_scale(maxabs: f64) -> f64 {
-    let biased = ((maxabs.to_bits() >> 52) & 0x7ff) as i64;
-    let e = (biased - 1023).clamp(-1022, 1022);
-    f64::from_bits(((1023 - e) as u64) << 52)
+/// `2^-e` with `max |b| ∈ [2^e, 2^(e+1))`, clamped to `[2^-1022, 2^1022]` so the factor is a
+/// normal number (zero and subnormal maxima get `2^1022`), in every lane at once.
+#[inline(always)]
+fn pow2_scale<V: Lane>(maxabs: V) -> V {
+    let hi = V::splat(f64::from_bits(2045 << 52));
+    let sc = maxabs.pow2_recip().max(V::splat(f64::MIN_POSITIVE));
+    V::select(sc.gt(hi), hi, sc)
 }
 
 /// Runs the kernel on `buf.b`; returns the number of sweeps (maximum over lanes).
@@ -315,22 +314,20 @@ pub(crate) fn run<V: Lane, D: Dims>(
 
     // 0. Finiteness (x·0 is NaN exactly for ±inf and NaN) and power-of-two scaling.
     {
-        let mut maxabs = zero;
-        let mut poison = zero;
-        for &x in buf.b.iter() {
-            maxabs = maxabs.max(x.abs());
-            poison = poison + x * zero;
+        // Four chains each, not one through all p·q entries: the maximum is exact in any
+        // order, and the poison sum is ±0 unless an entry is ±inf or NaN (then NaN) in any.
+        let (mut maxabs, mut poison) = ([zero; 4], [zero; 4]);
+        for i in 0..p * q {
+            let x = buf.b[i];
+            maxabs[i % 4] = maxabs[i % 4].max(x.abs());
+            poison[i % 4] = poison[i % 4] + x * zero;
         }
-        let (mut mx, mut pz, mut sc) = ([0.0; MAX_LANES], [0.0; MAX_LANES], [0.0; MAX_LANES]);
-        maxabs.store(&mut mx);
-        poison.store(&mut pz);
-        for l in 0..V::LANES {
-            if pz[l] != 0.0 {
-                return Err(KernelError::NonFinite);
-            }
-            sc[l] = pow2_scale(mx[l]);
+        let maxabs = maxabs[0].max(maxabs[1]).max(maxabs[2].max(maxabs[3]));
+        let poison = (poison[0] + poison[1]) + (poison[2] + poison[3]);
+        if V::any(V::mask_andnot(zero.eq(zero), poison.eq(zero))) {
+            return Err(KernelError::NonFinite);
         }
-        let scale = V::load(&sc);
+        let scale = pow2_scale(maxabs);
         for x in buf.b.iter_mut() {
             *x = *x * scale;
         }
@@ -1013,7 +1010,13 @@ mod tests {
 
     #[test]
     fn pow2_scale_is_exact_and_normal() {
-        for x in [
+        // The exponent-field arithmetic against the exponent, clamped, in integers.
+        let reference = |x: f64| {
+            let biased = ((x.to_bits() >> 52) & 0x7ff) as i64;
+            let e = (biased - 1023).clamp(-1022, 1022);
+            f64::from_bits(((1023 - e) as u64) << 52)
+        };
+        let mut xs = vec![
             1.0,
             1.5,
             3.9,
@@ -1021,10 +1024,15 @@ mod tests {
             1e300,
             f64::MAX,
             f64::MIN_POSITIVE,
+            f64::MIN_POSITIVE * 2.0,
+            f64::MAX / 2.0,
             5e-324,
             0.0,
-        ] {
+        ];
+        xs.extend((-1074..=1023).map(|e| 2f64.powi(e) * 1.75));
+        for x in xs {
             let s = pow2_scale(x);
+            assert_eq!(s.to_bits(), reference(x).to_bits(), "{x:e}");
             assert!(s.is_normal(), "{x}: {s}");
             assert_eq!(s.to_bits() & ((1 << 52) - 1), 0, "{x}: not a power of two");
             if (1e-300..=1e300).contains(&x) {
