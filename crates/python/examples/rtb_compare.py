@@ -4,26 +4,26 @@
     python rtb_compare.py [Puma560|UR5|Panda|...]   # a model in roboticstoolbox.models.DH
 
 Both use the geometric Jacobian of the tool-frame origin with rows [v; w] in the base (world)
-frame (RTB's jacob0), so "all" (6 rows) and "trans" (3 rows) must agree. A tool transform moves
-that origin and changes the "trans" index; wsmap's from_dh has no tool, so the RTB robot is
-compared with its tool removed.
+frame (RTB's jacob0), so "all" (6 rows) and "trans" (3 rows) must agree. The robot's base and
+tool transforms are passed on (a tool moves that origin and changes the "trans" index).
 """
 
-import copy
 import sys
 
 import numpy as np
 import roboticstoolbox as rtb
-from spatialmath import SE3
 
 import wsmap
 
 
 def compare(robot, n=1000, seed=0):
     """Max relative difference of wsmap's Yoshikawa index from RTB's, per task."""
-    robot = copy.deepcopy(robot)
-    robot.tool = SE3()  # wsmap's from_dh models no tool
-    mech = wsmap.Mechanism.from_dh(robot.links, convention="mdh" if robot.mdh else "dh")
+    mech = wsmap.Mechanism.from_dh(
+        robot.links,
+        convention="mdh" if robot.mdh else "dh",
+        base=robot.base,
+        tool=robot.tool,
+    )
     lower, upper = robot.qlim
     Q = np.random.default_rng(seed).uniform(lower, upper, size=(n, robot.n))
     result = {}

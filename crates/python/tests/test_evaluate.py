@@ -187,6 +187,106 @@ def test_dh_table_matches_the_mechanism_file():
     assert not np.array_equal(mdh.evaluate(q)["sigma"], y["sigma"])
 
 
+def _rpy_matrix(roll, pitch, yaw):
+    """R = Rz(yaw) Ry(pitch) Rx(roll), the mechanism format's convention."""
+    cr, sr, cp, sp, cy, sy = (f(x) for x in (roll, pitch, yaw) for f in (np.cos, np.sin))
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    return rz @ ry @ rx
+
+
+def _transform(xyz, rpy):
+    t = np.eye(4)
+    t[:3, :3] = _rpy_matrix(*rpy)
+    t[:3, 3] = xyz
+    return t
+
+
+def test_dh_base_and_tool_are_the_mechanism_files():
+    puma = (ROOT / "data/robots/puma560.toml").read_text()
+    d = [0.67183, 0, 0.15005, 0.4318, 0, 0]
+    a = [0, 0.4318, 0.0203, 0, 0, 0]
+    alpha = [np.pi / 2, 0, -np.pi / 2, np.pi / 2, -np.pi / 2, 0]
+    base = {"xyz": [0.1, -0.2, 0.5], "rpy": [0.3, -0.2, 1.1]}
+    tool = {"xyz": [0.0, 0.05, 0.12], "rpy": [0.0, 0.4, -0.7853981633974483]}
+    pose = lambda p: f"{{ xyz = {p['xyz']}, rpy = {p['rpy']} }}"  # noqa: E731
+    text = puma.replace(
+        'convention = "dh"\n',
+        f'convention = "dh"\nbase = {pose(base)}\ntool = {pose(tool)}\n',
+        1,
+    )
+    file = wsmap.Mechanism.from_toml(text, ROOT / "data/robots/puma-posed.toml")
+    lo, hi = file.limits.T
+    rows = [dict(d=d[i], a=a[i], alpha=alpha[i], lower=lo[i], upper=hi[i]) for i in range(6)]
+    q = configurations(file, n=300)
+    want = file.evaluate(q, axes=True)
+    # As pose tables: the same file, the same bits.
+    got = wsmap.Mechanism.from_dh(rows, base=base, tool=tool).evaluate(q, axes=True)
+    for key in want:
+        np.testing.assert_array_equal(got[key], want[key], err_msg=key)
+    # As 4 × 4 transforms: roll, pitch, yaw recovered to rounding.
+    posed = wsmap.Mechanism.from_dh(
+        rows,
+        base=_transform(base["xyz"], base["rpy"]),
+        tool=_transform(tool["xyz"], tool["rpy"]).tolist(),
+    )
+    got = posed.evaluate(q, axes=True)
+    np.testing.assert_allclose(got["sigma"], want["sigma"], rtol=1e-12, atol=1e-15)
+    # Semi-axis k's unit vector, axes[i, k], up to its sign.
+    dots = np.abs(np.sum(got["axes"] * want["axes"], axis=2))
+    np.testing.assert_allclose(dots, 1.0, rtol=0, atol=1e-9)
+    # The tool moves the task point: the translational ellipsoid differs without it.
+    bare = wsmap.Mechanism.from_dh(rows, base=base).evaluate(q, task="trans")
+    assert not np.allclose(bare["sigma"], posed.evaluate(q, task="trans")["sigma"])
+    # A base rotation turns the principal axes and nothing else.
+    turned = wsmap.Mechanism.from_dh(rows, tool=tool).evaluate(q, axes=True)
+    r = _rpy_matrix(*base["rpy"])
+    np.testing.assert_allclose(want["sigma"], turned["sigma"], rtol=1e-12)
+    for i in range(len(q)):
+        if np.any(np.diff(want["sigma"][i]) > -1e-6 * want["sigma"][i, 0]):
+            continue  # repeated semi-axes: their axes are not unique
+        rotated = turned["axes"][i] @ np.kron(np.eye(2), r).T  # each row (a semi-axis) turned
+        dots = np.abs(np.sum(rotated * want["axes"][i], axis=1))
+        np.testing.assert_allclose(dots, 1.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("pitch", [np.pi / 2, -np.pi / 2, 0.7, -1.3])
+def test_dh_pose_from_a_transform_round_trips(pitch):
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        roll, yaw = rng.uniform(-np.pi, np.pi, 2)
+        t = _transform(rng.normal(size=3), (roll, pitch, yaw))
+        p = wsmap._pose(t, "tool")
+        np.testing.assert_allclose(p["xyz"], t[:3, 3], rtol=0, atol=0)
+        np.testing.assert_allclose(_rpy_matrix(*p["rpy"]), t[:3, :3], rtol=0, atol=1e-14)
+
+    class SE3:  # spatialmath's transforms offer their matrix as `.A`
+        A = _transform([1, 2, 3], (0.1, pitch, 0.3))
+
+    assert wsmap._pose(SE3(), "base") == wsmap._pose(SE3.A, "base")
+
+
+@pytest.mark.parametrize(
+    "pose, message",
+    [
+        (np.eye(3), "4 × 4 homogeneous transform"),
+        ("tool0", "4 × 4 homogeneous transform"),
+        (np.diag([1.0, 1.0, -1.0, 1.0]), "not a rigid transform"),
+        (np.diag([2.0, 1.0, 1.0, 1.0]), "not a rigid transform"),
+        (np.vstack([np.eye(4)[:3], [0, 0, 1, 1]]), "not a rigid transform"),
+        (np.full((4, 4), np.nan), "non-finite"),
+        ({"xyz": [0, 0]}, "tool.xyz"),
+        ({"rpy": [0, 0, float("inf")]}, "tool.rpy"),
+        ({"pos": [0, 0, 0]}, "unknown keys"),
+    ],
+)
+def test_bad_dh_poses_are_refused(pose, message):
+    rows = [dict(a=1.0), dict(a=1.0)]
+    with pytest.raises(ValueError, match=re.escape(message)):
+        wsmap.Mechanism.from_dh(rows, tool=pose)
+
+
 def test_bad_rows_raise_or_are_flagged():
     mech = wsmap.Mechanism.load(ROOT / "data/robots/ur5.toml")
     q = configurations(mech, n=3000, seed=5)

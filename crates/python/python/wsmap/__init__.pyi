@@ -35,11 +35,15 @@ class Mechanism:
         convention: str = "dh",
         name: str = "DH arm",
         task: Optional[str] = None,
+        base: Any = None,
+        tool: Any = None,
     ) -> "Mechanism":
         """A serial arm from a DH table: dicts with ``a``, ``d``, ``alpha``, ``offset`` (and
         optionally ``name``, ``type``, ``lower``/``upper`` or ``qlim``, ``velocity``,
         ``effort``), or objects with those attributes (a Robotics Toolbox ``DHRobot``'s
-        ``links``). ``convention``: "dh" (standard) or "mdh" (modified)."""
+        ``links``). ``convention``: "dh" (standard) or "mdh" (modified). ``base``, ``tool``:
+        4 × 4 homogeneous transforms (or spatialmath ``SE3``) or dicts with ``xyz``/``rpy``;
+        identity if not given."""
     @property
     def name(self) -> str: ...
     @property
