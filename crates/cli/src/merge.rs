@@ -76,6 +76,13 @@ pub fn run(args: &MergeArgs) -> Result<(), CliError> {
             outln!("  {k:<18} {v}");
         }
     }
+    if report.raw_chunks_copied + report.raw_batches_written > 0 {
+        outln!(
+            "  raw records        {} chunks copied as they are, {} batches written",
+            report.raw_chunks_copied,
+            report.raw_batches_written
+        );
+    }
     if !report.complete {
         if !report.missing.is_empty() {
             let list: Vec<String> = report.missing.iter().map(|k| k.to_string()).collect();

@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use wsmap_mcap::stream::{stream, Record};
+use wsmap_mcap::stream::{stream_chunks, Item, Record};
 use wsmap_mcap::{
     Compression, ConfigurationLayout, MapWriter, OwnedBatch, RunInfo, WriterOptions, METADATA_RUN,
     METADATA_SUMMARY, TOPIC_CONFIGURATIONS,
@@ -20,7 +20,7 @@ use wsmap_mcap::{
 
 use crate::job::Job;
 use crate::maps::VoxelStats;
-use crate::run::write_map_messages;
+use crate::run::{write_map_messages, KEY_RAW_LAYOUT, RAW_LAYOUT_JOB_CHUNKS};
 use crate::state::{MapState, STATE_ENCODING, TOPIC_STATE};
 use crate::EngineError;
 
@@ -38,6 +38,11 @@ pub struct MergeReport {
     pub incomplete: Vec<PathBuf>,
     pub configurations: u64,
     pub summary: BTreeMap<String, String>,
+    /// Raw record chunks copied from the shards as they are (compressed), and raw record
+    /// batches decoded and written again (the shards' edges, where two shards' parts of one
+    /// job chunk are joined).
+    pub raw_chunks_copied: u64,
+    pub raw_batches_written: u64,
 }
 
 /// One input, read.
@@ -50,8 +55,11 @@ struct Shard {
     n: u64,
     range: std::ops::Range<u64>,
     complete: bool,
-    /// The raw records' layout, when the shard has them.
+    /// The raw records' layout and channel id, when the shard has them.
     raw: Option<ConfigurationLayout>,
+    raw_id: Option<u16>,
+    /// Its raw records are laid out as the run's ([`RAW_LAYOUT_JOB_CHUNKS`]).
+    aligned: bool,
 }
 
 /// Reads the shards `inputs` on up to one thread per core (each read decompresses a whole
@@ -124,15 +132,26 @@ fn layout_of(metadata: &BTreeMap<String, String>) -> Option<ConfigurationLayout>
     ))
 }
 
-/// Reads an input's metadata and state (the raw records are read later, in order).
+/// Reads an input's metadata and state (the raw records are read later, in order). The
+/// chunks of only raw records of a shard laid out as the run's are not decompressed.
 fn read_shard(path: &Path) -> Result<Shard, EngineError> {
+    read_shard_with(path, false)
+}
+
+/// [`read_shard`]; `whole`: every chunk decompressed.
+fn read_shard_with(path: &Path, whole: bool) -> Result<Shard, EngineError> {
     let shown = path.display();
     let mut topics: BTreeMap<u16, String> = BTreeMap::new();
     let mut records: Vec<Vec<u8>> = Vec::new();
     let mut run = None;
     let mut summary = BTreeMap::new();
     let mut raw = None;
-    stream(path, |r| -> Result<(), EngineError> {
+    // Read in the chunk callback while the record callback sets it.
+    let raw_id = std::cell::Cell::new(None);
+    // Known only at the end (metadata follow the chunks): whether any chunk was skipped.
+    let mut skipped = false;
+    let mut buf = Vec::new();
+    let mut on_record = |r: Record<'_>| -> Result<(), EngineError> {
         match r {
             Record::Channel {
                 id,
@@ -152,6 +171,7 @@ fn read_shard(path: &Path) -> Result<Shard, EngineError> {
                             "{shown}: channel {topic} has no usable layout in its metadata"
                         ))
                     })?);
+                    raw_id.set(Some(id));
                 }
                 topics.insert(id, topic.to_owned());
             }
@@ -169,6 +189,24 @@ fn read_shard(path: &Path) -> Result<Shard, EngineError> {
             }
         }
         Ok(())
+    };
+    stream_chunks(path, |item| -> Result<(), EngineError> {
+        match item {
+            Item::Record(r) => on_record(r),
+            Item::Chunk(c) => {
+                // Only raw records, from the chunk's first byte: nothing else in it (a shard
+                // ends the chunk after its channel records and after its raw records).
+                let only_raw = raw_id.get().is_some()
+                    && c.first_offset == Some(0)
+                    && c.messages.iter().all(|&(ch, _)| Some(ch) == raw_id.get());
+                if only_raw && !whole {
+                    skipped = true;
+                    Ok(())
+                } else {
+                    c.records(path, &mut buf, &mut on_record)
+                }
+            }
+        }
     })
     .map_err(as_input)?;
     let run = run.ok_or_else(|| {
@@ -195,6 +233,11 @@ fn read_shard(path: &Path) -> Result<Shard, EngineError> {
     field("job_hash")?;
     field("configurations_in_job")?;
     let complete = run.get(wsmap_mcap::KEY_COMPLETE).map(String::as_str) == Some("true");
+    let aligned = run.get(KEY_RAW_LAYOUT).map(String::as_str) == Some(RAW_LAYOUT_JOB_CHUNKS);
+    if skipped && !aligned {
+        // Another layout may have put channel records behind raw records: read it all.
+        return read_shard_with(path, true);
+    }
     if records.is_empty() {
         return Err(merge_error(format!(
             "{shown}: shard {k}/{n} has no merge state (channel {TOPIC_STATE})"
@@ -212,6 +255,8 @@ fn read_shard(path: &Path) -> Result<Shard, EngineError> {
         range,
         complete,
         raw,
+        raw_id: raw_id.get(),
+        aligned,
     })
 }
 
@@ -362,36 +407,87 @@ fn combine(shards: &[Shard], voxels: BTreeMap<[i64; 3], VoxelStats>, job: &Job) 
     out
 }
 
-/// Streams the shards' raw records into `writer` in index order, in messages cut where one
-/// run's chunks end (multiples of `chunk_size`, and at gaps). A reader thread decompresses,
-/// decodes and cuts the batches while this one encodes and compresses the ones before: the two
-/// halves of the work overlap, and three batches in flight keep the memory flat.
+/// What the reader half of [`copy_raw`] hands the writer half, in the file's order.
+enum Piece {
+    /// A batch of rows, at most one job chunk: written as one message.
+    Batch(OwnedBatch),
+    /// A shard's chunk record (the first `split` bytes) and its message index records,
+    /// copied as they are; its first message is job chunk `first`'s.
+    Chunk {
+        bytes: Vec<u8>,
+        split: usize,
+        first: u64,
+    },
+}
+
+/// How many raw chunks and batches [`copy_raw`] wrote.
+#[derive(Clone, Copy, Default)]
+struct RawCounts {
+    chunks_copied: u64,
+    batches_written: u64,
+}
+
+/// Streams the shards' raw records into `writer` in index order, one message per job chunk
+/// (multiples of `chunk_size`; a gap of a missing shard cuts one too), as a run writes them.
+/// A shard laid out as the run ([`RAW_LAYOUT_JOB_CHUNKS`]) has its interior job chunks in
+/// MCAP chunks of their own: those are copied compressed, as they are; the rest (a shard's
+/// edges: the two parts of a job chunk that two shards share) is decoded, joined and written
+/// again. A reader thread reads and decodes while this one writes; a few pieces in flight keep
+/// the memory flat.
 fn copy_raw(
     writer: &mut MapWriter,
     shards: &[Shard],
     layout: &ConfigurationLayout,
     chunk_size: u64,
-) -> Result<(), EngineError> {
+    len: u64,
+) -> Result<RawCounts, EngineError> {
     let ch = writer.add_configuration_channel(TOPIC_CONFIGURATIONS, layout.clone())?;
-    let n_measures = layout.measures.len();
-    let (full_tx, full_rx) = std::sync::mpsc::sync_channel::<OwnedBatch>(1);
-    let (empty_tx, empty_rx) = std::sync::mpsc::channel::<OwnedBatch>();
+    let out_id = writer.channel_id(ch)?;
+    let (full_tx, full_rx) = std::sync::mpsc::sync_channel::<Piece>(2);
+    let (empty_tx, empty_rx) = std::sync::mpsc::channel::<Piece>();
     for _ in 0..3 {
         empty_tx
-            .send(OwnedBatch::new(n_measures))
+            .send(Piece::Batch(OwnedBatch::new(layout.measures.len())))
+            .expect("receiver alive");
+        empty_tx
+            .send(Piece::Chunk {
+                bytes: Vec::new(),
+                split: 0,
+                first: 0,
+            })
             .expect("receiver alive");
     }
+    let grid = Grid { chunk_size, len };
+    let mut counts = RawCounts::default();
     std::thread::scope(|scope| {
         let reader =
-            scope.spawn(move || cut_batches(shards, layout, chunk_size, &empty_rx, &full_tx));
+            scope.spawn(move || read_raw(shards, layout, grid, out_id, &empty_rx, &full_tx));
         let written = (|| -> Result<(), EngineError> {
-            for mut b in full_rx {
-                // The view's measure slices borrow the batch: a small Vec for each.
-                let mut cols = Vec::new();
-                writer.write_configurations(ch, &b.view(&mut cols))?;
-                b.clear();
+            for mut piece in full_rx {
+                match &mut piece {
+                    Piece::Batch(b) => {
+                        let j = b.index[0] / chunk_size;
+                        let behind = j.saturating_sub(writer.message_count());
+                        writer.skip_messages(ch, behind)?;
+                        // The view's measure slices borrow the batch: a small Vec for each.
+                        let mut cols = Vec::new();
+                        writer.write_configurations(ch, &b.view(&mut cols))?;
+                        b.clear();
+                        counts.batches_written += 1;
+                    }
+                    Piece::Chunk {
+                        bytes,
+                        split,
+                        first,
+                    } => {
+                        let behind = first.saturating_sub(writer.message_count());
+                        writer.skip_messages(ch, behind)?;
+                        writer.copy_chunk(ch, &bytes[..*split], &bytes[*split..])?;
+                        counts.chunks_copied += 1;
+                    }
+                }
                 // The reader may have finished: then nobody needs the buffer back.
-                let _ = empty_tx.send(b);
+                let _ = empty_tx.send(piece);
             }
             Ok(())
         })();
@@ -399,73 +495,162 @@ fn copy_raw(
         drop(empty_tx);
         let read = reader.join().expect("the raw-record reader panicked");
         written.and(read)
-    })
+    })?;
+    Ok(counts)
 }
 
-/// The reader half of [`copy_raw`]: the shards' batches, cut at the run's chunk ends, sent
-/// on `full` in buffers taken from `empty`.
-fn cut_batches(
+/// The job's chunk grid: `chunk_size` rows a chunk, `len` rows in all.
+#[derive(Clone, Copy)]
+struct Grid {
+    chunk_size: u64,
+    len: u64,
+}
+
+impl Grid {
+    /// Job chunk `j` lies within `range`.
+    fn inside(&self, j: u64, range: &std::ops::Range<u64>) -> bool {
+        let start = j.saturating_mul(self.chunk_size);
+        let end = start.saturating_add(self.chunk_size).min(self.len);
+        start >= range.start && end <= range.end && start < end
+    }
+}
+
+/// The reader half of [`copy_raw`]: the shards' raw records as pieces, sent on `full` in
+/// buffers taken from `empty`.
+fn read_raw(
     shards: &[Shard],
     layout: &ConfigurationLayout,
-    chunk_size: u64,
-    empty: &std::sync::mpsc::Receiver<OwnedBatch>,
-    full: &std::sync::mpsc::SyncSender<OwnedBatch>,
+    grid: Grid,
+    out_id: u16,
+    empty: &std::sync::mpsc::Receiver<Piece>,
+    full: &std::sync::mpsc::SyncSender<Piece>,
 ) -> Result<(), EngineError> {
+    let chunk_size = grid.chunk_size;
     // Only when the writer has stopped (its error is the one reported).
     let gone = || merge_error("the merged file's writer stopped".to_owned());
-    let mut pending = empty.recv().map_err(|_| gone())?;
+    // A free buffer of `Piece`'s kind `chunk`.
+    let mut spare: Vec<Piece> = Vec::new();
+    let mut take = |chunk: bool| -> Result<Piece, EngineError> {
+        loop {
+            if let Some(i) = spare
+                .iter()
+                .position(|p| matches!(p, Piece::Chunk { .. }) == chunk)
+            {
+                return Ok(spare.swap_remove(i));
+            }
+            spare.push(empty.recv().map_err(|_| gone())?);
+        }
+    };
+    let mut pending = match take(false)? {
+        Piece::Batch(b) => b,
+        Piece::Chunk { .. } => unreachable!("asked for a batch"),
+    };
     let mut batch = OwnedBatch::new(layout.measures.len());
-    let flush = |pending: &mut OwnedBatch| -> Result<(), EngineError> {
+    // The log time the writer gives the next message (as `copy_raw` numbers them): a chunk is
+    // copied only where its messages' own numbers are those.
+    let mut next = 0u64;
+    let flush = |pending: &mut OwnedBatch,
+                 next: &mut u64,
+                 take: &mut dyn FnMut(bool) -> Result<Piece, EngineError>|
+     -> Result<(), EngineError> {
         if !pending.is_empty() {
-            let next = empty.recv().map_err(|_| gone())?;
-            full.send(std::mem::replace(pending, next))
+            *next = (*next).max(pending.index[0] / chunk_size) + 1;
+            let fresh = match take(false)? {
+                Piece::Batch(b) => b,
+                Piece::Chunk { .. } => unreachable!("asked for a batch"),
+            };
+            full.send(Piece::Batch(std::mem::replace(pending, fresh)))
                 .map_err(|_| gone())?;
         }
         Ok(())
     };
+    let mut buf = Vec::new();
     for s in shards {
         let shown = s.path.display().to_string();
-        let mut raw_id = None;
-        stream(&s.path, |r| -> Result<(), EngineError> {
-            match r {
-                Record::Channel { id, topic, .. } if topic == TOPIC_CONFIGURATIONS => {
-                    raw_id = Some(id)
-                }
-                Record::Message { channel_id, data } if Some(channel_id) == raw_id => {
-                    batch
-                        .decode_into(data, layout)
-                        .map_err(|e| merge_error(format!("{shown}: a raw record batch: {e}")))?;
-                    let mut row = 0;
-                    while row < batch.len() {
-                        // Rows up to the next chunk boundary (or gap).
-                        if let Some(&last) = pending.index.last() {
-                            if batch.index[row] != last + 1 {
-                                flush(&mut pending)?;
-                            }
-                        }
-                        let start = batch.index[row];
-                        let room = (chunk_size - start % chunk_size) as usize;
-                        let mut end = row + 1;
-                        while end < batch.len()
-                            && end - row < room
-                            && batch.index[end] == batch.index[end - 1] + 1
-                        {
-                            end += 1;
-                        }
-                        pending.extend_rows(&batch, row..end, layout);
-                        if (pending.index.last().expect("rows") + 1).is_multiple_of(chunk_size) {
-                            flush(&mut pending)?;
-                        }
-                        row = end;
+        let raw_id = s.raw_id;
+        let copyable = s.aligned && raw_id == Some(out_id);
+        // Rows of a decoded raw message, cut where job chunks end (or at gaps).
+        let mut cut = |data: &[u8],
+                       pending: &mut OwnedBatch,
+                       next: &mut u64,
+                       take: &mut dyn FnMut(bool) -> Result<Piece, EngineError>|
+         -> Result<(), EngineError> {
+            batch
+                .decode_into(data, layout)
+                .map_err(|e| merge_error(format!("{shown}: a raw record batch: {e}")))?;
+            let mut row = 0;
+            while row < batch.len() {
+                if let Some(&last) = pending.index.last() {
+                    if batch.index[row] != last + 1 {
+                        flush(pending, next, take)?;
                     }
                 }
-                _ => {}
+                let start = batch.index[row];
+                let room = (chunk_size - start % chunk_size) as usize;
+                let mut end = row + 1;
+                while end < batch.len()
+                    && end - row < room
+                    && batch.index[end] == batch.index[end - 1] + 1
+                {
+                    end += 1;
+                }
+                pending.extend_rows(&batch, row..end, layout);
+                if (pending.index.last().expect("rows") + 1).is_multiple_of(chunk_size) {
+                    flush(pending, next, take)?;
+                }
+                row = end;
             }
             Ok(())
+        };
+        stream_chunks(&s.path, |item| -> Result<(), EngineError> {
+            match item {
+                Item::Record(Record::Message { channel_id, data })
+                    if Some(channel_id) == raw_id =>
+                {
+                    cut(data, &mut pending, &mut next, &mut take)
+                }
+                Item::Record(_) => Ok(()),
+                Item::Chunk(c) => {
+                    let first = c.messages.first().map(|m| m.1);
+                    let whole = copyable
+                        && c.first_offset == Some(0)
+                        && c.messages.iter().enumerate().all(|(i, &(id, j))| {
+                            Some(id) == raw_id
+                                && Some(j) == first.map(|f| f + i as u64)
+                                && grid.inside(j, &s.range)
+                        });
+                    if whole {
+                        let first = first.expect("messages");
+                        flush(&mut pending, &mut next, &mut take)?;
+                        if next <= first {
+                            let Piece::Chunk { mut bytes, .. } = take(true)? else {
+                                unreachable!("asked for a chunk")
+                            };
+                            bytes.clear();
+                            bytes.extend_from_slice(c.record);
+                            bytes.extend_from_slice(c.indexes);
+                            next = first + c.messages.len() as u64;
+                            return full
+                                .send(Piece::Chunk {
+                                    bytes,
+                                    split: c.record.len(),
+                                    first,
+                                })
+                                .map_err(|_| gone());
+                        }
+                    }
+                    c.records(&s.path, &mut buf, |r| match r {
+                        Record::Message { channel_id, data } if Some(channel_id) == raw_id => {
+                            cut(data, &mut pending, &mut next, &mut take)
+                        }
+                        _ => Ok(()),
+                    })
+                }
+            }
         })
         .map_err(as_input)?;
     }
-    flush(&mut pending)
+    flush(&mut pending, &mut next, &mut take)
 }
 
 /// Merges the shard files `inputs` of one job into `output`. Without `partial`, refuses
@@ -523,7 +708,7 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
         wsmap_mcap::KEY_COMPLETE,
     ];
     for (k, v) in &first.run {
-        if !OWN.contains(&k.as_str()) && k != "shard" && k != "range" {
+        if !OWN.contains(&k.as_str()) && !["shard", "range", KEY_RAW_LAYOUT].contains(&k.as_str()) {
             run.extra.insert(k.clone(), v.clone());
         }
     }
@@ -542,12 +727,20 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
         WriterOptions {
             compression,
             run,
+            copy_chunks: true,
             ..WriterOptions::default()
         },
     )?;
-    if let Some(layout) = &first.raw {
-        copy_raw(&mut writer, &shards, layout, job.chunk_size.max(1) as u64)?;
-    }
+    let raw_counts = match &first.raw {
+        Some(layout) => copy_raw(
+            &mut writer,
+            &shards,
+            layout,
+            job.chunk_size.max(1) as u64,
+            len,
+        )?,
+        None => RawCounts::default(),
+    };
     let ellipsoid_scale = write_map_messages(&mut writer, "", &job, &state)?;
 
     // Seconds and rate over the shards' evaluation (the sum of their processes' times).
@@ -587,5 +780,7 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
         incomplete,
         configurations: state.totals.evaluated,
         summary,
+        raw_chunks_copied: raw_counts.chunks_copied,
+        raw_batches_written: raw_counts.batches_written,
     })
 }

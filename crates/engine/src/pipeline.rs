@@ -25,6 +25,10 @@ pub struct Plan {
     pub threads: usize,
     /// Buffers in flight (≥ threads + 1).
     pub buffers: usize,
+    /// Chunks are cut on the grid of multiples of `chunk_size` (global indices), not from
+    /// `range.start`: a shard's chunks are then the run's (its edges excepted), which lets
+    /// `wsmap merge` copy its raw records verbatim.
+    pub on_grid: bool,
 }
 
 impl Plan {
@@ -35,18 +39,39 @@ impl Plan {
             chunk_size: chunk_size.max(1),
             threads,
             buffers: 4 * threads,
+            on_grid: false,
+        }
+    }
+
+    /// A plan whose chunks lie on the job's chunk grid (see [`Plan::on_grid`]).
+    pub fn on_grid(range: Range<u64>, chunk_size: usize, threads: usize) -> Self {
+        Self {
+            on_grid: true,
+            ..Self::new(range, chunk_size, threads)
+        }
+    }
+
+    /// Where chunk 0 would start: `range.start`, or the grid line at or before it.
+    fn origin(&self) -> u64 {
+        if self.on_grid {
+            self.range.start - self.range.start % self.chunk_size as u64
+        } else {
+            self.range.start
         }
     }
 
     pub fn chunks(&self) -> u64 {
-        let len = self.range.end - self.range.start;
-        len.div_ceil(self.chunk_size as u64)
+        if self.range.is_empty() {
+            return 0;
+        }
+        (self.range.end - self.origin()).div_ceil(self.chunk_size as u64)
     }
 
     fn chunk(&self, seq: u64) -> (u64, usize) {
-        let start = self.range.start + seq * self.chunk_size as u64;
-        let count = (self.range.end - start).min(self.chunk_size as u64) as usize;
-        (start, count)
+        let cs = self.chunk_size as u64;
+        let start = (self.origin() + seq * cs).max(self.range.start);
+        let end = (self.origin() + (seq + 1) * cs).min(self.range.end);
+        (start, (end - start) as usize)
     }
 }
 

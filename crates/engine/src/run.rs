@@ -328,6 +328,12 @@ pub fn run_job(
     );
     if let Some((k, n)) = opts.shard {
         run_info.extra.insert("shard".into(), format!("{k}/{n}"));
+        if raw {
+            // What lets a merge copy the raw records' chunks verbatim (see `write_maps`).
+            run_info
+                .extra
+                .insert(KEY_RAW_LAYOUT.into(), RAW_LAYOUT_JOB_CHUNKS.into());
+        }
     }
     if let Some(dir) = path
         .parent()
@@ -380,6 +386,13 @@ pub fn run_job(
         summary,
     })
 }
+
+/// Key of a shard's `wsmap` metadata saying how its raw records are cut and numbered.
+pub const KEY_RAW_LAYOUT: &str = "raw_layout";
+/// A shard's raw records are the run's: one message per chunk of the job's chunk grid (cut
+/// at the shard's edges), the message of job chunk `j` with log time and sequence `j`, and
+/// every message that is a whole job chunk in an MCAP chunk of only such messages.
+pub const RAW_LAYOUT_JOB_CHUNKS: &str = "job-chunks";
 
 /// The job whose maps [`write_maps`] evaluates and writes.
 #[derive(Clone, Copy)]
@@ -444,6 +457,15 @@ pub fn write_maps(
     } else {
         None
     };
+    let chunk = job.chunk_size.max(1) as u64;
+    // A shard's raw records as the run writes them (RAW_LAYOUT_JOB_CHUNKS): numbered from
+    // its first job chunk, and the schema and channel records in an MCAP chunk of their own.
+    let shard_raw = raw_channel.filter(|_| shard_state);
+    if let Some(ch) = shard_raw {
+        writer.skip_messages(ch, prep.range.start / chunk)?;
+        writer.end_chunk()?;
+    }
+    let job_len = prep.sampler.len();
     let resolution = (job.maps.voxel_resolution > 0.0).then_some(job.maps.voxel_resolution);
     let total = prep.range.end - prep.range.start;
     // A shard's stride is the whole job's: the shards draw the ellipsoids of one run.
@@ -476,7 +498,7 @@ pub fn write_maps(
         slices.push(eval_slice(job_file, prep, s, i, stop)?);
     }
     let slice_seconds = slices_started.elapsed().as_secs_f64();
-    let plan = Plan::new(prep.range.clone(), job.chunk_size, prep.threads);
+    let plan = Plan::on_grid(prep.range.clone(), job.chunk_size, prep.threads);
 
     // Reused conversion buffers for the raw batches.
     let (mut index, mut flags, mut case, mut kind) =
@@ -499,6 +521,13 @@ pub fn write_maps(
                 kind.clear();
                 kind.extend(c.singularity[..c.count].iter().map(|&x| x as u32));
                 let cols: Vec<&[f64]> = Measure::ALL.map(|m| c.measure_column(m)).into();
+                // A shard's edge batch (part of a job chunk) in an MCAP chunk of its own.
+                let part = shard_raw.is_some()
+                    && (c.start % chunk != 0
+                        || (c.count as u64) < chunk && c.start + (c.count as u64) < job_len);
+                if part {
+                    writer.end_chunk()?;
+                }
                 writer.write_configurations(
                     ch,
                     &ConfigurationBatch {
@@ -511,6 +540,9 @@ pub fn write_maps(
                         singularity_type: &kind,
                     },
                 )?;
+                if part {
+                    writer.end_chunk()?;
+                }
             }
             done += c.count as u64;
             on_progress(done, total);
@@ -518,6 +550,10 @@ pub fn write_maps(
         },
     )?;
     let evaluated_at = Instant::now();
+    if shard_raw.is_some() {
+        // The map channels' records not in the last raw records' chunk.
+        writer.end_chunk()?;
+    }
 
     let ellipsoids = if agg.ellipsoids.is_empty() {
         Vec::new()

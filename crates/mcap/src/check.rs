@@ -1029,7 +1029,7 @@ fn check_chunk(buf: &[u8], c: &ChunkInfo, scan: &mut Scan) -> Check {
 /// Decompresses `data` (zstd or lz4), which must give exactly `size` bytes. The output grows
 /// only as bytes come out, in fallible steps, so a false `size` costs nothing and a
 /// decompression bomb fails with an error instead of aborting on an allocation failure.
-fn decompress(codec: &str, data: &[u8], size: usize) -> Result<Vec<u8>, String> {
+pub(crate) fn decompress(codec: &str, data: &[u8], size: usize) -> Result<Vec<u8>, String> {
     let mut reader: Box<dyn Read> = match codec {
         "zstd" => {
             Box::new(zstd::stream::read::Decoder::with_buffer(data).map_err(|e| e.to_string())?)

@@ -80,6 +80,7 @@ mod configurations;
 mod error;
 mod inspect;
 mod maps;
+mod splice;
 pub mod stream;
 mod wire;
 mod writer;

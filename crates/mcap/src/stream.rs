@@ -263,3 +263,270 @@ pub fn read_metadata(path: &Path, name: &str) -> Result<Option<BTreeMap<String, 
     }
     Ok(None)
 }
+
+/// A chunk record of a file's data section, as [`stream_chunks`] read it.
+#[derive(Debug)]
+pub struct RawChunk<'a> {
+    /// The chunk record, opcode and length included.
+    pub record: &'a [u8],
+    /// The message index records that follow it.
+    pub indexes: &'a [u8],
+    /// Its messages as the indexes list them: (channel id, log time), in the chunk's order.
+    pub messages: Vec<(u16, u64)>,
+    /// The first message's offset in the chunk's records (the bytes before it are other
+    /// records: schemas, channels); `None` without messages.
+    pub first_offset: Option<u64>,
+}
+
+/// One top-level item of a data section (see [`stream_chunks`]).
+#[derive(Debug)]
+pub enum Item<'a> {
+    /// A chunk, compressed as it is in the file.
+    Chunk(RawChunk<'a>),
+    /// A channel, message or metadata record outside chunks.
+    Record(Record<'a>),
+}
+
+impl RawChunk<'_> {
+    /// Decompresses the chunk (its CRC checked) and calls `on_record` for each channel,
+    /// message and metadata record in it; `buf` is reused between chunks. `path` names the
+    /// file in errors.
+    pub fn records<E: From<Error>>(
+        &self,
+        path: &Path,
+        buf: &mut Vec<u8>,
+        mut on_record: impl FnMut(Record<'_>) -> std::result::Result<(), E>,
+    ) -> std::result::Result<(), E> {
+        let invalid = |reason: String| Error::Invalid {
+            path: path.to_owned(),
+            reason,
+        };
+        let body = &self.record[crate::check::RECORD_HEAD..];
+        let mut f = Fields(body);
+        let header = (|| {
+            f.take(16)?;
+            let size = u64::from_le_bytes(f.take(8)?.try_into().ok()?);
+            let crc = f.u32()?;
+            let codec = f.str()?;
+            let len = u64::from_le_bytes(f.take(8)?.try_into().ok()?);
+            (len == f.0.len() as u64).then_some((size, crc, codec, f.0))
+        })();
+        let (size, crc, codec, data) =
+            header.ok_or_else(|| invalid("a damaged chunk record".to_owned()))?;
+        if size > RECORD_LIMIT as u64 {
+            return Err(invalid(format!("a chunk of {size} bytes uncompressed")).into());
+        }
+        let records: &[u8] = match codec {
+            "" => data,
+            "zstd" | "lz4" => {
+                *buf = crate::check::decompress(codec, data, size as usize)
+                    .map_err(|e| invalid(format!("a chunk: {e}")))?;
+                buf
+            }
+            other => return Err(invalid(format!("a chunk compressed with {other:?}")).into()),
+        };
+        if records.len() as u64 != size {
+            return Err(invalid("a chunk shorter than its uncompressed size".to_owned()).into());
+        }
+        if crc != 0 && crc32fast::hash(records) != crc {
+            return Err(invalid("a chunk's CRC does not match its records".to_owned()).into());
+        }
+        let mut rest = records;
+        while !rest.is_empty() {
+            let opcode = rest[0];
+            let len = rest
+                .get(1..9)
+                .map(|b| u64::from_le_bytes(b.try_into().expect("8")))
+                .and_then(|n| usize::try_from(n).ok())
+                .filter(|&n| n <= rest.len() - 9)
+                .ok_or_else(|| invalid("a damaged record in a chunk".to_owned()))?;
+            let (record, after) = rest[9..].split_at(len);
+            rest = after;
+            match parse(opcode, record) {
+                None => {
+                    return Err(invalid(format!("a damaged record (opcode {opcode:#04x})")).into())
+                }
+                Some(None) => {}
+                Some(Some(r)) => on_record(r)?,
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Reads `path`'s data section front to back without decompressing it: each chunk, with the
+/// message index records after it, and each channel, message or metadata record outside
+/// chunks, in file order (memory: a read buffer and one compressed chunk). The data section's
+/// CRC is checked at its end (after every item was handed over: a caller that wrote them out
+/// drops its output on this error). Fails naming the file as [`stream`] does.
+pub fn stream_chunks<E: From<Error>>(
+    path: &Path,
+    mut on_item: impl FnMut(Item<'_>) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
+    use crate::check::{MAGIC, RECORD_HEAD};
+    let invalid = |reason: String| Error::Invalid {
+        path: path.to_owned(),
+        reason,
+    };
+    let file = std::fs::File::open(path).map_err(|source| Error::Read {
+        path: path.to_owned(),
+        source,
+    })?;
+    let mut input = Input {
+        path,
+        reader: std::io::BufReader::with_capacity(1 << 20, file),
+        offset: 0,
+    };
+    let mut magic = [0u8; 8];
+    if !input.fill(&mut magic)? || &magic != MAGIC {
+        return Err(invalid("not an MCAP file (no magic)".to_owned()).into());
+    }
+    let mut crc = crc32fast::Hasher::new();
+    crc.update(&magic);
+    let mut chunk: Vec<u8> = Vec::new();
+    let mut indexes: Vec<u8> = Vec::new();
+    let mut body: Vec<u8> = Vec::new();
+    // A record head read past a chunk's indexes, for the next turn.
+    let mut held: Option<[u8; RECORD_HEAD]> = None;
+    loop {
+        let head = match held.take() {
+            Some(h) => h,
+            None => {
+                let mut h = [0u8; RECORD_HEAD];
+                if !input.fill(&mut h)? {
+                    return Err(input.truncated().into());
+                }
+                h
+            }
+        };
+        if head[0] == op::DATA_END {
+            input.read_body(&head, &mut body)?;
+            let want = body
+                .get(RECORD_HEAD..RECORD_HEAD + 4)
+                .map(|b| u32::from_le_bytes(b.try_into().expect("4")))
+                .ok_or_else(|| invalid("a damaged data end record".to_owned()))?;
+            if want != 0 && crc.finalize() != want {
+                return Err(invalid("the data section's CRC does not match".to_owned()).into());
+            }
+            return Ok(());
+        }
+        if head[0] != op::CHUNK {
+            input.read_body(&head, &mut body)?;
+            crc.update(&body);
+            match parse(head[0], &body[RECORD_HEAD..]) {
+                None => {
+                    return Err(
+                        invalid(format!("a damaged record (opcode {:#04x})", head[0])).into(),
+                    )
+                }
+                Some(None) => {}
+                Some(Some(r)) => on_item(Item::Record(r))?,
+            }
+            continue;
+        }
+        input.read_body(&head, &mut chunk)?;
+        crc.update(&chunk);
+        indexes.clear();
+        let mut messages: Vec<(u16, u64, u64)> = Vec::new();
+        loop {
+            let mut h = [0u8; RECORD_HEAD];
+            if !input.fill(&mut h)? {
+                return Err(input.truncated().into());
+            }
+            if h[0] != op::MESSAGE_INDEX {
+                held = Some(h);
+                break;
+            }
+            input.read_body(&h, &mut body)?;
+            crc.update(&body);
+            let mut f = Fields(&body[RECORD_HEAD..]);
+            let channel = f
+                .u16()
+                .ok_or_else(|| invalid("a damaged message index".to_owned()))?;
+            let n = f
+                .u32()
+                .ok_or_else(|| invalid("a damaged message index".to_owned()))?
+                as usize;
+            let entries = f
+                .take(n)
+                .filter(|e| e.len() % 16 == 0 && f.0.is_empty())
+                .ok_or_else(|| invalid("a damaged message index".to_owned()))?;
+            for e in entries.chunks_exact(16) {
+                let word = |b: &[u8]| u64::from_le_bytes(b.try_into().expect("8"));
+                messages.push((channel, word(&e[..8]), word(&e[8..])));
+            }
+            indexes.extend_from_slice(&body);
+        }
+        messages.sort_by_key(|m| m.2);
+        on_item(Item::Chunk(RawChunk {
+            record: &chunk,
+            indexes: &indexes,
+            first_offset: messages.first().map(|m| m.2),
+            messages: messages.iter().map(|m| (m.0, m.1)).collect(),
+        }))?;
+    }
+}
+
+/// A file read front to back, its position kept for errors.
+struct Input<'p> {
+    path: &'p Path,
+    reader: std::io::BufReader<std::fs::File>,
+    offset: u64,
+}
+
+impl Input<'_> {
+    fn truncated(&self) -> Error {
+        Error::Truncated {
+            path: self.path.to_owned(),
+            offset: self.offset,
+            reason: "the file ends early (unfinished, or cut off)".to_owned(),
+        }
+    }
+
+    /// Reads exactly `buf.len()` bytes; false at a clean end of file.
+    fn fill(&mut self, buf: &mut [u8]) -> Result<bool, Error> {
+        let mut got = 0;
+        while got < buf.len() {
+            match self.reader.read(&mut buf[got..]) {
+                Ok(0) if got == 0 => return Ok(false),
+                Ok(0) => {
+                    self.offset += got as u64;
+                    return Err(self.truncated());
+                }
+                Ok(n) => got += n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(source) => {
+                    return Err(Error::Read {
+                        path: self.path.to_owned(),
+                        source,
+                    })
+                }
+            }
+        }
+        self.offset += got as u64;
+        Ok(true)
+    }
+
+    /// Reads the body of the record whose head is `head` into `into` (cleared first; the head
+    /// included).
+    fn read_body(
+        &mut self,
+        head: &[u8; crate::check::RECORD_HEAD],
+        into: &mut Vec<u8>,
+    ) -> Result<(), Error> {
+        let len = u64::from_le_bytes(head[1..].try_into().expect("8"));
+        if len > RECORD_LIMIT as u64 {
+            return Err(Error::Invalid {
+                path: self.path.to_owned(),
+                reason: format!("a record of {len} bytes (opcode {:#04x})", head[0]),
+            });
+        }
+        into.clear();
+        into.extend_from_slice(head);
+        into.resize(head.len() + len as usize, 0);
+        if !self.fill(&mut into[head.len()..])? && len > 0 {
+            return Err(self.truncated());
+        }
+        Ok(())
+    }
+}

@@ -205,6 +205,10 @@ pub struct WriterOptions {
     pub compression_threads: u32,
     /// Frame id of all Foxglove messages (e.g. the robot's base frame).
     pub frame_id: String,
+    /// Allow [`MapWriter::copy_chunk`] (a merge's raw records). The mcap writer then builds
+    /// each chunk in memory instead of seeking back to its header, and the summary section is
+    /// written by this crate; the messages are the same.
+    pub copy_chunks: bool,
     /// Run facts for the `wsmap` metadata record.
     pub run: RunInfo,
 }
@@ -217,6 +221,7 @@ impl Default for WriterOptions {
             chunk_size: 4 * 1024 * 1024,
             compression_threads: 1,
             frame_id: "world".to_owned(),
+            copy_chunks: false,
             run: RunInfo::default(),
         }
     }
@@ -261,7 +266,16 @@ struct ChannelState {
     layout: Option<ConfigurationLayout>,
 }
 
-type Sink = BufWriter<File>;
+use crate::splice::{Sink, Spliced};
+
+/// What [`MapWriter::copy_chunk`] copied: its chunks' index entries (offsets in this file) and
+/// messages per channel, which the mcap writer's summary lacks.
+#[derive(Default)]
+struct Copied {
+    spliced: Option<std::sync::Arc<std::sync::Mutex<Spliced>>>,
+    chunks: Vec<mcap::records::ChunkIndex>,
+    counts: BTreeMap<u16, u64>,
+}
 
 /// Writes one wsmap MCAP file.
 ///
@@ -292,6 +306,10 @@ pub struct MapWriter {
     metadata: Vec<(String, BTreeMap<String, String>)>,
     /// The first error, after which every call fails fast.
     poisoned: Option<String>,
+    copied: Copied,
+    /// With `copy_chunks`, once finished: where the data section ends, its CRC and the mcap
+    /// writer's summary.
+    data_end: Option<(u64, u32, mcap::Summary)>,
 }
 
 impl std::fmt::Debug for MapWriter {
@@ -323,6 +341,7 @@ impl MapWriter {
             .compression_level(options.compression_level)
             .compression_threads(options.compression_threads)
             .chunk_size(Some(options.chunk_size.max(1)))
+            .disable_seeking(options.copy_chunks)
             .library(format!("wsmap-mcap {}", env!("CARGO_PKG_VERSION")));
         let mut this = Self {
             path,
@@ -337,9 +356,18 @@ impl MapWriter {
             summary: None,
             metadata: Vec::new(),
             poisoned: None,
+            copied: Copied::default(),
+            data_end: None,
         };
         // 8 MiB buffer: batches are written in large pieces; fewer syscalls.
-        let sink = BufWriter::with_capacity(8 << 20, file);
+        let file = BufWriter::with_capacity(8 << 20, file);
+        let sink = if options.copy_chunks {
+            let shared = std::sync::Arc::new(std::sync::Mutex::new(Spliced::new(file)));
+            this.copied.spliced = Some(shared.clone());
+            Sink::Shared(shared)
+        } else {
+            Sink::Plain(file)
+        };
         match mcap_options.create(sink) {
             Ok(w) => this.mcap = Some(w),
             // `this` drops here and removes the temp file.
@@ -358,9 +386,90 @@ impl MapWriter {
         &self.temp
     }
 
-    /// Number of messages written so far (all channels).
+    /// Number of messages written so far (all channels), plus those skipped
+    /// ([`skip_messages`](Self::skip_messages)): the next message's log time.
     pub fn message_count(&self) -> u64 {
         self.next_log_time
+    }
+
+    /// Numbers the next messages as if `n` messages had been written on `channel` first: its
+    /// next `sequence` and the file's next log time move on by `n`. A shard numbers its raw
+    /// records as the whole run does (its first job chunk's index first).
+    pub fn skip_messages(&mut self, channel: ConfigurationChannel, n: u64) -> Result<()> {
+        let slot = self.slot(channel.0)?;
+        self.channels[slot].sequence = self.channels[slot].sequence.wrapping_add(n as u32);
+        self.next_log_time += n;
+        Ok(())
+    }
+
+    /// The MCAP channel id of `channel`.
+    pub fn channel_id(&self, channel: ConfigurationChannel) -> Result<u16> {
+        let slot = self.slot(channel.0)?;
+        Ok(self.channels[slot].id)
+    }
+
+    /// Ends the current chunk: the next record starts a new one. A shard's raw records that
+    /// are not whole chunks of the job get chunks of their own, so that a merge copies the
+    /// others verbatim.
+    pub fn end_chunk(&mut self) -> Result<()> {
+        self.check_usable()?;
+        let w = self.mcap.as_mut().expect("present until finished");
+        w.flush().map_err(|e| self.fail(e))
+    }
+
+    /// Copies a chunk of another wsmap file verbatim: `chunk` is its chunk record (opcode and
+    /// length included), `indexes` the message index records after it. Every message in it
+    /// must be on `channel` (one channel id in both files) and numbered as this writer numbers
+    /// its messages: they count as written (sequence and log time move on by their number).
+    /// Needs [`WriterOptions::copy_chunks`]. The data stay compressed, and the chunk's CRC
+    /// (over its uncompressed records) holds as it is.
+    pub fn copy_chunk(
+        &mut self,
+        channel: ConfigurationChannel,
+        chunk: &[u8],
+        indexes: &[u8],
+    ) -> Result<()> {
+        let slot = self.slot(channel.0)?;
+        let topic = self.channels[slot].topic.clone();
+        let id = self.channels[slot].id;
+        let Some(shared) = self.copied.spliced.clone() else {
+            return Err(Error::Channel {
+                topic,
+                reason: "this writer was not made to copy chunks (WriterOptions::copy_chunks)"
+                    .to_owned(),
+            });
+        };
+        let parsed =
+            crate::splice::parse_chunk(chunk, indexes).map_err(|reason| Error::InvalidData {
+                topic: topic.clone(),
+                reason,
+            })?;
+        if parsed.counts.keys().any(|&c| c != id) || parsed.counts.is_empty() {
+            return Err(Error::InvalidData {
+                topic,
+                reason: format!("a copied chunk with messages on channels other than {id}"),
+            });
+        }
+        self.end_chunk()?;
+        let written = {
+            let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
+            let at = s.position();
+            s.write_all(chunk)
+                .and_then(|()| s.write_all(indexes))
+                .map(|()| at)
+        };
+        let at = written.map_err(|e| self.write_error(e))?;
+        let mut index = parsed.index;
+        index.chunk_start_offset = at;
+        for o in index.message_index_offsets.values_mut() {
+            *o += at;
+        }
+        self.copied.chunks.push(index);
+        let n: u64 = parsed.counts.values().sum();
+        *self.copied.counts.entry(id).or_insert(0) += n;
+        self.channels[slot].sequence = self.channels[slot].sequence.wrapping_add(n as u32);
+        self.next_log_time += n;
+        Ok(())
     }
 
     /// Sets the `wsmap_summary` metadata record written by [`finish`](Self::finish)
@@ -586,14 +695,46 @@ impl MapWriter {
                 return Err(self.fail(e));
             }
         }
-        let file = w
-            .into_inner()
-            .into_inner()
-            .map_err(|e| self.write_error(e.into_error()))?;
+        let file = match w.into_inner() {
+            Sink::Plain(f) => f.into_inner().map_err(|e| e.into_error()),
+            Sink::Shared(handle) => {
+                drop(handle);
+                self.rewrite_tail()
+            }
+        };
+        let file = file.map_err(|e| self.write_error(e))?;
         // Durable before the rename makes it visible under the final name.
         let output = self.output.take().expect("present until finished");
         output.persist(file)?;
         Ok(self.path.clone())
+    }
+
+    /// A writer that copied chunks: replaces the DataEnd record and summary section the mcap
+    /// writer wrote (without the copied chunks, their messages and bytes) with complete ones.
+    fn rewrite_tail(&mut self) -> io::Result<File> {
+        use std::io::{Seek, SeekFrom, Write};
+        let shared = self
+            .copied
+            .spliced
+            .take()
+            .expect("a writer that copies chunks");
+        let spliced = std::sync::Arc::into_inner(shared)
+            .expect("the mcap writer's handle is gone")
+            .into_inner()
+            .unwrap_or_else(|e| e.into_inner());
+        let (data_end, data_crc, summary) = self.data_end.take().expect("set by finish_inner");
+        let mut file = spliced.into_file()?;
+        let tail = crate::splice::tail(
+            data_end,
+            data_crc,
+            &summary,
+            &self.copied.chunks,
+            &self.copied.counts,
+        );
+        file.seek(SeekFrom::Start(data_end))?;
+        file.write_all(&tail)?;
+        file.set_len(data_end + tail.len() as u64)?;
+        Ok(file)
     }
 
     fn finish_inner(
@@ -614,7 +755,17 @@ impl MapWriter {
             name: METADATA_RUN.to_owned(),
             metadata: self.run.to_metadata(complete),
         })?;
-        w.finish()?;
+        if let Some(shared) = &self.copied.spliced {
+            // Where the data section ends and its CRC, before the mcap writer's own DataEnd.
+            w.flush()?;
+            let s = shared.lock().unwrap_or_else(|e| e.into_inner());
+            let end = (s.position(), s.crc());
+            drop(s);
+            let summary = w.finish()?;
+            self.data_end = Some((end.0, end.1, summary));
+        } else {
+            w.finish()?;
+        }
         Ok(())
     }
 
