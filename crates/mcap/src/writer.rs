@@ -28,7 +28,8 @@ pub const FORMAT: &str = "wsmap-mcap/1";
 /// How message log times are assigned, as recorded under the `log_time` metadata key.
 pub const LOG_TIME_CONVENTION: &str =
     "message log_time = publish_time = 0-based message ordinal in the file, in ns since the \
-     Unix epoch (deterministic; not wall-clock)";
+     Unix epoch (deterministic; not wall-clock); a shard with raw records numbers them as the \
+     whole run does (job chunk j's message has log_time j) and its later messages from there";
 
 /// Default topic of the per-configuration batches.
 pub const TOPIC_CONFIGURATIONS: &str = "/wsmap/configurations";
@@ -287,7 +288,9 @@ struct Copied {
 ///
 /// Messages get deterministic times: the `n`-th message written (0-based, all channels
 /// together) has `log_time = publish_time = n` ns and the same value as its Foxglove
-/// `timestamp`; its MCAP `sequence` is its 0-based ordinal on its channel. The same job
+/// `timestamp`; its MCAP `sequence` is its 0-based ordinal on its channel
+/// ([`skip_messages`](Self::skip_messages) and [`copy_chunk`](Self::copy_chunk) count as
+/// messages written: a shard numbers its raw records as the run does). The same job
 /// therefore gives byte-identical files except for the metadata (start time, host).
 pub struct MapWriter {
     path: PathBuf,

@@ -14,6 +14,40 @@ fn map_messages(path: &Path) -> Vec<(String, Vec<u8>)> {
         .collect()
 }
 
+/// Each message's MCAP header (channel id, sequence, log time, publish time), in file order.
+fn headers(path: &Path) -> Vec<(u16, u32, u64, u64)> {
+    let buf = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&buf)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            (m.channel.id, m.sequence, m.log_time, m.publish_time)
+        })
+        .collect()
+}
+
+/// The lines of `wsmap inspect`'s channel table (topic, schema, message count).
+fn channel_lines(path: &Path) -> Vec<String> {
+    let text = ok(&wsmap(&["inspect", s(path)]));
+    let table = text.split("channels:").nth(1).expect("channels");
+    table
+        .lines()
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .map(str::to_owned)
+        .collect()
+}
+
+/// From merge's output: raw record chunks copied verbatim and batches written again.
+fn raw_counts(text: &str) -> (u64, u64) {
+    let line = text
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("raw records"))
+        .unwrap_or_else(|| panic!("no raw records line: {text}"));
+    let words: Vec<&str> = line.split_whitespace().collect();
+    (words[0].parse().unwrap(), words[6].parse().unwrap())
+}
+
 /// The summary's lines from `wsmap inspect`, without the ones that time or place a run.
 fn indices(path: &Path) -> Vec<String> {
     let text = ok(&wsmap(&["inspect", s(path)]));
@@ -37,8 +71,10 @@ fn indices(path: &Path) -> Vec<String> {
         .collect()
 }
 
-/// Runs `job` whole and as `n` shards, merges the shards, and checks the merge against the run.
-fn merge_equals_run(dir: &Path, job: &Path, n: u64, extra: &[&str]) -> PathBuf {
+/// Runs `job` whole and as `n` shards, merges the shards, and checks the merge against the run:
+/// every message (bytes and MCAP header) and the summary's indices. Returns the merged file
+/// and merge's output.
+fn merge_equals_run(dir: &Path, job: &Path, n: u64, extra: &[&str]) -> (PathBuf, String) {
     let full = dir.join("full.mcap");
     let mut args = vec!["run", s(job), "-o", s(&full), "--quiet"];
     args.extend_from_slice(extra);
@@ -68,17 +104,24 @@ fn merge_equals_run(dir: &Path, job: &Path, n: u64, extra: &[&str]) -> PathBuf {
         assert_eq!(w.0, g.0, "message {i}: topic");
         assert!(w.1 == g.1, "message {i} on {}: bytes differ", w.0);
     }
+    // A merge writes no shard state: every message is the run's, header included.
+    assert_eq!(headers(&full), headers(&merged));
     assert_eq!(indices(&full), indices(&merged));
-    merged
+    assert_eq!(channel_lines(&full), channel_lines(&merged));
+    (merged, text)
 }
 
 #[test]
 fn four_ur5_shards_with_raw_records_merge_into_one_run() {
     let dir = tmpdir("merge-ur5");
-    // 10⁵ configurations: shard boundaries (25000, …) fall inside the 4096-row chunks, so
-    // the raw records are cut again at the run's chunk boundaries.
+    // 10⁵ configurations: shard boundaries (25000, …) fall inside the 4096-row chunks: the
+    // two parts of each of those 3 job chunks are joined and written again, the shards' other
+    // raw records copied in their MCAP chunks as they are.
     let job = job_from(&dir, "ur5", &[("count = 1000000", "count = 100000")]);
-    let merged = merge_equals_run(&dir, &job, 4, &["--raw"]);
+    let (merged, text) = merge_equals_run(&dir, &job, 4, &["--raw"]);
+    let (copied, written) = raw_counts(&text);
+    assert_eq!(written, 3, "{text}");
+    assert!(copied >= 4, "one or more MCAP chunks a shard: {text}");
     let topics: Vec<String> = map_messages(&merged).into_iter().map(|m| m.0).collect();
     assert_eq!(
         topics
@@ -136,7 +179,7 @@ fn capped_singularities_and_ellipsoids_are_the_first_of_the_whole_job() {
         ),
     )
     .unwrap();
-    let merged = merge_equals_run(&dir, &job, 3, &[]);
+    let (merged, _) = merge_equals_run(&dir, &job, 3, &[]);
     let text = ok(&wsmap(&["inspect", s(&merged)]));
     let singular: u64 = text
         .lines()
@@ -158,6 +201,42 @@ fn sixty_four_small_shards_merge_into_one_run() {
         ],
     );
     merge_equals_run(&dir, &job, 64, &["--threads", "1"]);
+}
+
+#[test]
+fn sixty_four_raw_shards_smaller_than_a_chunk_merge_into_one_run() {
+    let dir = tmpdir("merge-64-raw");
+    // 100 rows a shard, 4096 a job chunk: nothing to copy, every job chunk joined from parts.
+    let job = job_from(
+        &dir,
+        "ur5",
+        &[
+            ("count = 1000000", "count = 6400"),
+            ("counts = [181, 181]", "counts = [11, 11]"),
+        ],
+    );
+    let (_, text) = merge_equals_run(&dir, &job, 64, &["--raw", "--threads", "1"]);
+    assert_eq!(raw_counts(&text), (0, 2), "{text}");
+}
+
+#[test]
+fn raw_shards_with_edges_inside_small_chunks_merge_into_one_run() {
+    let dir = tmpdir("merge-raw-edges");
+    // 7 shards of 20000 rows in job chunks of 300: every shard edge inside a job chunk (2857,
+    // 5714, …), many job chunks to each MCAP chunk.
+    let job = job_from(
+        &dir,
+        "ur5",
+        &[
+            ("count = 1000000", "count = 20000"),
+            ("chunk_size = 4096", "chunk_size = 300"),
+            ("counts = [181, 181]", "counts = [11, 11]"),
+        ],
+    );
+    let (_, text) = merge_equals_run(&dir, &job, 7, &["--raw"]);
+    let (copied, written) = raw_counts(&text);
+    assert_eq!(written, 6, "{text}");
+    assert!(copied >= 7, "{text}");
 }
 
 /// A job of `count` UR5 configurations (`seed`), its shards' output prefix in `dir`.
@@ -282,13 +361,46 @@ fn merges_that_do_not_belong_together_are_refused_naming_the_files() {
 
 #[test]
 fn an_interrupted_shard_merges_with_partial_and_is_named_without() {
-    let dir = tmpdir("merge-interrupted");
+    interrupted_shards_merge_with_partial(&tmpdir("merge-interrupted"), &[]);
+}
+
+#[test]
+fn interrupted_raw_shards_merge_with_partial() {
+    let dir = tmpdir("merge-interrupted-raw");
+    let out = interrupted_shards_merge_with_partial(&dir, &["--raw"]);
+    // The raw records of both partial shards, in index order, each once, a message never
+    // across a job chunk's end (4096, the default chunk size).
+    let layout = wsmap_mcap::ConfigurationLayout::new(6, 6, &wsmap_engine::MEASURES);
+    let mut batch = wsmap_mcap::OwnedBatch::new(layout.measures.len());
+    let mut index = Vec::new();
+    for (t, data) in map_messages(&out) {
+        if t == "/wsmap/configurations" {
+            batch.decode_into(&data, &layout).unwrap();
+            let (a, b) = (batch.index[0], *batch.index.last().unwrap());
+            assert_eq!(a / 4096, b / 4096, "{a}..={b}");
+            index.extend_from_slice(&batch.index);
+        }
+    }
+    assert!(index.windows(2).all(|w| w[0] < w[1]));
+    let text = ok(&wsmap(&["inspect", s(&out)]));
+    let evaluated: usize = text
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("configurations "))
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap();
+    assert_eq!(index.len(), evaluated);
+}
+
+/// Interrupts both shards of a long job (with `extra` options), checks that the merge refuses
+/// them without `--partial` and merges them with it; returns the merged file.
+fn interrupted_shards_merge_with_partial(dir: &Path, extra: &[&str]) -> PathBuf {
+    let dir = dir.to_path_buf();
     // Shard 1 of 2 far too long to finish: interrupted with SIGTERM, as Slurm does at the
     // time limit.
     let job = small(&dir, "long", 40_000_000);
     let first = dir.join("long.shard-0-of-2.mcap");
     let second = dir.join("long.shard-1-of-2.mcap");
-    let mut child = spawn(&[
+    let mut args = vec![
         "run",
         s(&job),
         "--shard",
@@ -296,7 +408,9 @@ fn an_interrupted_shard_merges_with_partial_and_is_named_without() {
         "-o",
         s(&second),
         "--quiet",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let mut child = spawn(&args);
     wait_for_temp(&dir, &mut child);
     std::thread::sleep(std::time::Duration::from_millis(200));
     send(&child, libc::SIGTERM);
@@ -308,7 +422,9 @@ fn an_interrupted_shard_merges_with_partial_and_is_named_without() {
         String::from_utf8_lossy(&o.stderr)
     );
     // Shard 0 interrupted too (a second process, so both are partial files).
-    let mut child = spawn(&["run", s(&job), "--shard", "0/2", "-o", s(&first), "--quiet"]);
+    let mut args = vec!["run", s(&job), "--shard", "0/2", "-o", s(&first), "--quiet"];
+    args.extend_from_slice(extra);
+    let mut child = spawn(&args);
     wait_for_temp(&dir, &mut child);
     std::thread::sleep(std::time::Duration::from_millis(200));
     send(&child, libc::SIGTERM);
@@ -335,4 +451,5 @@ fn an_interrupted_shard_merges_with_partial_and_is_named_without() {
     };
     assert_eq!(count(&out), count(&first) + count(&second));
     assert!(count(&out) > 0);
+    out
 }
