@@ -8,5 +8,6 @@ mod common;
 mod corrupt;
 mod python_reader;
 mod roundtrip;
+mod splice;
 mod stream;
 mod temp_rename;
