@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use wsmap_mcap::stream::{stream_chunks, Item, Record};
+use wsmap_mcap::stream::{ChunkReader, Item, Record};
 use wsmap_mcap::{
     Compression, ConfigurationLayout, MapWriter, OwnedBatch, RunInfo, WriterOptions, METADATA_RUN,
     METADATA_SUMMARY, TOPIC_CONFIGURATIONS,
@@ -69,8 +69,9 @@ struct Shard {
 fn read_shards(inputs: &[PathBuf], mut take: impl FnMut(usize, Shard)) -> Result<(), EngineError> {
     let threads = crate::run::available_cores().min(inputs.len()).max(1);
     if threads == 1 {
+        let mut bufs = ReadBuffers::default();
         for (i, p) in inputs.iter().enumerate() {
-            take(i, read_shard(p)?);
+            take(i, read_shard(p, &mut bufs)?);
         }
         return Ok(());
     }
@@ -80,11 +81,14 @@ fn read_shards(inputs: &[PathBuf], mut take: impl FnMut(usize, Shard)) -> Result
         let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Result<Shard, EngineError>)>(1);
         for _ in 0..threads {
             let (tx, next) = (tx.clone(), &next);
-            scope.spawn(move || loop {
-                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some(p) = inputs.get(i) else { break };
-                if tx.send((i, read_shard(p))).is_err() {
-                    break;
+            scope.spawn(move || {
+                let mut bufs = ReadBuffers::default();
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(p) = inputs.get(i) else { break };
+                    if tx.send((i, read_shard(p, &mut bufs))).is_err() {
+                        break;
+                    }
                 }
             });
         }
@@ -134,12 +138,20 @@ fn layout_of(metadata: &BTreeMap<String, String>) -> Option<ConfigurationLayout>
 
 /// Reads an input's metadata and state (the raw records are read later, in order). The
 /// chunks of only raw records of a shard laid out as the run's are not decompressed.
-fn read_shard(path: &Path) -> Result<Shard, EngineError> {
-    read_shard_with(path, false)
+fn read_shard(path: &Path, bufs: &mut ReadBuffers) -> Result<Shard, EngineError> {
+    read_shard_with(path, false, bufs)
+}
+
+/// A reader's buffers, kept from one input to the next.
+#[derive(Default)]
+struct ReadBuffers {
+    reader: ChunkReader,
+    /// A decompressed chunk.
+    records: Vec<u8>,
 }
 
 /// [`read_shard`]; `whole`: every chunk decompressed.
-fn read_shard_with(path: &Path, whole: bool) -> Result<Shard, EngineError> {
+fn read_shard_with(path: &Path, whole: bool, bufs: &mut ReadBuffers) -> Result<Shard, EngineError> {
     let shown = path.display();
     let mut topics: BTreeMap<u16, String> = BTreeMap::new();
     let mut records: Vec<Vec<u8>> = Vec::new();
@@ -150,7 +162,6 @@ fn read_shard_with(path: &Path, whole: bool) -> Result<Shard, EngineError> {
     let raw_id = std::cell::Cell::new(None);
     // Known only at the end (metadata follow the chunks): whether any chunk was skipped.
     let mut skipped = false;
-    let mut buf = Vec::new();
     let mut on_record = |r: Record<'_>| -> Result<(), EngineError> {
         match r {
             Record::Channel {
@@ -190,25 +201,25 @@ fn read_shard_with(path: &Path, whole: bool) -> Result<Shard, EngineError> {
         }
         Ok(())
     };
-    stream_chunks(path, |item| -> Result<(), EngineError> {
-        match item {
-            Item::Record(r) => on_record(r),
-            Item::Chunk(c) => {
-                // Only raw records, from the chunk's first byte: nothing else in it (a shard
-                // ends the chunk after its channel records and after its raw records).
-                let only_raw = raw_id.get().is_some()
-                    && c.first_offset == Some(0)
-                    && c.messages.iter().all(|&(ch, _)| Some(ch) == raw_id.get());
-                if only_raw && !whole {
-                    skipped = true;
-                    Ok(())
-                } else {
-                    c.records(path, &mut buf, &mut on_record)
-                }
+    // Only raw records, from the chunk's first byte: nothing else in it (a shard ends the
+    // chunk after its channel records and after its raw records). Not read (the merge reads
+    // them later, and checks the data section's CRC then).
+    let wanted = |messages: &[(u16, u64)], first_offset: Option<u64>| {
+        let only_raw = raw_id.get().is_some()
+            && first_offset == Some(0)
+            && messages.iter().all(|&(ch, _)| Some(ch) == raw_id.get());
+        skipped |= only_raw;
+        whole || !only_raw
+    };
+    let decompressed = &mut bufs.records;
+    bufs.reader
+        .read_wanted(path, wanted, |item| -> Result<(), EngineError> {
+            match item {
+                Item::Record(r) => on_record(r),
+                Item::Chunk(c) => c.records(path, decompressed, &mut on_record),
             }
-        }
-    })
-    .map_err(as_input)?;
+        })
+        .map_err(as_input)?;
     let run = run.ok_or_else(|| {
         merge_error(format!(
             "{shown}: not a wsmap map file (no `{METADATA_RUN}` metadata)"
@@ -236,7 +247,7 @@ fn read_shard_with(path: &Path, whole: bool) -> Result<Shard, EngineError> {
     let aligned = run.get(KEY_RAW_LAYOUT).map(String::as_str) == Some(RAW_LAYOUT_JOB_CHUNKS);
     if skipped && !aligned {
         // Another layout may have put channel records behind raw records: read it all.
-        return read_shard_with(path, true);
+        return read_shard_with(path, true, bufs);
     }
     if records.is_empty() {
         return Err(merge_error(format!(
@@ -411,11 +422,11 @@ fn combine(shards: &[Shard], voxels: BTreeMap<[i64; 3], VoxelStats>, job: &Job) 
 enum Piece {
     /// A batch of rows, at most one job chunk: written as one message.
     Batch(OwnedBatch),
-    /// A shard's chunk record (the first `split` bytes) and its message index records,
-    /// copied as they are; its first message is job chunk `first`'s.
+    /// A shard's chunk record and its message index records, copied as they are; its first
+    /// message is job chunk `first`'s.
     Chunk {
-        bytes: Vec<u8>,
-        split: usize,
+        record: Vec<u8>,
+        indexes: Vec<u8>,
         first: u64,
     },
 }
@@ -451,8 +462,8 @@ fn copy_raw(
             .expect("receiver alive");
         empty_tx
             .send(Piece::Chunk {
-                bytes: Vec::new(),
-                split: 0,
+                record: Vec::new(),
+                indexes: Vec::new(),
                 first: 0,
             })
             .expect("receiver alive");
@@ -476,13 +487,13 @@ fn copy_raw(
                         counts.batches_written += 1;
                     }
                     Piece::Chunk {
-                        bytes,
-                        split,
+                        record,
+                        indexes,
                         first,
                     } => {
                         let behind = first.saturating_sub(writer.message_count());
                         writer.skip_messages(ch, behind)?;
-                        writer.copy_chunk(ch, &bytes[..*split], &bytes[*split..])?;
+                        writer.copy_chunk(ch, record, indexes)?;
                         counts.chunks_copied += 1;
                     }
                 }
@@ -565,6 +576,7 @@ fn read_raw(
         Ok(())
     };
     let mut buf = Vec::new();
+    let mut reader = ChunkReader::default();
     for s in shards {
         let shown = s.path.display().to_string();
         let raw_id = s.raw_id;
@@ -602,53 +614,64 @@ fn read_raw(
             }
             Ok(())
         };
-        stream_chunks(&s.path, |item| -> Result<(), EngineError> {
-            match item {
-                Item::Record(Record::Message { channel_id, data })
-                    if Some(channel_id) == raw_id =>
-                {
-                    cut(data, &mut pending, &mut next, &mut take)
-                }
-                Item::Record(_) => Ok(()),
-                Item::Chunk(c) => {
-                    let first = c.messages.first().map(|m| m.1);
-                    let whole = copyable
-                        && c.first_offset == Some(0)
-                        && c.messages.iter().enumerate().all(|(i, &(id, j))| {
-                            Some(id) == raw_id
-                                && Some(j) == first.map(|f| f + i as u64)
-                                && grid.inside(j, &s.range)
-                        });
-                    if whole {
-                        let first = first.expect("messages");
-                        flush(&mut pending, &mut next, &mut take)?;
-                        if next <= first {
-                            let Piece::Chunk { mut bytes, .. } = take(true)? else {
-                                unreachable!("asked for a chunk")
-                            };
-                            bytes.clear();
-                            bytes.extend_from_slice(c.record);
-                            bytes.extend_from_slice(c.indexes);
-                            next = first + c.messages.len() as u64;
-                            return full
-                                .send(Piece::Chunk {
-                                    bytes,
-                                    split: c.record.len(),
-                                    first,
-                                })
-                                .map_err(|_| gone());
-                        }
+        reader
+            .read(&s.path, |item| -> Result<(), EngineError> {
+                match item {
+                    Item::Record(Record::Message { channel_id, data })
+                        if Some(channel_id) == raw_id =>
+                    {
+                        cut(data, &mut pending, &mut next, &mut take)
                     }
-                    c.records(&s.path, &mut buf, |r| match r {
-                        Record::Message { channel_id, data } if Some(channel_id) == raw_id => {
-                            cut(data, &mut pending, &mut next, &mut take)
+                    Item::Record(_) => Ok(()),
+                    Item::Chunk(c) => {
+                        let first = c.messages.first().map(|m| m.1);
+                        let whole = copyable
+                            && c.first_offset == Some(0)
+                            && c.messages.iter().enumerate().all(|(i, &(id, j))| {
+                                Some(id) == raw_id
+                                    && Some(j) == first.map(|f| f + i as u64)
+                                    && grid.inside(j, &s.range)
+                            });
+                        if whole {
+                            let first = first.expect("messages");
+                            flush(&mut pending, &mut next, &mut take)?;
+                            if next <= first {
+                                let Piece::Chunk {
+                                    mut record,
+                                    mut indexes,
+                                    ..
+                                } = take(true)?
+                                else {
+                                    unreachable!("asked for a chunk")
+                                };
+                                // Handed on, not copied: the reader reads on into the spare.
+                                std::mem::swap(&mut record, c.record);
+                                indexes.clear();
+                                indexes.extend_from_slice(c.indexes);
+                                next = first + c.messages.len() as u64;
+                                return full
+                                    .send(Piece::Chunk {
+                                        record,
+                                        indexes,
+                                        first,
+                                    })
+                                    .map_err(|_| gone());
+                            }
                         }
-                        _ => Ok(()),
-                    })
+                        if !c.messages.iter().any(|&(id, _)| Some(id) == raw_id) {
+                            // No raw records (maps, state): not decompressed.
+                            return Ok(());
+                        }
+                        c.records(&s.path, &mut buf, |r| match r {
+                            Record::Message { channel_id, data } if Some(channel_id) == raw_id => {
+                                cut(data, &mut pending, &mut next, &mut take)
+                            }
+                            _ => Ok(()),
+                        })
+                    }
                 }
-            }
-        })
-        .map_err(as_input)?;
+            })
+            .map_err(as_input)?;
     }
     flush(&mut pending, &mut next, &mut take)
 }

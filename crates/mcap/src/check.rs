@@ -1029,6 +1029,49 @@ fn check_chunk(buf: &[u8], c: &ChunkInfo, scan: &mut Scan) -> Check {
 /// Decompresses `data` (zstd or lz4), which must give exactly `size` bytes. The output grows
 /// only as bytes come out, in fallible steps, so a false `size` costs nothing and a
 /// decompression bomb fails with an error instead of aborting on an allocation failure.
+/// Decompresses `data` into `out` (its buffer reused: one allocation for many chunks), which
+/// must come to exactly `size` bytes (the caller bounds `size`).
+pub(crate) fn decompress_into(
+    codec: &str,
+    data: &[u8],
+    size: usize,
+    out: &mut Vec<u8>,
+) -> Result<(), String> {
+    out.clear();
+    out.try_reserve(size)
+        .map_err(|_| format!("cannot allocate {size} bytes to decompress it"))?;
+    let n = match codec {
+        // Into the Vec's capacity (its length set to what was written).
+        "zstd" => zstd::bulk::Decompressor::new()
+            .and_then(|mut d| d.decompress_to_buffer(data, out))
+            .map_err(|e| format!("{e} (or more than its uncompressed_size {size})"))?,
+        "lz4" => {
+            out.resize(size, 0);
+            let mut r = lz4::Decoder::new(data).map_err(|e| e.to_string())?;
+            r.read_exact(&mut out[..]).map_err(|e| {
+                format!("{e}: decompresses to fewer bytes than its uncompressed_size {size}")
+            })?;
+            let mut probe = [0u8; 1];
+            match r.read(&mut probe) {
+                Ok(0) => size,
+                Ok(_) => {
+                    return Err(format!(
+                        "decompresses to more than its uncompressed_size {size}"
+                    ))
+                }
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+        _ => unreachable!("checked by the caller"),
+    };
+    if n != size {
+        return Err(format!(
+            "decompresses to {n} bytes, not its uncompressed_size {size}"
+        ));
+    }
+    Ok(())
+}
+
 pub(crate) fn decompress(codec: &str, data: &[u8], size: usize) -> Result<Vec<u8>, String> {
     let mut reader: Box<dyn Read> = match codec {
         "zstd" => {

@@ -50,7 +50,13 @@ impl Spliced {
     }
 
     pub(crate) fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
-        self.file.write_all(buf)?;
+        if buf.len() >= 1 << 16 {
+            // A chunk: to the file directly, not copied into the buffer first.
+            self.file.flush()?;
+            self.file.get_mut().write_all(buf)?;
+        } else {
+            self.file.write_all(buf)?;
+        }
         self.crc.update(buf);
         self.position += buf.len() as u64;
         Ok(())

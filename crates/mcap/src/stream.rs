@@ -267,8 +267,10 @@ pub fn read_metadata(path: &Path, name: &str) -> Result<Option<BTreeMap<String, 
 /// A chunk record of a file's data section, as [`stream_chunks`] read it.
 #[derive(Debug)]
 pub struct RawChunk<'a> {
-    /// The chunk record, opcode and length included.
-    pub record: &'a [u8],
+    /// The chunk record, opcode and length included. The callback may swap the buffer for
+    /// another (e.g. to hand the chunk on without copying it); the reader reads the next chunk
+    /// into whichever buffer it is left.
+    pub record: &'a mut Vec<u8>,
     /// The message index records that follow it.
     pub indexes: &'a [u8],
     /// Its messages as the indexes list them: (channel id, log time), in the chunk's order.
@@ -319,7 +321,7 @@ impl RawChunk<'_> {
         let records: &[u8] = match codec {
             "" => data,
             "zstd" | "lz4" => {
-                *buf = crate::check::decompress(codec, data, size as usize)
+                crate::check::decompress_into(codec, data, size as usize, buf)
                     .map_err(|e| invalid(format!("a chunk: {e}")))?;
                 buf
             }
@@ -361,6 +363,58 @@ impl RawChunk<'_> {
 /// drops its output on this error). Fails naming the file as [`stream`] does.
 pub fn stream_chunks<E: From<Error>>(
     path: &Path,
+    on_item: impl FnMut(Item<'_>) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
+    ChunkReader::default().read(path, on_item)
+}
+
+/// The buffers of [`stream_chunks`], kept from one file to the next (one allocation for many
+/// files' chunks, not one per file).
+#[derive(Default)]
+pub struct ChunkReader {
+    chunk: Vec<u8>,
+    indexes: Vec<u8>,
+    body: Vec<u8>,
+}
+
+impl ChunkReader {
+    /// [`stream_chunks`] with these buffers.
+    pub fn read<E: From<Error>>(
+        &mut self,
+        path: &Path,
+        on_item: impl FnMut(Item<'_>) -> std::result::Result<(), E>,
+    ) -> std::result::Result<(), E> {
+        chunks_inner(self, path, None, on_item)
+    }
+
+    /// [`stream_chunks_wanted`] with these buffers.
+    pub fn read_wanted<E: From<Error>>(
+        &mut self,
+        path: &Path,
+        mut wanted: impl FnMut(&[(u16, u64)], Option<u64>) -> bool,
+        on_item: impl FnMut(Item<'_>) -> std::result::Result<(), E>,
+    ) -> std::result::Result<(), E> {
+        chunks_inner(self, path, Some(&mut wanted), on_item)
+    }
+}
+
+/// [`stream_chunks`], but a chunk's compressed records are read only when `wanted(messages,
+/// first_offset)` (as in [`RawChunk`]) says so; the others are skipped unread (seeked over)
+/// and not handed to `on_item`. The data section's CRC is then not checked.
+pub fn stream_chunks_wanted<E: From<Error>>(
+    path: &Path,
+    wanted: impl FnMut(&[(u16, u64)], Option<u64>) -> bool,
+    on_item: impl FnMut(Item<'_>) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
+    ChunkReader::default().read_wanted(path, wanted, on_item)
+}
+
+type Wanted<'w> = &'w mut dyn FnMut(&[(u16, u64)], Option<u64>) -> bool;
+
+fn chunks_inner<E: From<Error>>(
+    bufs: &mut ChunkReader,
+    path: &Path,
+    mut wanted: Option<Wanted<'_>>,
     mut on_item: impl FnMut(Item<'_>) -> std::result::Result<(), E>,
 ) -> std::result::Result<(), E> {
     use crate::check::{MAGIC, RECORD_HEAD};
@@ -383,9 +437,11 @@ pub fn stream_chunks<E: From<Error>>(
     }
     let mut crc = crc32fast::Hasher::new();
     crc.update(&magic);
-    let mut chunk: Vec<u8> = Vec::new();
-    let mut indexes: Vec<u8> = Vec::new();
-    let mut body: Vec<u8> = Vec::new();
+    let ChunkReader {
+        chunk,
+        indexes,
+        body,
+    } = bufs;
     // A record head read past a chunk's indexes, for the next turn.
     let mut held: Option<[u8; RECORD_HEAD]> = None;
     loop {
@@ -400,19 +456,19 @@ pub fn stream_chunks<E: From<Error>>(
             }
         };
         if head[0] == op::DATA_END {
-            input.read_body(&head, &mut body)?;
+            input.read_body(&head, body)?;
             let want = body
                 .get(RECORD_HEAD..RECORD_HEAD + 4)
                 .map(|b| u32::from_le_bytes(b.try_into().expect("4")))
                 .ok_or_else(|| invalid("a damaged data end record".to_owned()))?;
-            if want != 0 && crc.finalize() != want {
+            if want != 0 && wanted.is_none() && crc.finalize() != want {
                 return Err(invalid("the data section's CRC does not match".to_owned()).into());
             }
             return Ok(());
         }
         if head[0] != op::CHUNK {
-            input.read_body(&head, &mut body)?;
-            crc.update(&body);
+            input.read_body(&head, body)?;
+            crc.update(body);
             match parse(head[0], &body[RECORD_HEAD..]) {
                 None => {
                     return Err(
@@ -424,8 +480,15 @@ pub fn stream_chunks<E: From<Error>>(
             }
             continue;
         }
-        input.read_body(&head, &mut chunk)?;
-        crc.update(&chunk);
+        // Where the body starts, to come back to (skipping) or hash (reading).
+        let body_at = input.offset;
+        let len = u64::from_le_bytes(head[1..].try_into().expect("8"));
+        if wanted.is_some() {
+            input.skip(len)?;
+        } else {
+            input.read_body(&head, chunk)?;
+            crc.update(chunk);
+        }
         indexes.clear();
         let mut messages: Vec<(u16, u64, u64)> = Vec::new();
         loop {
@@ -437,8 +500,8 @@ pub fn stream_chunks<E: From<Error>>(
                 held = Some(h);
                 break;
             }
-            input.read_body(&h, &mut body)?;
-            crc.update(&body);
+            input.read_body(&h, body)?;
+            crc.update(body);
             let mut f = Fields(&body[RECORD_HEAD..]);
             let channel = f
                 .u16()
@@ -455,14 +518,29 @@ pub fn stream_chunks<E: From<Error>>(
                 let word = |b: &[u8]| u64::from_le_bytes(b.try_into().expect("8"));
                 messages.push((channel, word(&e[..8]), word(&e[8..])));
             }
-            indexes.extend_from_slice(&body);
+            indexes.extend_from_slice(body);
         }
         messages.sort_by_key(|m| m.2);
+        let listed: Vec<(u16, u64)> = messages.iter().map(|m| (m.0, m.1)).collect();
+        if let Some(wanted) = wanted.as_mut() {
+            if !wanted(&listed, messages.first().map(|m| m.2)) {
+                continue;
+            }
+            // Back for the body, then on past the indexes (and the head held after them).
+            let after = input.offset;
+            input.seek_to(body_at - RECORD_HEAD as u64)?;
+            let mut h = [0u8; RECORD_HEAD];
+            if !input.fill(&mut h)? || h != head {
+                return Err(invalid("the file changed while read".to_owned()).into());
+            }
+            input.read_body(&head, chunk)?;
+            input.seek_to(after)?;
+        }
         on_item(Item::Chunk(RawChunk {
-            record: &chunk,
-            indexes: &indexes,
+            record: chunk,
+            indexes,
             first_offset: messages.first().map(|m| m.2),
-            messages: messages.iter().map(|m| (m.0, m.1)).collect(),
+            messages: listed,
         }))?;
     }
 }
@@ -481,6 +559,36 @@ impl Input<'_> {
             offset: self.offset,
             reason: "the file ends early (unfinished, or cut off)".to_owned(),
         }
+    }
+
+    /// Skips `n` bytes (they must be there).
+    fn skip(&mut self, n: u64) -> Result<(), Error> {
+        let len = self
+            .reader
+            .get_ref()
+            .metadata()
+            .map_err(|source| Error::Read {
+                path: self.path.to_owned(),
+                source,
+            })?
+            .len();
+        if self.offset.saturating_add(n) > len {
+            self.offset = len;
+            return Err(self.truncated());
+        }
+        self.seek_to(self.offset + n)
+    }
+
+    fn seek_to(&mut self, to: u64) -> Result<(), Error> {
+        let by = to as i64 - self.offset as i64;
+        self.reader
+            .seek_relative(by)
+            .map_err(|source| Error::Read {
+                path: self.path.to_owned(),
+                source,
+            })?;
+        self.offset = to;
+        Ok(())
     }
 
     /// Reads exactly `buf.len()` bytes; false at a clean end of file.
@@ -521,9 +629,15 @@ impl Input<'_> {
                 reason: format!("a record of {len} bytes (opcode {:#04x})", head[0]),
             });
         }
+        let need = head.len() + len as usize;
+        if into.capacity() < need {
+            // Room to spare, so that a buffer passed around (see `RawChunk::record`) is
+            // allocated once, not grown chunk by chunk.
+            *into = Vec::with_capacity(need + need / 4);
+        }
         into.clear();
         into.extend_from_slice(head);
-        into.resize(head.len() + len as usize, 0);
+        into.resize(need, 0);
         if !self.fill(&mut into[head.len()..])? && len > 0 {
             return Err(self.truncated());
         }
