@@ -523,7 +523,7 @@ pub fn write_maps(
                 let cols: Vec<&[f64]> = Measure::ALL.map(|m| c.measure_column(m)).into();
                 // A shard's edge batch (part of a job chunk) in an MCAP chunk of its own.
                 let part = shard_raw.is_some()
-                    && (c.start % chunk != 0
+                    && (!c.start.is_multiple_of(chunk)
                         || (c.count as u64) < chunk && c.start + (c.count as u64) < job_len);
                 if part {
                     writer.end_chunk()?;

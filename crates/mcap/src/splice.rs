@@ -104,7 +104,10 @@ impl Seek for Sink {
     }
 
     fn stream_position(&mut self) -> io::Result<u64> {
-        self.seek(SeekFrom::Current(0))
+        match self {
+            Self::Plain(f) => f.stream_position(),
+            Self::Shared(s) => Ok(lock(s).position),
+        }
     }
 }
 
@@ -158,7 +161,7 @@ pub(crate) fn parse_chunk(chunk: &[u8], indexes: &[u8]) -> Result<CopiedChunk, S
         let body = &rest[RECORD_HEAD..RECORD_HEAD + len];
         let channel = u16::from_le_bytes([body[0], body[1]]);
         let entries = u32::from_le_bytes(body[2..6].try_into().expect("4")) as usize;
-        if entries != len - 6 || entries % 16 != 0 {
+        if entries != len - 6 || !entries.is_multiple_of(16) {
             return Err("a damaged message index".to_owned());
         }
         if message_index_offsets
