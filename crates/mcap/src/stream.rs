@@ -536,6 +536,13 @@ fn chunks_inner<E: From<Error>>(
             input.read_body(&head, chunk)?;
             input.seek_to(after)?;
         }
+        // Its header and indexes well formed, so that a copy of it is too.
+        crate::splice::parse_chunk(chunk, indexes).map_err(|e| {
+            invalid(format!(
+                "the chunk at byte {}: {e}",
+                body_at - RECORD_HEAD as u64
+            ))
+        })?;
         on_item(Item::Chunk(RawChunk {
             record: chunk,
             indexes,

@@ -91,6 +91,47 @@ fn shards_reproduce_the_full_run() {
 }
 
 #[test]
+fn shards_on_the_job_chunk_grid_reproduce_the_full_run_in_its_chunks() {
+    let model = ur5();
+    let n = 1000;
+    let s = sobol(&*model, n);
+    let (full, _) = run(&*model, &s, &Plan::new(0..n, 64, 2));
+    let (mut joined, mut cuts) = (Vec::new(), Vec::new());
+    for k in 0..3 {
+        let plan = Plan::on_grid(wsmap_sampler::shard(n, k, 3), 64, 2);
+        joined.extend(run(&*model, &s, &plan).0);
+        let an =
+            Analyzer::new(&*model, Settings::new(TaskSelection::parse("all").unwrap())).unwrap();
+        let ev = Evaluator::new(&*model, &an, &FaerSvd);
+        pipeline::run(ev, &s, &plan, &AtomicBool::new(false), |c: &ChunkBuf| {
+            cuts.push((c.start, c.start + c.count as u64));
+            Ok::<(), wsmap_engine::EngineError>(())
+        })
+        .unwrap();
+    }
+    assert_eq!(full, joined);
+    // The run's chunks (multiples of 64), cut at the shard edges (inside chunks: 1000 / 3).
+    let mut want = Vec::new();
+    for k in 0..3 {
+        let r = wsmap_sampler::shard(n, k, 3);
+        assert!(k == 0 || !r.start.is_multiple_of(64), "{r:?}");
+        let mut a = r.start;
+        while a < r.end {
+            let b = ((a / 64 + 1) * 64).min(r.end);
+            want.push((a, b));
+            a = b;
+        }
+    }
+    assert_eq!(cuts, want);
+    for w in cuts.windows(2) {
+        assert_eq!(w[0].1, w[1].0, "contiguous");
+    }
+    for &(a, b) in &cuts {
+        assert!(a / 64 == (b - 1) / 64, "{a}..{b} within one chunk");
+    }
+}
+
+#[test]
 fn stopping_early_gives_a_contiguous_prefix() {
     let model = ur5();
     let n = 5000;
