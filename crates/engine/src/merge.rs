@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use wsmap_mcap::stream::{ChunkReader, Item, Record};
+use wsmap_mcap::stream::{read_metadata, ChunkReader, Item, Record};
 use wsmap_mcap::{
     Compression, ConfigurationLayout, MapWriter, OwnedBatch, RunInfo, WriterOptions, METADATA_RUN,
     METADATA_SUMMARY, TOPIC_CONFIGURATIONS,
@@ -137,9 +137,15 @@ fn layout_of(metadata: &BTreeMap<String, String>) -> Option<ConfigurationLayout>
 }
 
 /// Reads an input's metadata and state (the raw records are read later, in order). The
-/// chunks of only raw records of a shard laid out as the run's are not decompressed.
+/// chunks of only raw records of a shard laid out as the run's are not read.
 fn read_shard(path: &Path, bufs: &mut ReadBuffers) -> Result<Shard, EngineError> {
-    read_shard_with(path, false, bufs)
+    // The layout, through the summary's index (an unreadable summary: a whole read, which
+    // says what is wrong).
+    let aligned = read_metadata(path, METADATA_RUN)
+        .ok()
+        .flatten()
+        .is_some_and(|m| m.get(KEY_RAW_LAYOUT).map(String::as_str) == Some(RAW_LAYOUT_JOB_CHUNKS));
+    read_shard_with(path, !aligned, bufs)
 }
 
 /// A reader's buffers, kept from one input to the next.
@@ -208,7 +214,7 @@ fn read_shard_with(path: &Path, whole: bool, bufs: &mut ReadBuffers) -> Result<S
         let only_raw = raw_id.get().is_some()
             && first_offset == Some(0)
             && messages.iter().all(|&(ch, _)| Some(ch) == raw_id.get());
-        skipped |= only_raw;
+        skipped |= only_raw && !whole;
         whole || !only_raw
     };
     let decompressed = &mut bufs.records;
@@ -246,7 +252,8 @@ fn read_shard_with(path: &Path, whole: bool, bufs: &mut ReadBuffers) -> Result<S
     let complete = run.get(wsmap_mcap::KEY_COMPLETE).map(String::as_str) == Some("true");
     let aligned = run.get(KEY_RAW_LAYOUT).map(String::as_str) == Some(RAW_LAYOUT_JOB_CHUNKS);
     if skipped && !aligned {
-        // Another layout may have put channel records behind raw records: read it all.
+        // The summary said otherwise; another layout may have put channel records behind raw
+        // records: read it all.
         return read_shard_with(path, true, bufs);
     }
     if records.is_empty() {

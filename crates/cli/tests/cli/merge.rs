@@ -239,6 +239,72 @@ fn raw_shards_with_edges_inside_small_chunks_merge_into_one_run() {
     assert!(copied >= 7, "{text}");
 }
 
+/// `shard` written again by the mcap crate's writer (its own chunks) without `raw_layout`: a
+/// shard as wsmap wrote them before its raw records were laid out as the run's.
+fn without_layout(shard: &Path, to: &Path) {
+    let buf = std::fs::read(shard).unwrap();
+    let file = std::io::BufWriter::new(std::fs::File::create(to).unwrap());
+    let mut w = mcap::Writer::new(file).unwrap();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        w.write(&m.unwrap()).unwrap();
+    }
+    let summary = mcap::Summary::read(&buf).unwrap().unwrap();
+    for index in &summary.metadata_indexes {
+        let mut record = mcap::read::metadata(&buf, index).unwrap();
+        assert!(record.name != "wsmap" || record.metadata.remove("raw_layout").is_some());
+        w.write_metadata(&record).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn raw_shards_of_another_layout_are_decoded_and_merge_into_one_run() {
+    let dir = tmpdir("merge-raw-old-layout");
+    let job = job_from(
+        &dir,
+        "ur5",
+        &[
+            ("count = 1000000", "count = 20000"),
+            ("chunk_size = 4096", "chunk_size = 300"),
+            ("counts = [181, 181]", "counts = [11, 11]"),
+        ],
+    );
+    let full = dir.join("full.mcap");
+    ok(&wsmap(&[
+        "run",
+        s(&job),
+        "-o",
+        s(&full),
+        "--raw",
+        "--quiet",
+    ]));
+    let mut shards = Vec::new();
+    for k in 0..3 {
+        let out = shard(&dir, &job, k, 3, &["--raw"]);
+        if k != 1 {
+            let old = dir.join(format!("old-{k}.mcap"));
+            without_layout(&out, &old);
+            shards.push(old);
+        } else {
+            shards.push(out);
+        }
+    }
+    let merged = dir.join("merged.mcap");
+    let mut args = vec!["merge", "-o", s(&merged)];
+    args.extend(shards.iter().map(|p| s(p)));
+    let text = ok(&wsmap(&args));
+    // Shard 1's interior copied; shards 0 and 2 decoded, cut and written again.
+    let (copied, written) = raw_counts(&text);
+    assert!(copied >= 1, "{text}");
+    assert!(written > 20000 / 300 / 3, "{text}");
+    assert!(
+        map_messages(&full) == map_messages(&merged),
+        "messages differ"
+    );
+    assert_eq!(headers(&full), headers(&merged));
+    assert_eq!(indices(&full), indices(&merged));
+}
+
 /// A job of `count` UR5 configurations (`seed`), its shards' output prefix in `dir`.
 fn small(dir: &Path, name: &str, count: u64) -> PathBuf {
     let job = dir.join(format!("{name}.toml"));
