@@ -16,6 +16,7 @@ use crate::atomic::AtomicOutput;
 use crate::configurations::{ConfigurationBatch, ConfigurationLayout, CONFIGURATION_BATCH_SCHEMA};
 use crate::error::{Error, Result};
 use crate::maps::{self, Ellipsoid, GridData, PointCloudData, ScalarField};
+use crate::splice::{Sink, Spliced};
 
 /// Name of the metadata record describing the run (job, version, host, `complete`, ...).
 pub const METADATA_RUN: &str = "wsmap";
@@ -266,8 +267,6 @@ struct ChannelState {
     /// Present for per-configuration channels.
     layout: Option<ConfigurationLayout>,
 }
-
-use crate::splice::{Sink, Spliced};
 
 /// What [`MapWriter::copy_chunk`] copied: its chunks' index entries (offsets in this file) and
 /// messages per channel, which the mcap writer's summary lacks.
