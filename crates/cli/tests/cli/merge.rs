@@ -135,6 +135,18 @@ fn four_ur5_shards_with_raw_records_merge_into_one_run() {
     for want in ["complete       true", "configurations             100000"] {
         assert!(text.contains(want), "{want}: {text}");
     }
+    // A flipped byte a third into shard 1, in its MCAP chunk of whole job chunks (copied, not
+    // decompressed): the shard's data section CRC refuses it, naming the file.
+    let shards: Vec<PathBuf> = (0..4)
+        .map(|k| dir.join(format!("part.shard-{k}-of-4.mcap")))
+        .collect();
+    let mut bytes = std::fs::read(&shards[1]).unwrap();
+    let at = bytes.len() / 3;
+    bytes[at] ^= 0x5a;
+    let bad = dir.join("flipped.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let inputs = [&shards[0], &bad, &shards[2], &shards[3]].map(PathBuf::as_path);
+    refused(&dir, &inputs, &[], &[s(&bad), "CRC"]);
 }
 
 #[test]
