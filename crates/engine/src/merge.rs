@@ -208,24 +208,29 @@ fn read_shard_with(path: &Path, whole: bool, bufs: &mut ReadBuffers) -> Result<S
         Ok(())
     };
     // Only raw records, from the chunk's first byte: nothing else in it (a shard ends the
-    // chunk after its channel records and after its raw records). Not read (the merge reads
-    // them later, and checks the data section's CRC then).
+    // chunk after its channel records and after its raw records). Not read: only shards with
+    // raw records are aligned, and the merge reads those records later, checking the data
+    // section's CRC then. Any other read checks it here.
     let wanted = |messages: &[(u16, u64)], first_offset: Option<u64>| {
         let only_raw = raw_id.get().is_some()
             && first_offset == Some(0)
             && messages.iter().all(|&(ch, _)| Some(ch) == raw_id.get());
-        skipped |= only_raw && !whole;
-        whole || !only_raw
+        skipped |= only_raw;
+        !only_raw
     };
     let decompressed = &mut bufs.records;
-    bufs.reader
-        .read_wanted(path, wanted, |item| -> Result<(), EngineError> {
-            match item {
-                Item::Record(r) => on_record(r),
-                Item::Chunk(c) => c.records(path, decompressed, &mut on_record),
-            }
-        })
-        .map_err(as_input)?;
+    let on_item = |item: Item<'_>| -> Result<(), EngineError> {
+        match item {
+            Item::Record(r) => on_record(r),
+            Item::Chunk(c) => c.records(path, decompressed, &mut on_record),
+        }
+    };
+    if whole {
+        bufs.reader.read(path, on_item)
+    } else {
+        bufs.reader.read_wanted(path, wanted, on_item)
+    }
+    .map_err(as_input)?;
     let run = run.ok_or_else(|| {
         merge_error(format!(
             "{shown}: not a wsmap map file (no `{METADATA_RUN}` metadata)"
@@ -500,6 +505,13 @@ fn copy_raw(
                     } => {
                         let behind = first.saturating_sub(writer.message_count());
                         writer.skip_messages(ch, behind)?;
+                        // A copy keeps its messages' numbers: they must be the next ones.
+                        if writer.message_count() != *first {
+                            return Err(merge_error(format!(
+                                "raw records out of order: job chunk {first} after {} messages",
+                                writer.message_count()
+                            )));
+                        }
                         writer.copy_chunk(ch, record, indexes)?;
                         counts.chunks_copied += 1;
                     }

@@ -1026,11 +1026,10 @@ fn check_chunk(buf: &[u8], c: &ChunkInfo, scan: &mut Scan) -> Check {
     Ok(())
 }
 
-/// Decompresses `data` (zstd or lz4), which must give exactly `size` bytes. The output grows
-/// only as bytes come out, in fallible steps, so a false `size` costs nothing and a
-/// decompression bomb fails with an error instead of aborting on an allocation failure.
 /// Decompresses `data` into `out` (its buffer reused: one allocation for many chunks), which
-/// must come to exactly `size` bytes (the caller bounds `size`).
+/// must come to exactly `size` bytes (the caller bounds `size`). zstd writes into reserved,
+/// untouched capacity and lz4 output grows as bytes come out, so a false `size` costs no
+/// memory that is not filled.
 pub(crate) fn decompress_into(
     codec: &str,
     data: &[u8],
@@ -1046,21 +1045,31 @@ pub(crate) fn decompress_into(
             .and_then(|mut d| d.decompress_to_buffer(data, out))
             .map_err(|e| format!("{e} (or more than its uncompressed_size {size})"))?,
         "lz4" => {
-            out.resize(size, 0);
             let mut r = lz4::Decoder::new(data).map_err(|e| e.to_string())?;
-            r.read_exact(&mut out[..]).map_err(|e| {
-                format!("{e}: decompresses to fewer bytes than its uncompressed_size {size}")
-            })?;
-            let mut probe = [0u8; 1];
-            match r.read(&mut probe) {
-                Ok(0) => size,
-                Ok(_) => {
-                    return Err(format!(
-                        "decompresses to more than its uncompressed_size {size}"
-                    ))
+            // Up to one byte past `size`, which tells an overlong chunk.
+            let mut filled = 0;
+            loop {
+                if filled == out.len() {
+                    let grow = filled.max(1 << 16).min(size + 1 - filled);
+                    if grow == 0 {
+                        break;
+                    }
+                    out.resize(filled + grow, 0);
                 }
-                Err(e) => return Err(e.to_string()),
+                match r.read(&mut out[filled..]) {
+                    Ok(0) => break,
+                    Ok(k) => filled += k,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Err(e) => return Err(e.to_string()),
+                }
             }
+            out.truncate(filled);
+            if filled > size {
+                return Err(format!(
+                    "decompresses to more than its uncompressed_size {size}"
+                ));
+            }
+            filled
         }
         _ => unreachable!("checked by the caller"),
     };
@@ -1072,6 +1081,9 @@ pub(crate) fn decompress_into(
     Ok(())
 }
 
+/// Decompresses `data` (zstd or lz4), which must give exactly `size` bytes. The output grows
+/// only as bytes come out, in fallible steps, so a false `size` costs nothing and a
+/// decompression bomb fails with an error instead of aborting on an allocation failure.
 pub(crate) fn decompress(codec: &str, data: &[u8], size: usize) -> Result<Vec<u8>, String> {
     let mut reader: Box<dyn Read> = match codec {
         "zstd" => {

@@ -570,6 +570,13 @@ impl Input<'_> {
 
     /// Skips `n` bytes (they must be there).
     fn skip(&mut self, n: u64) -> Result<(), Error> {
+        self.check_left(n)?;
+        self.seek_to(self.offset + n)
+    }
+
+    /// An error unless the file holds `n` more bytes: checked before a length read from the
+    /// file is skipped or allocated, so that a damaged one costs neither.
+    fn check_left(&mut self, n: u64) -> Result<(), Error> {
         let len = self
             .reader
             .get_ref()
@@ -583,7 +590,7 @@ impl Input<'_> {
             self.offset = len;
             return Err(self.truncated());
         }
-        self.seek_to(self.offset + n)
+        Ok(())
     }
 
     fn seek_to(&mut self, to: u64) -> Result<(), Error> {
@@ -636,6 +643,7 @@ impl Input<'_> {
                 reason: format!("a record of {len} bytes (opcode {:#04x})", head[0]),
             });
         }
+        self.check_left(len)?;
         let need = head.len() + len as usize;
         if into.capacity() < need {
             // Room to spare, so that a buffer passed around (see `RawChunk::record`) is

@@ -164,6 +164,57 @@ fn hexapod_pose_grid_shards_merge_into_one_run() {
         ],
     );
     merge_equals_run(&dir, &job, 4, &[]);
+    // Shards without raw records are read whole: a digit changed in shard 2's summary
+    // metadata (a well-formed record, only its bytes differ) is caught by the data section's
+    // CRC, not merged.
+    let shards: Vec<PathBuf> = (0..4)
+        .map(|k| dir.join(format!("part.shard-{k}-of-4.mcap")))
+        .collect();
+    let mut bytes = std::fs::read(&shards[2]).unwrap();
+    let key = b"\x07\x00\x00\x00seconds";
+    let at = bytes
+        .windows(key.len())
+        .position(|w| w == key)
+        .expect("the summary's seconds")
+        + key.len()
+        + 4;
+    assert!(bytes[at].is_ascii_digit(), "{}", bytes[at] as char);
+    bytes[at] = if bytes[at] == b'1' { b'2' } else { b'1' };
+    let bad = dir.join("edited.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let inputs = [&shards[0], &shards[1], &bad, &shards[3]].map(PathBuf::as_path);
+    refused(&dir, &inputs, &[], &[s(&bad), "CRC"]);
+    // That record's length made ~1 GiB: an error that the file ends early, before anything
+    // of that size is allocated (under a 768 MiB address-space limit).
+    let mut bytes = std::fs::read(&shards[2]).unwrap();
+    let name = b"\x0d\x00\x00\x00wsmap_summary";
+    let at = bytes
+        .windows(name.len())
+        .position(|w| w == name)
+        .expect("the summary metadata record")
+        - 9;
+    assert_eq!(bytes[at], 0x0c, "a Metadata record");
+    bytes[at + 1..at + 9].copy_from_slice(&((1u64 << 30) - 7).to_le_bytes());
+    let long = dir.join("long.mcap");
+    std::fs::write(&long, &bytes).unwrap();
+    let out = dir.join("long-merged.mcap");
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_wsmap"));
+    cmd.args([
+        "merge",
+        "-o",
+        s(&out),
+        s(&shards[0]),
+        s(&shards[1]),
+        s(&long),
+    ])
+    .arg(&shards[3])
+    .current_dir(root());
+    crate::common::limit(&mut cmd, libc::RLIMIT_AS as i32, 768 << 20, false);
+    let o = cmd.output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains(s(&long)) && e.contains("ends early"), "{e}");
+    assert!(!out.exists());
 }
 
 #[test]
