@@ -436,6 +436,27 @@ fn merges_that_do_not_belong_together_are_refused_naming_the_files() {
         &[],
         &["shard 2 of 4 missing", "--partial"],
     );
+    // With raw records, copied while the states are read: the same refusals, and no output.
+    let raw = dir.join("raw");
+    std::fs::create_dir_all(&raw).unwrap();
+    let r0 = shard(&raw, &a, 0, 4, &["--raw"]);
+    let r1 = shard(&raw, &a, 1, 4, &["--raw"]);
+    let r3 = shard(&raw, &a, 3, 4, &["--raw"]);
+    let rb1 = shard(&raw, &b, 1, 4, &["--raw"]);
+    refused(&dir, &[&r0, &r1, &r1], &[], &[s(&r1), "both shard 1/4"]);
+    refused(
+        &dir,
+        &[&r0, &rb1],
+        &[],
+        &[s(&r0), s(&rb1), "different jobs"],
+    );
+    refused(
+        &dir,
+        &[&r0, &r1, &r3],
+        &[],
+        &["shard 2 of 4 missing", "--partial"],
+    );
+    refused(&dir, &[&r0, &a1], &[], &[s(&r0), s(&a1), "different jobs"]);
     // Another shard count, another SVD backend.
     let a0_of_2 = shard(&dir, &a, 0, 2, &[]);
     refused(&dir, &[&a0, &a0_of_2], &[], &["different shard counts"]);
