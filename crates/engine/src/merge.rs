@@ -600,6 +600,8 @@ fn read_raw(
         let shown = s.path.display().to_string();
         let raw_id = s.raw_id;
         let copyable = s.aligned && raw_id == Some(out_id);
+        // Copied chunks are checked only by the data section's CRC.
+        let mut copied_any = false;
         // Rows of a decoded raw message, cut where job chunks end (or at gaps).
         let mut cut = |data: &[u8],
                        pending: &mut OwnedBatch,
@@ -668,6 +670,7 @@ fn read_raw(
                                 indexes.clear();
                                 indexes.extend_from_slice(c.indexes);
                                 next = first + c.messages.len() as u64;
+                                copied_any = true;
                                 return full
                                     .send(Piece::Chunk {
                                         record,
@@ -691,6 +694,12 @@ fn read_raw(
                 }
             })
             .map_err(as_input)?;
+        if copied_any && reader.data_crc() == Some(0) {
+            return Err(merge_error(format!(
+                "{shown}: its data section has no CRC, so its raw record chunks cannot be \
+                 checked as they are copied (write the shard again with wsmap)"
+            )));
+        }
     }
     flush(&mut pending, &mut next, &mut take)
 }

@@ -375,9 +375,18 @@ pub struct ChunkReader {
     chunk: Vec<u8>,
     indexes: Vec<u8>,
     body: Vec<u8>,
+    /// The data section's CRC as the last whole read found it: `Some(0)` when the file has
+    /// none (MCAP allows that), which leaves data passed on still compressed unchecked.
+    data_crc: Option<u32>,
 }
 
 impl ChunkReader {
+    /// The data section's CRC of the last [`ChunkReader::read`] that reached its end (`0`:
+    /// the file has none).
+    pub fn data_crc(&self) -> Option<u32> {
+        self.data_crc
+    }
+
     /// [`stream_chunks`] with these buffers.
     pub fn read<E: From<Error>>(
         &mut self,
@@ -441,7 +450,9 @@ fn chunks_inner<E: From<Error>>(
         chunk,
         indexes,
         body,
+        data_crc,
     } = bufs;
+    *data_crc = None;
     // A record head read past a chunk's indexes, for the next turn.
     let mut held: Option<[u8; RECORD_HEAD]> = None;
     loop {
@@ -463,6 +474,9 @@ fn chunks_inner<E: From<Error>>(
                 .ok_or_else(|| invalid("a damaged data end record".to_owned()))?;
             if want != 0 && wanted.is_none() && crc.finalize() != want {
                 return Err(invalid("the data section's CRC does not match".to_owned()).into());
+            }
+            if wanted.is_none() {
+                *data_crc = Some(want);
             }
             return Ok(());
         }

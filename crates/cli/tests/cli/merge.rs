@@ -147,6 +147,19 @@ fn four_ur5_shards_with_raw_records_merge_into_one_run() {
     std::fs::write(&bad, &bytes).unwrap();
     let inputs = [&shards[0], &bad, &shards[2], &shards[3]].map(PathBuf::as_path);
     refused(&dir, &inputs, &[], &[s(&bad), "CRC"]);
+    // The same shard with its data section's CRC set to 0 (MCAP's "none"): nothing would
+    // check the chunks it copies, so the merge refuses it.
+    let mut bytes = std::fs::read(&shards[1]).unwrap();
+    let footer = bytes.len() - 8 - 29;
+    assert_eq!(bytes[footer], 0x02, "the Footer record");
+    let summary_start =
+        u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize;
+    assert_eq!(bytes[summary_start - 13], 0x0f, "the DataEnd record");
+    bytes[summary_start - 4..summary_start].fill(0);
+    let unchecked = dir.join("no-crc.mcap");
+    std::fs::write(&unchecked, &bytes).unwrap();
+    let inputs = [&shards[0], &unchecked, &shards[2], &shards[3]].map(PathBuf::as_path);
+    refused(&dir, &inputs, &[], &[s(&unchecked), "no CRC"]);
 }
 
 #[test]
