@@ -396,7 +396,10 @@ impl ChunkReader {
         chunks_inner(self, path, None, on_item)
     }
 
-    /// [`stream_chunks_wanted`] with these buffers.
+    /// [`ChunkReader::read`], but a chunk's compressed records are read only when
+    /// `wanted(messages, first_offset)` (as in [`RawChunk`]) says so; the others are skipped
+    /// unread (seeked over) and not handed to `on_item`. The data section's CRC is then not
+    /// checked.
     pub fn read_wanted<E: From<Error>>(
         &mut self,
         path: &Path,
@@ -405,17 +408,6 @@ impl ChunkReader {
     ) -> std::result::Result<(), E> {
         chunks_inner(self, path, Some(&mut wanted), on_item)
     }
-}
-
-/// [`stream_chunks`], but a chunk's compressed records are read only when `wanted(messages,
-/// first_offset)` (as in [`RawChunk`]) says so; the others are skipped unread (seeked over)
-/// and not handed to `on_item`. The data section's CRC is then not checked.
-pub fn stream_chunks_wanted<E: From<Error>>(
-    path: &Path,
-    wanted: impl FnMut(&[(u16, u64)], Option<u64>) -> bool,
-    on_item: impl FnMut(Item<'_>) -> std::result::Result<(), E>,
-) -> std::result::Result<(), E> {
-    ChunkReader::default().read_wanted(path, wanted, on_item)
 }
 
 type Wanted<'w> = &'w mut dyn FnMut(&[(u16, u64)], Option<u64>) -> bool;
