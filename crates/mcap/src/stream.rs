@@ -3,7 +3,7 @@
 //! records are used, and the data section's CRC at its end.
 //!
 //! The records used are parsed here with checked lengths, not by the mcap crate's parsers
-//! (which trust lengths: see [`crate::check`]); other records are skipped unparsed.
+//! (which trust lengths: see `check.rs`); other records are skipped unparsed.
 
 use std::collections::BTreeMap;
 use std::io::Read;
