@@ -1046,30 +1046,8 @@ pub(crate) fn decompress_into(
             .map_err(|e| format!("{e} (or more than its uncompressed_size {size})"))?,
         "lz4" => {
             let mut r = lz4::Decoder::new(data).map_err(|e| e.to_string())?;
-            // Up to one byte past `size`, which tells an overlong chunk.
-            let mut filled = 0;
-            loop {
-                if filled == out.len() {
-                    let grow = filled.max(1 << 16).min(size + 1 - filled);
-                    if grow == 0 {
-                        break;
-                    }
-                    out.resize(filled + grow, 0);
-                }
-                match r.read(&mut out[filled..]) {
-                    Ok(0) => break,
-                    Ok(k) => filled += k,
-                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                    Err(e) => return Err(e.to_string()),
-                }
-            }
-            out.truncate(filled);
-            if filled > size {
-                return Err(format!(
-                    "decompresses to more than its uncompressed_size {size}"
-                ));
-            }
-            filled
+            read_growing(&mut r, size, out)?;
+            size
         }
         _ => unreachable!("checked by the caller"),
     };
@@ -1092,13 +1070,20 @@ pub(crate) fn decompress(codec: &str, data: &[u8], size: usize) -> Result<Vec<u8
         "lz4" => Box::new(lz4::Decoder::new(data).map_err(|e| e.to_string())?),
         _ => unreachable!("checked by the caller"),
     };
-    let mut out: Vec<u8> = Vec::new();
+    let mut out = Vec::new();
+    read_growing(&mut reader, size, &mut out)?;
+    Ok(out)
+}
+
+/// Reads exactly `size` bytes from `reader` onto the end of `out` (empty), growing it only as
+/// bytes come out, in fallible steps; an error if the reader gives fewer or more.
+fn read_growing(reader: &mut dyn Read, size: usize, out: &mut Vec<u8>) -> Result<(), String> {
     loop {
         let want = (size - out.len()).min(DECOMPRESS_STEP);
         if want == 0 {
             let mut probe = [0u8; 1];
             return match reader.read(&mut probe) {
-                Ok(0) => Ok(out),
+                Ok(0) => Ok(()),
                 Ok(_) => Err(format!(
                     "decompresses to more than its uncompressed_size {size}"
                 )),

@@ -295,20 +295,25 @@ fn sixty_four_raw_shards_smaller_than_a_chunk_merge_into_one_run() {
     assert_eq!(raw_counts(&text), (0, 2), "{text}");
 }
 
-#[test]
-fn raw_shards_with_edges_inside_small_chunks_merge_into_one_run() {
-    let dir = tmpdir("merge-raw-edges");
-    // 7 shards of 20000 rows in job chunks of 300: every shard edge inside a job chunk (2857,
-    // 5714, …), many job chunks to each MCAP chunk.
-    let job = job_from(
-        &dir,
+/// The UR5 job at 20000 configurations in job chunks of 300 (many to each MCAP chunk).
+fn ur5_in_small_chunks(dir: &Path) -> PathBuf {
+    job_from(
+        dir,
         "ur5",
         &[
             ("count = 1000000", "count = 20000"),
             ("chunk_size = 4096", "chunk_size = 300"),
             ("counts = [181, 181]", "counts = [11, 11]"),
         ],
-    );
+    )
+}
+
+#[test]
+fn raw_shards_with_edges_inside_small_chunks_merge_into_one_run() {
+    let dir = tmpdir("merge-raw-edges");
+    // 7 shards of 20000 rows in job chunks of 300: every shard edge inside a job chunk (2857,
+    // 5714, …), many job chunks to each MCAP chunk.
+    let job = ur5_in_small_chunks(&dir);
     let (_, text) = merge_equals_run(&dir, &job, 7, &["--raw"]);
     let (copied, written) = raw_counts(&text);
     assert_eq!(written, 6, "{text}");
@@ -336,15 +341,7 @@ fn without_layout(shard: &Path, to: &Path) {
 #[test]
 fn raw_shards_of_another_layout_are_decoded_and_merge_into_one_run() {
     let dir = tmpdir("merge-raw-old-layout");
-    let job = job_from(
-        &dir,
-        "ur5",
-        &[
-            ("count = 1000000", "count = 20000"),
-            ("chunk_size = 4096", "chunk_size = 300"),
-            ("counts = [181, 181]", "counts = [11, 11]"),
-        ],
-    );
+    let job = ur5_in_small_chunks(&dir);
     let full = dir.join("full.mcap");
     ok(&wsmap(&[
         "run",

@@ -373,17 +373,7 @@ fn a_sweep_stopped_by_sigterm_and_resumed_writes_the_uninterrupted_table_byte_fo
     let done = Table::read(&dir.join("part.csv")).rows.len();
     assert!((1..24).contains(&done), "{done} designs written");
 
-    let o = wsmap(&["sweep", s(&file), "-o", s(&part)]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains(&format!("{done} design evaluations done before")),
-        "{err}"
-    );
-    assert_eq!(
-        std::fs::read(dir.join("part.csv")).unwrap(),
-        std::fs::read(dir.join("full.csv")).unwrap()
-    );
+    resume(&dir, &file, &part, done, &[]);
     let (a, b) = (
         crate::common::messages(&dir.join("part.mcap")),
         crate::common::messages(&dir.join("full.mcap")),
@@ -467,17 +457,7 @@ fn a_sweep_killed_outright_resumes_from_its_last_checkpoint() {
     let longer: Vec<&str> = full_csv.lines().take(saved + 2).collect();
     std::fs::write(&csv, longer.join("\n") + "\n").unwrap();
 
-    let o = wsmap(&["sweep", s(&file), "-o", s(&part)]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains(&format!("{saved} design evaluations done before")),
-        "{err}"
-    );
-    assert_eq!(
-        std::fs::read(&csv).unwrap(),
-        std::fs::read(dir.join("full.csv")).unwrap()
-    );
+    resume(&dir, &file, &part, saved, &[]);
     assert!(
         crate::common::messages(&dir.join("part.mcap"))
             == crate::common::messages(&dir.join("full.mcap")),
@@ -732,13 +712,20 @@ fn a_sweep_of_short_designs_side_by_side_stopped_by_sigterm_and_resumed_is_the_s
     assert_eq!(status.code(), Some(143), "SIGTERM: 128 + 15");
     let done = Table::read(&dir.join("part.csv")).rows.len();
     assert!((1..200).contains(&done), "{done} designs written");
-    let o = wsmap(&["sweep", s(&file), "-o", s(&part), "--threads", "2"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    resume(&dir, &file, &part, done, &["--threads", "2"]);
+}
+
+/// Resumes the sweep `file` into `part` (in `dir`, beside the uninterrupted `full`): it says it
+/// takes `done` designs from before, and its table is the uninterrupted one byte for byte.
+fn resume(dir: &Path, file: &Path, part: &Path, done: usize, extra: &[&str]) {
+    let mut args = vec!["sweep", s(file), "-o", s(part)];
+    args.extend_from_slice(extra);
+    let o = wsmap(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
     assert!(
-        String::from_utf8_lossy(&o.stderr)
-            .contains(&format!("{done} design evaluations done before")),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
+        err.contains(&format!("{done} design evaluations done before")),
+        "{err}"
     );
     assert_eq!(
         std::fs::read(dir.join("part.csv")).unwrap(),
