@@ -21,7 +21,7 @@ use wsmap_mcap::{
 use crate::job::Job;
 use crate::maps::VoxelStats;
 use crate::run::{write_map_messages, KEY_RAW_LAYOUT, RAW_LAYOUT_JOB_CHUNKS};
-use crate::state::{MapState, STATE_ENCODING, TOPIC_STATE};
+use crate::state::{MapState, StateDecoder, STATE_ENCODING, TOPIC_STATE};
 use crate::EngineError;
 
 /// What [`merge`] did.
@@ -160,7 +160,9 @@ struct ReadBuffers {
 fn read_shard_with(path: &Path, whole: bool, bufs: &mut ReadBuffers) -> Result<Shard, EngineError> {
     let shown = path.display();
     let mut topics: BTreeMap<u16, String> = BTreeMap::new();
-    let mut records: Vec<Vec<u8>> = Vec::new();
+    // Each state record decoded where it lies (in the decompressed chunk).
+    let mut state = StateDecoder::default();
+    let mut state_records = 0usize;
     let mut run = None;
     let mut summary = BTreeMap::new();
     let mut raw = None;
@@ -194,7 +196,10 @@ fn read_shard_with(path: &Path, whole: bool, bufs: &mut ReadBuffers) -> Result<S
             }
             Record::Message { channel_id, data } => {
                 if topics.get(&channel_id).map(String::as_str) == Some(TOPIC_STATE) {
-                    records.push(data.to_vec());
+                    state_records += 1;
+                    state
+                        .record(data)
+                        .map_err(|e| merge_error(format!("{shown}: {e}")))?;
                 }
             }
             Record::Metadata { name, metadata } => {
@@ -261,12 +266,13 @@ fn read_shard_with(path: &Path, whole: bool, bufs: &mut ReadBuffers) -> Result<S
         // records: read it all.
         return read_shard_with(path, true, bufs);
     }
-    if records.is_empty() {
+    if state_records == 0 {
         return Err(merge_error(format!(
             "{shown}: shard {k}/{n} has no merge state (channel {TOPIC_STATE})"
         )));
     }
-    let state = MapState::decode(records.iter().map(|r| &r[..]))
+    let state = state
+        .finish()
         .map_err(|e| merge_error(format!("{shown}: {e}")))?;
     Ok(Shard {
         path: path.to_owned(),
@@ -381,7 +387,40 @@ fn check(shards: &[Shard], partial: bool) -> Result<(Vec<u64>, Vec<PathBuf>), En
 
 /// The states of `shards` (in index order) as one.
 /// `voxels`: the shards' voxels, already merged as they were read (see [`merge`]).
-fn combine(shards: &[Shard], voxels: BTreeMap<[i64; 3], VoxelStats>, job: &Job) -> MapState {
+/// Folds a shard's voxels (sorted by key, as [`StateDecoder`] checked) into `into` (sorted),
+/// keeping it sorted: one pass over both lists, `spare` the buffer the result is built in.
+fn fold_voxels(
+    into: &mut Vec<([i64; 3], VoxelStats)>,
+    spare: &mut Vec<([i64; 3], VoxelStats)>,
+    shard: Vec<([i64; 3], VoxelStats)>,
+) {
+    if into.is_empty() {
+        *into = shard;
+        return;
+    }
+    spare.clear();
+    spare.reserve(into.len() + shard.len());
+    let mut mine = into.drain(..).peekable();
+    let mut theirs = shard.into_iter().peekable();
+    loop {
+        let next = match (mine.peek(), theirs.peek()) {
+            (Some(a), Some(b)) if a.0 == b.0 => {
+                let (k, mut v) = mine.next().expect("peeked");
+                v.merge(&theirs.next().expect("peeked").1);
+                (k, v)
+            }
+            (Some(a), Some(b)) if a.0 < b.0 => mine.next().expect("peeked"),
+            (Some(_), Some(_)) | (None, Some(_)) => theirs.next().expect("peeked"),
+            (Some(_), None) => mine.next().expect("peeked"),
+            (None, None) => break,
+        };
+        spare.push(next);
+    }
+    drop(mine);
+    std::mem::swap(into, spare);
+}
+
+fn combine(shards: &[Shard], voxels: Vec<([i64; 3], VoxelStats)>, job: &Job) -> MapState {
     let mut out = MapState {
         voxel_resolution: shards[0].state.voxel_resolution,
         ..MapState::default()
@@ -399,7 +438,7 @@ fn combine(shards: &[Shard], voxels: BTreeMap<[i64; 3], VoxelStats>, job: &Job) 
     out.near_singular
         .truncate(job.maps.max_near_singular_points);
     out.ellipsoids.truncate(job.maps.ellipsoids);
-    out.voxels = voxels.into_iter().collect();
+    out.voxels = voxels;
     // Every shard evaluates the slices whole (before its maps): take a complete shard's, else
     // cell by cell the first evaluated one.
     out.slices = match shards.iter().find(|s| s.complete) {
@@ -714,19 +753,13 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
     }
     // Each shard's voxels are folded in as it is read (the sums are exact, so in any order):
     // memory holds one shard's cells and the merged map, not every shard's.
-    let mut voxels: BTreeMap<[i64; 3], VoxelStats> = BTreeMap::new();
+    let mut voxels: Vec<([i64; 3], VoxelStats)> = Vec::new();
+    let mut spare = Vec::new();
     // Each in its input's slot: input order, as if read one after another (the checks'
     // messages name files in it).
     let mut slots: Vec<Option<Shard>> = (0..inputs.len()).map(|_| None).collect();
     read_shards(inputs, |i, mut s| {
-        for (k, v) in std::mem::take(&mut s.state.voxels) {
-            match voxels.entry(k) {
-                std::collections::btree_map::Entry::Vacant(e) => {
-                    e.insert(v);
-                }
-                std::collections::btree_map::Entry::Occupied(mut e) => e.get_mut().merge(&v),
-            }
-        }
+        fold_voxels(&mut voxels, &mut spare, std::mem::take(&mut s.state.voxels));
         slots[i] = Some(s);
     })?;
     let mut shards: Vec<Shard> = slots.into_iter().flatten().collect();
@@ -834,4 +867,49 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
         raw_chunks_copied: raw_counts.chunks_copied,
         raw_batches_written: raw_counts.batches_written,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Sorted lists folded in one pass give what adding voxel by voxel gives.
+    #[test]
+    fn fold_voxels_merges_sorted_lists() {
+        let mut a = VoxelStats {
+            count: 2,
+            ..VoxelStats::default()
+        };
+        a.sum_yoshikawa.add(0.5);
+        let mut b = a.clone();
+        b.count = 3;
+        b.sum_yoshikawa.add(0.25);
+        let mut both = a.clone();
+        both.merge(&b);
+        let (mut into, mut spare) = (Vec::new(), Vec::new());
+        fold_voxels(
+            &mut into,
+            &mut spare,
+            vec![([0, 0, 1], a.clone()), ([0, 0, 3], a.clone())],
+        );
+        fold_voxels(
+            &mut into,
+            &mut spare,
+            vec![
+                ([0, 0, 0], b.clone()),
+                ([0, 0, 3], b.clone()),
+                ([0, 0, 4], b.clone()),
+            ],
+        );
+        fold_voxels(&mut into, &mut spare, Vec::new());
+        assert_eq!(
+            into,
+            vec![
+                ([0, 0, 0], b.clone()),
+                ([0, 0, 1], a),
+                ([0, 0, 3], both),
+                ([0, 0, 4], b)
+            ]
+        );
+    }
 }

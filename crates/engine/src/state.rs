@@ -277,145 +277,167 @@ impl MapState {
 
     /// Reads the records [`MapState::encode`] wrote, in order.
     pub fn decode<'a>(records: impl IntoIterator<Item = &'a [u8]>) -> Result<Self, String> {
-        let mut state = MapState::default();
-        let mut saw_totals = false;
+        let mut d = StateDecoder::default();
         for bytes in records {
-            let (&tag, body) = bytes.split_first().ok_or("an empty state record")?;
-            let what = match tag {
-                b'T' => "totals",
-                b'V' => "voxels",
-                b'S' => "singular points",
-                b'N' => "near-singular points",
-                b'E' => "ellipsoids",
-                b'L' => "slice",
-                other => return Err(format!("unknown state record tag {other}")),
-            };
-            let mut r = In { bytes: body, what };
-            match tag {
-                b'T' => {
-                    let t = &mut state.totals;
-                    for v in t.counts_mut() {
-                        *v = r.u64()?;
+            d.record(bytes)?;
+        }
+        d.finish()
+    }
+}
+
+/// [`MapState::decode`] one record at a time, so that a reader can decode each record where
+/// it lies (a decompressed chunk) instead of copying it out first.
+#[derive(Default)]
+pub struct StateDecoder {
+    state: MapState,
+    saw_totals: bool,
+}
+
+impl StateDecoder {
+    /// Reads the next record.
+    pub fn record(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let state = &mut self.state;
+        let (&tag, body) = bytes.split_first().ok_or("an empty state record")?;
+        let what = match tag {
+            b'T' => "totals",
+            b'V' => "voxels",
+            b'S' => "singular points",
+            b'N' => "near-singular points",
+            b'E' => "ellipsoids",
+            b'L' => "slice",
+            other => return Err(format!("unknown state record tag {other}")),
+        };
+        let mut r = In { bytes: body, what };
+        match tag {
+            b'T' => {
+                let t = &mut state.totals;
+                for v in t.counts_mut() {
+                    *v = r.u64()?;
+                }
+                t.max_yoshikawa = r.f64()?;
+                t.sum_yoshikawa = r.exact()?;
+                t.sum_inv_condition = r.exact()?;
+                state.first_error = match r.u8()? {
+                    0 => None,
+                    _ => {
+                        let i = r.u64()?;
+                        let n = r.u32()? as usize;
+                        let text = String::from_utf8_lossy(r.take(n)?).into_owned();
+                        Some((i, text))
                     }
-                    t.max_yoshikawa = r.f64()?;
-                    t.sum_yoshikawa = r.exact()?;
-                    t.sum_inv_condition = r.exact()?;
-                    state.first_error = match r.u8()? {
-                        0 => None,
-                        _ => {
-                            let i = r.u64()?;
-                            let n = r.u32()? as usize;
-                            let text = String::from_utf8_lossy(r.take(n)?).into_owned();
-                            Some((i, text))
-                        }
+                };
+                self.saw_totals = true;
+            }
+            b'V' => {
+                let res = r.f64()?;
+                state.voxel_resolution = Some(res);
+                let n = r.count(81)?;
+                state.voxels.reserve(n);
+                for _ in 0..n {
+                    let key = [r.u64()? as i64, r.u64()? as i64, r.u64()? as i64];
+                    let stats = VoxelStats {
+                        count: r.u64()?,
+                        singular: r.u64()?,
+                        unstable: r.u64()?,
+                        near_singular: r.u64()?,
+                        finite: r.u64()?,
+                        best_yoshikawa: r.f64()?,
+                        best_inv_condition: r.f64()?,
+                        sum_yoshikawa: r.exact()?,
                     };
-                    saw_totals = true;
-                }
-                b'V' => {
-                    let res = r.f64()?;
-                    state.voxel_resolution = Some(res);
-                    let n = r.count(81)?;
-                    state.voxels.reserve(n);
-                    for _ in 0..n {
-                        let key = [r.u64()? as i64, r.u64()? as i64, r.u64()? as i64];
-                        let stats = VoxelStats {
-                            count: r.u64()?,
-                            singular: r.u64()?,
-                            unstable: r.u64()?,
-                            near_singular: r.u64()?,
-                            finite: r.u64()?,
-                            best_yoshikawa: r.f64()?,
-                            best_inv_condition: r.f64()?,
-                            sum_yoshikawa: r.exact()?,
-                        };
-                        state.voxels.push((key, stats));
+                    // Sorted and distinct, as written: the merge folds shards' voxels as
+                    // sorted lists, which a damaged order would corrupt silently.
+                    if state.voxels.last().is_some_and(|(last, _)| *last >= key) {
+                        return Err(format!("state record `voxels`: voxel {key:?} out of order"));
                     }
+                    state.voxels.push((key, stats));
                 }
-                b'S' | b'N' => {
-                    let n = r.count(33)?;
-                    let list = if tag == b'S' {
-                        &mut state.singular
-                    } else {
-                        &mut state.near_singular
-                    };
-                    for _ in 0..n {
-                        list.push(SingularPoint {
-                            index: r.u64()?,
-                            position: r.f64s()?,
-                            kind: r.u8()?,
-                        });
-                    }
-                }
-                b'E' => {
-                    let n = r.count(33)?;
-                    for _ in 0..n {
-                        let sample = EllipsoidSample {
-                            index: r.u64()?,
-                            position: r.f64s()?,
-                        };
-                        let e = match r.u8()? {
-                            0 => None,
-                            _ => {
-                                let a: [f64; 9] = r.f64s()?;
-                                Some(Ellipsoid {
-                                    position: sample.position,
-                                    axes: [
-                                        [a[0], a[1], a[2]],
-                                        [a[3], a[4], a[5]],
-                                        [a[6], a[7], a[8]],
-                                    ],
-                                    semi_axes: r.f64s()?,
-                                    color: r.f64s()?,
-                                })
-                            }
-                        };
-                        state.ellipsoids.push((sample, e));
-                    }
-                }
-                _ => {
-                    let n = r.u32()? as usize;
-                    let frame_id = String::from_utf8_lossy(r.take(n)?).into_owned();
-                    let origin = r.f64s()?;
-                    let orientation = r.f64s()?;
-                    let cell_size = r.f64s()?;
-                    let counts = [r.u32()? as usize, r.u32()? as usize];
-                    let cells = counts[0].saturating_mul(counts[1]);
-                    if cells.saturating_mul(10) != r.bytes.len() {
-                        return Err(format!(
-                            "state record `slice`: {} bytes for {}×{} cells",
-                            r.bytes.len(),
-                            counts[0],
-                            counts[1]
-                        ));
-                    }
-                    let f32s = |b: &[u8]| -> Vec<f32> {
-                        b.chunks_exact(4)
-                            .map(|c| f32::from_le_bytes(c.try_into().expect("4")))
-                            .collect()
-                    };
-                    let yoshikawa = f32s(r.take(4 * cells)?);
-                    let inv_condition = f32s(r.take(4 * cells)?);
-                    let singularity_type = r.take(cells)?.to_vec();
-                    let unbounded = r.take(cells)?.to_vec();
-                    state.slices.push(SliceMap {
-                        frame_id,
-                        origin,
-                        orientation,
-                        unbounded,
-                        cell_size,
-                        counts,
-                        yoshikawa,
-                        inv_condition,
-                        singularity_type,
+            }
+            b'S' | b'N' => {
+                let n = r.count(33)?;
+                let list = if tag == b'S' {
+                    &mut state.singular
+                } else {
+                    &mut state.near_singular
+                };
+                for _ in 0..n {
+                    list.push(SingularPoint {
+                        index: r.u64()?,
+                        position: r.f64s()?,
+                        kind: r.u8()?,
                     });
                 }
             }
-            r.end()?;
+            b'E' => {
+                let n = r.count(33)?;
+                for _ in 0..n {
+                    let sample = EllipsoidSample {
+                        index: r.u64()?,
+                        position: r.f64s()?,
+                    };
+                    let e = match r.u8()? {
+                        0 => None,
+                        _ => {
+                            let a: [f64; 9] = r.f64s()?;
+                            Some(Ellipsoid {
+                                position: sample.position,
+                                axes: [[a[0], a[1], a[2]], [a[3], a[4], a[5]], [a[6], a[7], a[8]]],
+                                semi_axes: r.f64s()?,
+                                color: r.f64s()?,
+                            })
+                        }
+                    };
+                    state.ellipsoids.push((sample, e));
+                }
+            }
+            _ => {
+                let n = r.u32()? as usize;
+                let frame_id = String::from_utf8_lossy(r.take(n)?).into_owned();
+                let origin = r.f64s()?;
+                let orientation = r.f64s()?;
+                let cell_size = r.f64s()?;
+                let counts = [r.u32()? as usize, r.u32()? as usize];
+                let cells = counts[0].saturating_mul(counts[1]);
+                if cells.saturating_mul(10) != r.bytes.len() {
+                    return Err(format!(
+                        "state record `slice`: {} bytes for {}×{} cells",
+                        r.bytes.len(),
+                        counts[0],
+                        counts[1]
+                    ));
+                }
+                let f32s = |b: &[u8]| -> Vec<f32> {
+                    b.chunks_exact(4)
+                        .map(|c| f32::from_le_bytes(c.try_into().expect("4")))
+                        .collect()
+                };
+                let yoshikawa = f32s(r.take(4 * cells)?);
+                let inv_condition = f32s(r.take(4 * cells)?);
+                let singularity_type = r.take(cells)?.to_vec();
+                let unbounded = r.take(cells)?.to_vec();
+                state.slices.push(SliceMap {
+                    frame_id,
+                    origin,
+                    orientation,
+                    unbounded,
+                    cell_size,
+                    counts,
+                    yoshikawa,
+                    inv_condition,
+                    singularity_type,
+                });
+            }
         }
-        if !saw_totals {
+        r.end()?;
+        Ok(())
+    }
+
+    /// The state read, once every record was.
+    pub fn finish(self) -> Result<MapState, String> {
+        if !self.saw_totals {
             return Err("no totals record".to_owned());
         }
-        Ok(state)
+        Ok(self.state)
     }
 }
 
@@ -522,5 +544,36 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The merge folds voxel lists as sorted: a repeated or out-of-order key, within one
+    /// record or across two, is refused, not merged into a wrong map.
+    #[test]
+    fn voxels_out_of_order_are_refused() {
+        let voxel = |k: i64| ([k, 0, 0], VoxelStats::default());
+        let with = |voxels: Vec<([i64; 3], VoxelStats)>| MapState {
+            voxel_resolution: Some(0.1),
+            voxels,
+            ..MapState::default()
+        };
+        let sorted = with(vec![voxel(-3), voxel(1), voxel(2)]);
+        assert_eq!(
+            MapState::decode(sorted.encode().iter().map(|r| &r[..])).expect("sorted"),
+            sorted
+        );
+        for bad in [
+            vec![voxel(1), voxel(-3)],
+            vec![voxel(1), voxel(1)],
+            vec![voxel(-3), voxel(2), voxel(1)],
+        ] {
+            let e = MapState::decode(with(bad.clone()).encode().iter().map(|r| &r[..]))
+                .expect_err("out of order");
+            assert!(e.contains("out of order"), "{bad:?}: {e}");
+        }
+        // Across records: the second record's first voxel below the first's last.
+        let records = [with(vec![voxel(5)]).encode(), with(vec![voxel(4)]).encode()];
+        let e = MapState::decode([&records[0][0][..], &records[0][1], &records[1][1]])
+            .expect_err("out of order across records");
+        assert!(e.contains("out of order"), "{e}");
     }
 }
