@@ -10,6 +10,7 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use wsmap_mcap::stream::{read_metadata, ChunkReader, Item, Record};
@@ -62,12 +63,16 @@ struct Shard {
     aligned: bool,
 }
 
-/// Reads the shards `inputs` on up to one thread per core (each read decompresses a whole
-/// file) and hands each to `take` on this thread as it is read, so that only a few shards'
-/// states are in memory at once. The error of the first input (in input order) that fails is
-/// returned.
-fn read_shards(inputs: &[PathBuf], mut take: impl FnMut(usize, Shard)) -> Result<(), EngineError> {
-    let threads = crate::run::available_cores().min(inputs.len()).max(1);
+/// Reads the shards `inputs` on up to `threads` threads (each read decompresses a file's
+/// chunks of state and maps) and hands each to `take` on this thread as it is read, so that
+/// only a few shards' states are in memory at once. The error of the first input (in input
+/// order) that fails is returned.
+fn read_shards(
+    inputs: &[PathBuf],
+    threads: usize,
+    mut take: impl FnMut(usize, Shard),
+) -> Result<(), EngineError> {
+    let threads = threads.min(inputs.len()).max(1);
     if threads == 1 {
         let mut bufs = ReadBuffers::default();
         for (i, p) in inputs.iter().enumerate() {
@@ -179,10 +184,7 @@ fn read_shard_with(path: &Path, whole: bool, bufs: &mut ReadBuffers) -> Result<S
                 metadata,
             } => {
                 if topic == TOPIC_STATE && message_encoding != STATE_ENCODING {
-                    return Err(merge_error(format!(
-                        "{shown}: its merge state is in format {message_encoding:?}; this wsmap \
-                         reads {STATE_ENCODING:?} (write the shard again with this wsmap)"
-                    )));
+                    return Err(state_format_error(path, message_encoding));
                 }
                 if topic == TOPIC_CONFIGURATIONS {
                     raw = Some(layout_of(&metadata).ok_or_else(|| {
@@ -236,57 +238,123 @@ fn read_shard_with(path: &Path, whole: bool, bufs: &mut ReadBuffers) -> Result<S
         bufs.reader.read_wanted(path, wanted, on_item)
     }
     .map_err(as_input)?;
-    let run = run.ok_or_else(|| {
-        merge_error(format!(
-            "{shown}: not a wsmap map file (no `{METADATA_RUN}` metadata)"
-        ))
-    })?;
-    let field = |k: &str| -> Result<&String, EngineError> {
-        run.get(k).ok_or_else(|| {
-            merge_error(format!(
-                "{shown}: not a shard of a job: no `{k}` in its `{METADATA_RUN}` metadata \
-                 (write shards with `wsmap run JOB --shard K/N`)"
-            ))
-        })
-    };
-    let shard = field("shard")?;
-    let (k, n) = shard
-        .split_once('/')
-        .and_then(|(k, n)| Some((k.parse::<u64>().ok()?, n.parse::<u64>().ok()?)))
-        .filter(|(k, n)| k < n)
-        .ok_or_else(|| merge_error(format!("{shown}: shard `{shard}` is not K/N")))?;
-    let range = parse_range(field("range")?)
-        .ok_or_else(|| merge_error(format!("{shown}: a damaged `range` in its metadata")))?;
-    field("job_hash")?;
-    field("configurations_in_job")?;
-    let complete = run.get(wsmap_mcap::KEY_COMPLETE).map(String::as_str) == Some("true");
-    let aligned = run.get(KEY_RAW_LAYOUT).map(String::as_str) == Some(RAW_LAYOUT_JOB_CHUNKS);
-    if skipped && !aligned {
+    let mut shard = Shard::new(path, run, summary, raw, raw_id.get())?;
+    if skipped && !shard.aligned {
         // The summary said otherwise; another layout may have put channel records behind raw
         // records: read it all.
         return read_shard_with(path, true, bufs);
     }
     if state_records == 0 {
         return Err(merge_error(format!(
-            "{shown}: shard {k}/{n} has no merge state (channel {TOPIC_STATE})"
+            "{shown}: shard {}/{} has no merge state (channel {TOPIC_STATE})",
+            shard.k, shard.n
         )));
     }
-    let state = state
+    shard.state = state
         .finish()
         .map_err(|e| merge_error(format!("{shown}: {e}")))?;
-    Ok(Shard {
-        path: path.to_owned(),
-        run,
-        summary,
-        state,
-        k,
-        n,
-        range,
-        complete,
-        raw,
-        raw_id: raw_id.get(),
-        aligned,
-    })
+    Ok(shard)
+}
+
+impl Shard {
+    /// A shard without its state, from its run metadata (`None`: not a map file), its
+    /// summary metadata and its raw channel.
+    fn new(
+        path: &Path,
+        run: Option<BTreeMap<String, String>>,
+        summary: BTreeMap<String, String>,
+        raw: Option<ConfigurationLayout>,
+        raw_id: Option<u16>,
+    ) -> Result<Shard, EngineError> {
+        let shown = path.display();
+        let run = run.ok_or_else(|| {
+            merge_error(format!(
+                "{shown}: not a wsmap map file (no `{METADATA_RUN}` metadata)"
+            ))
+        })?;
+        let field = |k: &str| -> Result<&String, EngineError> {
+            run.get(k).ok_or_else(|| {
+                merge_error(format!(
+                    "{shown}: not a shard of a job: no `{k}` in its `{METADATA_RUN}` metadata \
+                     (write shards with `wsmap run JOB --shard K/N`)"
+                ))
+            })
+        };
+        let shard = field("shard")?;
+        let (k, n) = shard
+            .split_once('/')
+            .and_then(|(k, n)| Some((k.parse::<u64>().ok()?, n.parse::<u64>().ok()?)))
+            .filter(|(k, n)| k < n)
+            .ok_or_else(|| merge_error(format!("{shown}: shard `{shard}` is not K/N")))?;
+        let range = parse_range(field("range")?)
+            .ok_or_else(|| merge_error(format!("{shown}: a damaged `range` in its metadata")))?;
+        field("job_hash")?;
+        field("configurations_in_job")?;
+        let complete = run.get(wsmap_mcap::KEY_COMPLETE).map(String::as_str) == Some("true");
+        let aligned = run.get(KEY_RAW_LAYOUT).map(String::as_str) == Some(RAW_LAYOUT_JOB_CHUNKS);
+        Ok(Shard {
+            path: path.to_owned(),
+            run,
+            summary,
+            state: MapState::default(),
+            k,
+            n,
+            range,
+            complete,
+            raw,
+            raw_id,
+            aligned,
+        })
+    }
+
+    /// What the state pass must find again in the data section (see [`read_head`]).
+    fn same_head(&self, other: &Shard) -> bool {
+        self.run == other.run
+            && self.summary == other.summary
+            && self.raw == other.raw
+            && self.raw_id == other.raw_id
+    }
+}
+
+/// A shard as its summary section describes it, its state not read: the run and summary
+/// metadata and the raw channel, through the summary's index (no chunk read). That is what
+/// the checks and the raw copy need, so the states can be read while the raw records are
+/// copied. `None` when the file has no summary section or it cannot be read: the shard is
+/// then read whole, which says what is wrong.
+fn read_head(path: &Path) -> Result<Option<Shard>, EngineError> {
+    let shown = path.display();
+    let Ok(Some(mut found)) =
+        wsmap_mcap::stream::read_summary(path, &[METADATA_RUN, METADATA_SUMMARY])
+    else {
+        return Ok(None);
+    };
+    let mut raw = None;
+    let mut raw_id = None;
+    for c in &found.channels {
+        if c.topic == TOPIC_STATE && c.message_encoding != STATE_ENCODING {
+            return Err(state_format_error(path, &c.message_encoding));
+        }
+        if c.topic == TOPIC_CONFIGURATIONS {
+            raw = Some(layout_of(&c.metadata).ok_or_else(|| {
+                merge_error(format!(
+                    "{shown}: channel {} has no usable layout in its metadata",
+                    c.topic
+                ))
+            })?);
+            raw_id = Some(c.id);
+        }
+    }
+    let run = found.metadata.remove(METADATA_RUN);
+    let summary = found.metadata.remove(METADATA_SUMMARY).unwrap_or_default();
+    Shard::new(path, run, summary, raw, raw_id).map(Some)
+}
+
+fn state_format_error(path: &Path, encoding: &str) -> EngineError {
+    merge_error(format!(
+        "{}: its merge state is in format {encoding:?}; this wsmap reads {STATE_ENCODING:?} \
+         (write the shard again with this wsmap)",
+        path.display()
+    ))
 }
 
 /// Checks that `shards` are distinct shards of one job, written alike.
@@ -502,6 +570,7 @@ fn copy_raw(
     layout: &ConfigurationLayout,
     chunk_size: u64,
     len: u64,
+    cancel: &AtomicBool,
 ) -> Result<RawCounts, EngineError> {
     let ch = writer.add_configuration_channel(TOPIC_CONFIGURATIONS, layout.clone())?;
     let out_id = writer.channel_id(ch)?;
@@ -522,8 +591,8 @@ fn copy_raw(
     let grid = Grid { chunk_size, len };
     let mut counts = RawCounts::default();
     std::thread::scope(|scope| {
-        let reader =
-            scope.spawn(move || read_raw(shards, layout, grid, out_id, &empty_rx, &full_tx));
+        let reader = scope
+            .spawn(move || read_raw(shards, layout, grid, out_id, cancel, &empty_rx, &full_tx));
         let written = (|| -> Result<(), EngineError> {
             for mut piece in full_rx {
                 match &mut piece {
@@ -591,12 +660,20 @@ fn read_raw(
     layout: &ConfigurationLayout,
     grid: Grid,
     out_id: u16,
+    cancel: &AtomicBool,
     empty: &std::sync::mpsc::Receiver<Piece>,
     full: &std::sync::mpsc::SyncSender<Piece>,
 ) -> Result<(), EngineError> {
     let chunk_size = grid.chunk_size;
     // Only when the writer has stopped (its error is the one reported).
     let gone = || merge_error("the merged file's writer stopped".to_owned());
+    // Only when the state pass failed (its error is the one reported).
+    let cancelled = || -> Result<(), EngineError> {
+        match cancel.load(Ordering::Relaxed) {
+            true => Err(merge_error("the merge was stopped".to_owned())),
+            false => Ok(()),
+        }
+    };
     // A free buffer of `Piece`'s kind `chunk`.
     let mut spare: Vec<Piece> = Vec::new();
     let mut take = |chunk: bool| -> Result<Piece, EngineError> {
@@ -676,6 +753,7 @@ fn read_raw(
         };
         reader
             .read(&s.path, |item| -> Result<(), EngineError> {
+                cancelled()?;
                 match item {
                     Item::Record(Record::Message { channel_id, data })
                         if Some(channel_id) == raw_id =>
@@ -751,24 +829,50 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
     if inputs.is_empty() {
         return Err(merge_error("no input files".to_owned()));
     }
+    // The shards as their summaries describe them (one read whole here where that fails):
+    // enough to check them and to copy their raw records while their states are read.
     // Each shard's voxels are folded in as it is read (the sums are exact, so in any order):
     // memory holds one shard's cells and the merged map, not every shard's.
     let mut voxels: Vec<([i64; 3], VoxelStats)> = Vec::new();
     let mut spare = Vec::new();
-    // Each in its input's slot: input order, as if read one after another (the checks'
-    // messages name files in it).
-    let mut slots: Vec<Option<Shard>> = (0..inputs.len()).map(|_| None).collect();
-    read_shards(inputs, |i, mut s| {
-        fold_voxels(&mut voxels, &mut spare, std::mem::take(&mut s.state.voxels));
-        slots[i] = Some(s);
-    })?;
-    let mut shards: Vec<Shard> = slots.into_iter().flatten().collect();
+    let mut shards: Vec<Shard> = Vec::with_capacity(inputs.len());
+    // The inputs whose state is still to be read, by their place in `shards`.
+    let mut to_read: Vec<(usize, PathBuf)> = Vec::new();
+    let mut bufs = ReadBuffers::default();
+    for p in inputs {
+        match read_head(p)? {
+            Some(head) => {
+                to_read.push((shards.len(), p.clone()));
+                shards.push(head);
+            }
+            None => {
+                let mut s = read_shard(p, &mut bufs)?;
+                fold_voxels(&mut voxels, &mut spare, std::mem::take(&mut s.state.voxels));
+                shards.push(s);
+            }
+        }
+    }
+    drop(bufs);
+    // Input order, as if read one after another (the checks' messages name files in it).
     let (missing, incomplete) = check(&shards, partial)?;
-    shards.sort_by_key(|s| s.k);
+    // Then by shard, and the inputs to read by their places in that order.
+    let mut order: Vec<usize> = (0..shards.len()).collect();
+    order.sort_by_key(|&i| shards[i].k);
+    let mut place = vec![0; shards.len()];
+    for (at, &i) in order.iter().enumerate() {
+        place[i] = at;
+    }
+    let mut sorted: Vec<Option<Shard>> = shards.into_iter().map(Some).collect();
+    let mut shards: Vec<Shard> = order
+        .iter()
+        .map(|&i| sorted[i].take().expect("each once"))
+        .collect();
+    for (i, _) in &mut to_read {
+        *i = place[*i];
+    }
     let first = &shards[0];
     let job_text = first.run.get("job").cloned().unwrap_or_default();
     let job = Job::from_str(&job_text, &first.path)?;
-    let state = combine(&shards, voxels, &job);
     let complete = missing.is_empty() && incomplete.is_empty();
 
     let compression: Compression = job.output.compression.parse().map_err(|m| {
@@ -815,16 +919,56 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
             ..WriterOptions::default()
         },
     )?;
-    let raw_counts = match &first.raw {
-        Some(layout) => copy_raw(
-            &mut writer,
-            &shards,
-            layout,
-            job.chunk_size.max(1) as u64,
-            len,
-        )?,
-        None => RawCounts::default(),
+    // The states are read while this thread copies the raw records (the copy is bound by
+    // writing, the state pass by decompression): on one core fewer when there is a copy.
+    let cancel = AtomicBool::new(false);
+    let cores = crate::run::available_cores();
+    let threads = if first.raw.is_some() {
+        cores.saturating_sub(1)
+    } else {
+        cores
     };
+    let paths: Vec<PathBuf> = to_read.iter().map(|(_, p)| p.clone()).collect();
+    let (states, raw_counts) = std::thread::scope(|scope| {
+        let states = scope.spawn(|| {
+            let mut read: Vec<Option<Shard>> = (0..paths.len()).map(|_| None).collect();
+            let r = read_shards(&paths, threads, |j, mut s| {
+                fold_voxels(&mut voxels, &mut spare, std::mem::take(&mut s.state.voxels));
+                read[j] = Some(s);
+            });
+            if r.is_err() {
+                cancel.store(true, Ordering::Relaxed);
+            }
+            r.map(|()| read)
+        });
+        let raw = match &shards[0].raw {
+            Some(layout) => copy_raw(
+                &mut writer,
+                &shards,
+                layout,
+                job.chunk_size.max(1) as u64,
+                len,
+                &cancel,
+            ),
+            None => Ok(RawCounts::default()),
+        };
+        (states.join().expect("the state reader panicked"), raw)
+    });
+    // A state error first: it is what reading the shards one after another would meet first.
+    for ((at, path), read) in to_read.iter().zip(states?) {
+        let read = read.expect("every input read");
+        if !read.same_head(&shards[*at]) {
+            return Err(merge_error(format!(
+                "{}: its summary section and its data section disagree (run metadata, \
+                 summary or raw record channel): a damaged or edited file",
+                path.display()
+            )));
+        }
+        shards[*at].state = read.state;
+    }
+    let raw_counts = raw_counts?;
+    let state = combine(&shards, voxels, &job);
+    let first = &shards[0];
     let ellipsoid_scale = write_map_messages(&mut writer, "", &job, &state)?;
 
     // Seconds and rate over the shards' evaluation (the sum of their processes' times).

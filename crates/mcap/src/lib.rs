@@ -83,6 +83,7 @@ mod maps;
 mod splice;
 pub mod stream;
 mod wire;
+mod writeback;
 mod writer;
 
 pub use atomic::{AtomicOutput, TEMP_SUFFIX};

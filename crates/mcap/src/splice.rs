@@ -12,6 +12,7 @@ use binrw::BinWrite;
 use mcap::records::{self, op, ChunkIndex};
 
 use crate::check::{MAGIC, RECORD_HEAD};
+use crate::writeback::Writeback;
 
 /// The file under the mcap writer of a writer that copies chunks: every byte (the mcap
 /// writer's and the copied ones alike) passes here, counted and hashed, so the position and
@@ -21,6 +22,7 @@ pub(crate) struct Spliced {
     file: BufWriter<File>,
     position: u64,
     crc: crc32fast::Hasher,
+    writeback: Writeback,
 }
 
 /// What the mcap writer writes to.
@@ -34,6 +36,7 @@ pub(crate) enum Sink {
 impl Spliced {
     pub(crate) fn new(file: BufWriter<File>) -> Self {
         Self {
+            writeback: Writeback::new(file.get_ref()),
             file,
             position: 0,
             crc: crc32fast::Hasher::new(),
@@ -50,7 +53,8 @@ impl Spliced {
     }
 
     pub(crate) fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
-        if buf.len() >= 1 << 16 {
+        let direct = buf.len() >= 1 << 16;
+        if direct {
             // A chunk: to the file directly, not copied into the buffer first.
             self.file.flush()?;
             self.file.get_mut().write_all(buf)?;
@@ -59,6 +63,10 @@ impl Spliced {
         }
         self.crc.update(buf);
         self.position += buf.len() as u64;
+        if direct {
+            // Every byte so far is in the file.
+            self.writeback.written(self.position);
+        }
         Ok(())
     }
 

@@ -184,6 +184,35 @@ pub fn stream<E: From<Error>>(
 /// Lengths are checked; CRCs are not (a full read, [`stream`] or [`crate::inspect`], checks
 /// them).
 pub fn read_metadata(path: &Path, name: &str) -> Result<Option<BTreeMap<String, String>>, Error> {
+    Ok(read_summary(path, &[name])?.and_then(|mut s| s.metadata.remove(name)))
+}
+
+/// A channel record, owned (see [`FileSummary`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ChannelInfo {
+    /// Channel id, as messages name it.
+    pub id: u16,
+    /// Topic.
+    pub topic: String,
+    /// Message encoding.
+    pub message_encoding: String,
+    /// Channel metadata.
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// What [`read_summary`] found in a file's summary section.
+#[derive(Clone, Debug, Default)]
+pub struct FileSummary {
+    /// The summary section's channel records, in its order.
+    pub channels: Vec<ChannelInfo>,
+    /// The metadata records asked for that the file has, by name.
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+}
+
+/// The channels of a finished file and its metadata records named in `names`, read through
+/// its summary section as [`read_metadata`] reads one record. `None` when the file has no
+/// summary section.
+pub fn read_summary(path: &Path, names: &[&str]) -> Result<Option<FileSummary>, Error> {
     use std::io::{Seek, SeekFrom};
     let read_err = |source| Error::Read {
         path: path.to_owned(),
@@ -225,6 +254,7 @@ pub fn read_metadata(path: &Path, name: &str) -> Result<Option<BTreeMap<String, 
     }
     let mut summary = vec![0u8; (footer_at - summary_start) as usize];
     at(&mut file, summary_start, &mut summary)?;
+    let mut found = FileSummary::default();
     let mut rest = &summary[..];
     while let Some((&opcode, after)) = rest.split_first() {
         let (n, after) = after
@@ -235,6 +265,23 @@ pub fn read_metadata(path: &Path, name: &str) -> Result<Option<BTreeMap<String, 
             .split_at_checked(n)
             .ok_or_else(|| invalid("a summary record longer than the section"))?;
         rest = after;
+        if opcode == op::CHANNEL {
+            match parse(opcode, body) {
+                Some(Some(Record::Channel {
+                    id,
+                    topic,
+                    message_encoding,
+                    metadata,
+                })) => found.channels.push(ChannelInfo {
+                    id,
+                    topic: topic.to_owned(),
+                    message_encoding: message_encoding.to_owned(),
+                    metadata,
+                }),
+                _ => return Err(invalid("a damaged channel record in the summary")),
+            }
+            continue;
+        }
         if opcode != op::METADATA_INDEX {
             continue;
         }
@@ -243,9 +290,9 @@ pub fn read_metadata(path: &Path, name: &str) -> Result<Option<BTreeMap<String, 
             (Some(o), Some(l)) => (word(o), word(l)),
             _ => return Err(invalid("a damaged metadata index")),
         };
-        if f.str() != Some(name) {
+        let Some(name) = f.str().filter(|n| names.contains(n)) else {
             continue;
-        }
+        };
         if length > 1 << 30 || offset.saturating_add(length) > summary_start || length < 9 {
             return Err(invalid(
                 "a metadata index pointing outside the data section",
@@ -256,12 +303,14 @@ pub fn read_metadata(path: &Path, name: &str) -> Result<Option<BTreeMap<String, 
         if record[0] != op::METADATA {
             return Err(invalid("a metadata index pointing at another record"));
         }
-        return match parse(op::METADATA, &record[9..]) {
-            Some(Some(Record::Metadata { metadata, .. })) => Ok(Some(metadata)),
-            _ => Err(invalid("a damaged metadata record")),
-        };
+        match parse(op::METADATA, &record[9..]) {
+            Some(Some(Record::Metadata { name: n, metadata })) if n == name => {
+                found.metadata.insert(n, metadata);
+            }
+            _ => return Err(invalid("a damaged metadata record")),
+        }
     }
-    Ok(None)
+    Ok(Some(found))
 }
 
 /// A chunk record of a file's data section, as [`stream_chunks`] read it.

@@ -150,16 +150,65 @@ fn four_ur5_shards_with_raw_records_merge_into_one_run() {
     // The same shard with its data section's CRC set to 0 (MCAP's "none"): nothing would
     // check the chunks it copies, so the merge refuses it.
     let mut bytes = std::fs::read(&shards[1]).unwrap();
-    let footer = bytes.len() - 8 - 29;
-    assert_eq!(bytes[footer], 0x02, "the Footer record");
-    let summary_start =
-        u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize;
+    let summary_start = summary_start_of(&bytes);
     assert_eq!(bytes[summary_start - 13], 0x0f, "the DataEnd record");
     bytes[summary_start - 4..summary_start].fill(0);
     let unchecked = dir.join("no-crc.mcap");
     std::fs::write(&unchecked, &bytes).unwrap();
     let inputs = [&shards[0], &unchecked, &shards[2], &shards[3]].map(PathBuf::as_path);
     refused(&dir, &inputs, &[], &[s(&unchecked), "no CRC"]);
+    // The raw channel's id changed in the summary section only: the raw records are copied
+    // after the summary's channels, so they would be missed; the state pass, reading the data
+    // section, finds the other id and the merge refuses the file.
+    let mut bytes = std::fs::read(&shards[2]).unwrap();
+    let mut at = summary_start_of(&bytes);
+    let mut edited = false;
+    while at < bytes.len() - 8 - 29 {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        let body = at + 9;
+        if bytes[at] == 0x04 {
+            let n = u32::from_le_bytes(bytes[body + 4..body + 8].try_into().unwrap()) as usize;
+            if &bytes[body + 8..body + 8 + n] == b"/wsmap/configurations" {
+                bytes[body..body + 2].copy_from_slice(&99u16.to_le_bytes());
+                edited = true;
+            }
+        }
+        at = body + len;
+    }
+    assert!(edited, "the raw channel in the summary");
+    let disagreeing = dir.join("summary-edited.mcap");
+    std::fs::write(&disagreeing, &bytes).unwrap();
+    let inputs = [&shards[0], &shards[1], &disagreeing, &shards[3]].map(PathBuf::as_path);
+    refused(
+        &dir,
+        &inputs,
+        &[],
+        &[
+            s(&disagreeing),
+            "summary section and its data section disagree",
+        ],
+    );
+    // A flipped byte in shard 0's last chunk (its maps and state): the state pass, run while
+    // the raw records are copied, fails; its error names the file and nothing is written.
+    let mut bytes = std::fs::read(&shards[0]).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let last = summary
+        .chunk_indexes
+        .iter()
+        .max_by_key(|c| c.chunk_start_offset)
+        .unwrap();
+    bytes[(last.chunk_start_offset + last.chunk_length / 2) as usize] ^= 0x5a;
+    let bad_state = dir.join("bad-state.mcap");
+    std::fs::write(&bad_state, &bytes).unwrap();
+    let inputs = [&bad_state, &shards[1], &shards[2], &shards[3]].map(PathBuf::as_path);
+    refused(&dir, &inputs, &[], &[s(&bad_state)]);
+}
+
+/// Where an MCAP file's summary section starts (its Footer's first field).
+fn summary_start_of(bytes: &[u8]) -> usize {
+    let footer = bytes.len() - 8 - 29;
+    assert_eq!(bytes[footer], 0x02, "the Footer record");
+    u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize
 }
 
 #[test]

@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use wsmap_mcap::stream::{read_metadata, stream, Record};
+use wsmap_mcap::stream::{read_metadata, read_summary, stream, Record};
 use wsmap_mcap::{Compression, Error, METADATA_RUN};
 
 use crate::common::{options, test_dir, write_sample};
@@ -33,6 +33,42 @@ fn streaming_and_indexed_reads_agree_with_the_file() {
         let run: BTreeMap<String, String> = read_metadata(&path, METADATA_RUN).unwrap().unwrap();
         assert_eq!(Some(&run), summary.metadata(METADATA_RUN));
         assert_eq!(read_metadata(&path, "no such record").unwrap(), None);
+        // The summary's channels and the records asked for, as the mcap crate reads them.
+        let bytes = std::fs::read(&path).unwrap();
+        let theirs = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let found = read_summary(&path, &[METADATA_RUN, "no such record"])
+            .unwrap()
+            .unwrap();
+        let mut channels: Vec<_> = theirs
+            .channels
+            .values()
+            .map(|c| {
+                (
+                    c.id,
+                    c.topic.clone(),
+                    c.message_encoding.clone(),
+                    c.metadata.clone(),
+                )
+            })
+            .collect();
+        channels.sort();
+        let mut mine: Vec<_> = found
+            .channels
+            .iter()
+            .map(|c| {
+                (
+                    c.id,
+                    c.topic.clone(),
+                    c.message_encoding.clone(),
+                    c.metadata.clone(),
+                )
+            })
+            .collect();
+        mine.sort();
+        assert!(!mine.is_empty());
+        assert_eq!(mine, channels);
+        assert_eq!(found.metadata.keys().collect::<Vec<_>>(), [METADATA_RUN]);
+        assert_eq!(found.metadata.get(METADATA_RUN), Some(&run));
 
         // Every cut is an error for both readers; flipped bytes never panic.
         let bytes = std::fs::read(&path).unwrap();
@@ -50,6 +86,10 @@ fn streaming_and_indexed_reads_agree_with_the_file() {
                 read_metadata(&cut, METADATA_RUN).is_err(),
                 "indexed {n} bytes"
             );
+            assert!(
+                read_summary(&cut, &[METADATA_RUN]).is_err(),
+                "summary of {n} bytes"
+            );
         }
         let flipped = dir.join("flipped.mcap");
         for i in (0..bytes.len()).step_by(step) {
@@ -58,6 +98,7 @@ fn streaming_and_indexed_reads_agree_with_the_file() {
             std::fs::write(&flipped, &b).unwrap();
             let _ = read_all(&flipped);
             let _ = read_metadata(&flipped, METADATA_RUN);
+            let _ = read_summary(&flipped, &[METADATA_RUN]);
         }
     }
 }
