@@ -9,6 +9,7 @@
 //!   index `u64`, UTF-8 length `u32` and text);
 //! - `V` voxels: resolution (`f64`), count (`u32`), then per voxel the key (3 × `i64`), counts
 //!   (count, singular, unstable, near-singular, finite: 5 × `u64`), best w and best 1/κ (`f64`), Σw (exact);
+//!   the keys strictly increasing (lexicographic) over all `V` records, as the merge requires;
 //! - `S` singular points: count (`u32`), then index (`u64`), position (3 × `f64`), type (`u8`);
 //! - `N` near-singular points: as `S` (type 0);
 //! - `E` ellipsoid samples: count (`u32`), then index (`u64`), position (3 × `f64`) and `u8`
