@@ -66,17 +66,26 @@ struct Shard {
 /// Reads the shards `inputs` on up to `threads` threads (each read decompresses a file's
 /// chunks of state and maps) and hands each to `take` on this thread as it is read, so that
 /// only a few shards' states are in memory at once. The error of the first input (in input
-/// order) that fails is returned.
+/// order) that fails is returned. An error sets `cancel`; once it is set (by this or by the
+/// raw copy) no further input is started, and [`stopped`] is returned if nothing failed here.
 fn read_shards(
     inputs: &[PathBuf],
     threads: usize,
+    cancel: &AtomicBool,
     mut take: impl FnMut(usize, Shard),
 ) -> Result<(), EngineError> {
     let threads = threads.min(inputs.len()).max(1);
+    let failed = |e: EngineError| {
+        cancel.store(true, Ordering::Relaxed);
+        e
+    };
     if threads == 1 {
         let mut bufs = ReadBuffers::default();
         for (i, p) in inputs.iter().enumerate() {
-            take(i, read_shard(p, &mut bufs)?);
+            if cancel.load(Ordering::Relaxed) {
+                return Err(stopped());
+            }
+            take(i, read_shard(p, &mut bufs).map_err(failed)?);
         }
         return Ok(());
     }
@@ -88,10 +97,14 @@ fn read_shards(
             let (tx, next) = (tx.clone(), &next);
             scope.spawn(move || {
                 let mut bufs = ReadBuffers::default();
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                // Inputs are taken in order, so every input before a failed one is still
+                // read to its end: the first error in input order is found as without
+                // stopping.
+                while !cancel.load(Ordering::Relaxed) {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(p) = inputs.get(i) else { break };
-                    if tx.send((i, read_shard(p, &mut bufs))).is_err() {
+                    let r = read_shard(p, &mut bufs).map_err(failed);
+                    if tx.send((i, r)).is_err() {
                         break;
                     }
                 }
@@ -110,8 +123,23 @@ fn read_shards(
     });
     match first_error {
         Some((_, e)) => Err(e),
+        None if cancel.load(Ordering::Relaxed) && next.into_inner() < inputs.len() => {
+            Err(stopped())
+        }
         None => Ok(()),
     }
+}
+
+/// What a pass of [`merge`] returns when it stopped because the other one failed; the other's
+/// error is the one reported.
+fn stopped() -> EngineError {
+    merge_error(STOPPED.to_owned())
+}
+
+const STOPPED: &str = "the merge was stopped";
+
+fn is_stopped(e: &EngineError) -> bool {
+    matches!(e, EngineError::Merge(m) if m == STOPPED)
 }
 
 /// A read error of an input file: bad input (exit 2), not a failure to write.
@@ -319,8 +347,9 @@ impl Shard {
 /// A shard as its summary section describes it, its state not read: the run and summary
 /// metadata and the raw channel, through the summary's index (no chunk read). That is what
 /// the checks and the raw copy need, so the states can be read while the raw records are
-/// copied. `None` when the file has no summary section or it cannot be read: the shard is
-/// then read whole, which says what is wrong.
+/// copied. `None` when the file has no summary section, it cannot be read, or it lacks the
+/// run record or the channels: the shard is then read first, as [`read_shard`] reads it
+/// (which says what is wrong).
 fn read_head(path: &Path) -> Result<Option<Shard>, EngineError> {
     let shown = path.display();
     let Ok(Some(mut found)) =
@@ -344,9 +373,16 @@ fn read_head(path: &Path) -> Result<Option<Shard>, EngineError> {
             raw_id = Some(c.id);
         }
     }
-    let run = found.metadata.remove(METADATA_RUN);
+    // A summary without the run record or without channels (MCAP allows both): the shard
+    // is read as it was before summaries were used.
+    let Some(run) = found.metadata.remove(METADATA_RUN) else {
+        return Ok(None);
+    };
+    if found.channels.is_empty() {
+        return Ok(None);
+    }
     let summary = found.metadata.remove(METADATA_SUMMARY).unwrap_or_default();
-    Shard::new(path, run, summary, raw, raw_id).map(Some)
+    Shard::new(path, Some(run), summary, raw, raw_id).map(Some)
 }
 
 fn state_format_error(path: &Path, encoding: &str) -> EngineError {
@@ -439,13 +475,19 @@ fn check(shards: &[Shard], partial: bool) -> Result<(Vec<u64>, Vec<PathBuf>), En
             )));
         }
         if let Some(s) = shards.iter().find(|s| !s.complete) {
+            // From its summary record: a head's state is not read yet.
+            let evaluated = s
+                .summary
+                .get("configurations")
+                .and_then(|v| v.parse::<u64>().ok())
+                .unwrap_or(s.state.totals.evaluated);
             return Err(merge_error(format!(
                 "{} is incomplete: shard {}/{} was interrupted after {} of its {} configurations \
                  (run it again, or --partial to merge what there is)",
                 s.path.display(),
                 s.k,
                 s.n,
-                s.state.totals.evaluated,
+                evaluated,
                 s.range.end - s.range.start
             )));
         }
@@ -453,8 +495,6 @@ fn check(shards: &[Shard], partial: bool) -> Result<(Vec<u64>, Vec<PathBuf>), En
     Ok((missing, incomplete))
 }
 
-/// The states of `shards` (in index order) as one.
-/// `voxels`: the shards' voxels, already merged as they were read (see [`merge`]).
 /// Folds a shard's voxels (sorted by key, as [`StateDecoder`] checked) into `into` (sorted),
 /// keeping it sorted: one pass over both lists, `spare` the buffer the result is built in.
 fn fold_voxels(
@@ -488,6 +528,8 @@ fn fold_voxels(
     std::mem::swap(into, spare);
 }
 
+/// The states of `shards` (in index order) as one.
+/// `voxels`: the shards' voxels, already merged as they were read (see [`merge`]).
 fn combine(shards: &[Shard], voxels: Vec<([i64; 3], VoxelStats)>, job: &Job) -> MapState {
     let mut out = MapState {
         voxel_resolution: shards[0].state.voxel_resolution,
@@ -670,7 +712,7 @@ fn read_raw(
     // Only when the state pass failed (its error is the one reported).
     let cancelled = || -> Result<(), EngineError> {
         match cancel.load(Ordering::Relaxed) {
-            true => Err(merge_error("the merge was stopped".to_owned())),
+            true => Err(stopped()),
             false => Ok(()),
         }
     };
@@ -932,14 +974,11 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
     let (states, raw_counts) = std::thread::scope(|scope| {
         let states = scope.spawn(|| {
             let mut read: Vec<Option<Shard>> = (0..paths.len()).map(|_| None).collect();
-            let r = read_shards(&paths, threads, |j, mut s| {
+            read_shards(&paths, threads, &cancel, |j, mut s| {
                 fold_voxels(&mut voxels, &mut spare, std::mem::take(&mut s.state.voxels));
                 read[j] = Some(s);
-            });
-            if r.is_err() {
-                cancel.store(true, Ordering::Relaxed);
-            }
-            r.map(|()| read)
+            })
+            .map(|()| read)
         });
         let raw = match &shards[0].raw {
             Some(layout) => copy_raw(
@@ -952,11 +991,22 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
             ),
             None => Ok(RawCounts::default()),
         };
+        if raw.is_err() {
+            cancel.store(true, Ordering::Relaxed);
+        }
         (states.join().expect("the state reader panicked"), raw)
     });
-    // A state error first: it is what reading the shards one after another would meet first.
-    for ((at, path), read) in to_read.iter().zip(states?) {
-        let read = read.expect("every input read");
+    // A state error first (the raw copy stops for it); else a raw error, for which the state
+    // pass may have stopped.
+    let states = match states {
+        Err(e) if is_stopped(&e) => None,
+        Err(e) => return Err(e),
+        Ok(states) => Some(states),
+    };
+    let raw_counts = raw_counts?;
+    let states = states.ok_or_else(stopped)?;
+    for ((at, path), read) in to_read.iter().zip(states) {
+        let read = read.ok_or_else(stopped)?;
         if !read.same_head(&shards[*at]) {
             return Err(merge_error(format!(
                 "{}: its summary section and its data section disagree (run metadata, \
@@ -966,7 +1016,6 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
         }
         shards[*at].state = read.state;
     }
-    let raw_counts = raw_counts?;
     let state = combine(&shards, voxels, &job);
     let first = &shards[0];
     let ellipsoid_scale = write_map_messages(&mut writer, "", &job, &state)?;

@@ -184,7 +184,7 @@ pub fn stream<E: From<Error>>(
 /// Lengths are checked; CRCs are not (a full read, [`stream`] or [`crate::inspect`], checks
 /// them).
 pub fn read_metadata(path: &Path, name: &str) -> Result<Option<BTreeMap<String, String>>, Error> {
-    Ok(read_summary(path, &[name])?.and_then(|mut s| s.metadata.remove(name)))
+    Ok(summary_inner(path, &[name], false)?.and_then(|mut s| s.metadata.remove(name)))
 }
 
 /// A channel record, owned (see [`FileSummary`]).
@@ -209,10 +209,20 @@ pub struct FileSummary {
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
 }
 
-/// The channels of a finished file and its metadata records named in `names`, read through
-/// its summary section as [`read_metadata`] reads one record. `None` when the file has no
-/// summary section.
+/// The channels of a finished file and its metadata records named in `names` (the first
+/// index entry of each name), read through its summary section as [`read_metadata`] reads
+/// one record. `None` when the file has no summary section.
 pub fn read_summary(path: &Path, names: &[&str]) -> Result<Option<FileSummary>, Error> {
+    summary_inner(path, names, true)
+}
+
+/// [`read_summary`]; `channels`: read the channel records too (else they are skipped
+/// unparsed, as other records are).
+fn summary_inner(
+    path: &Path,
+    names: &[&str],
+    channels: bool,
+) -> Result<Option<FileSummary>, Error> {
     use std::io::{Seek, SeekFrom};
     let read_err = |source| Error::Read {
         path: path.to_owned(),
@@ -265,7 +275,7 @@ pub fn read_summary(path: &Path, names: &[&str]) -> Result<Option<FileSummary>, 
             .split_at_checked(n)
             .ok_or_else(|| invalid("a summary record longer than the section"))?;
         rest = after;
-        if opcode == op::CHANNEL {
+        if opcode == op::CHANNEL && channels {
             match parse(opcode, body) {
                 Some(Some(Record::Channel {
                     id,
@@ -290,7 +300,10 @@ pub fn read_summary(path: &Path, names: &[&str]) -> Result<Option<FileSummary>, 
             (Some(o), Some(l)) => (word(o), word(l)),
             _ => return Err(invalid("a damaged metadata index")),
         };
-        let Some(name) = f.str().filter(|n| names.contains(n)) else {
+        let Some(name) = f
+            .str()
+            .filter(|n| names.contains(n) && !found.metadata.contains_key(*n))
+        else {
             continue;
         };
         if length > 1 << 30 || offset.saturating_add(length) > summary_start || length < 9 {
@@ -308,6 +321,10 @@ pub fn read_summary(path: &Path, names: &[&str]) -> Result<Option<FileSummary>, 
                 found.metadata.insert(n, metadata);
             }
             _ => return Err(invalid("a damaged metadata record")),
+        }
+        if !channels && found.metadata.len() == names.len() {
+            // All that was asked for (the rest of the summary is not read).
+            break;
         }
     }
     Ok(Some(found))

@@ -387,6 +387,62 @@ fn without_layout(shard: &Path, to: &Path) {
     w.finish().unwrap();
 }
 
+/// `shard` written again by the mcap crate's writer with a summary that lists no channels
+/// (`channels` false) or indexes no metadata: both are valid MCAP.
+fn with_thin_summary(shard: &Path, to: &Path, channels: bool) {
+    let buf = std::fs::read(shard).unwrap();
+    let file = std::io::BufWriter::new(std::fs::File::create(to).unwrap());
+    let mut w = mcap::WriteOptions::new()
+        .repeat_channels(channels)
+        .emit_metadata_indexes(!channels)
+        .create(file)
+        .unwrap();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        w.write(&m.unwrap()).unwrap();
+    }
+    let summary = mcap::Summary::read(&buf).unwrap().unwrap();
+    for index in &summary.metadata_indexes {
+        w.write_metadata(&mcap::read::metadata(&buf, index).unwrap())
+            .unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn shards_whose_summary_lacks_channels_or_metadata_are_read_as_before() {
+    let dir = tmpdir("merge-thin-summary");
+    let job = ur5_in_small_chunks(&dir);
+    let full = dir.join("full.mcap");
+    ok(&wsmap(&[
+        "run",
+        s(&job),
+        "-o",
+        s(&full),
+        "--raw",
+        "--quiet",
+    ]));
+    let mut shards = Vec::new();
+    for k in 0..3 {
+        let out = shard(&dir, &job, k, 3, &["--raw"]);
+        if k == 1 {
+            shards.push(out);
+            continue;
+        }
+        let thin = dir.join(format!("thin-{k}.mcap"));
+        with_thin_summary(&out, &thin, k == 2);
+        shards.push(thin);
+    }
+    let merged = dir.join("merged.mcap");
+    let mut args = vec!["merge", "-o", s(&merged)];
+    args.extend(shards.iter().map(|p| s(p)));
+    ok(&wsmap(&args));
+    assert!(
+        map_messages(&full) == map_messages(&merged),
+        "messages differ"
+    );
+    assert_eq!(indices(&full), indices(&merged));
+}
+
 #[test]
 fn raw_shards_of_another_layout_are_decoded_and_merge_into_one_run() {
     let dir = tmpdir("merge-raw-old-layout");
@@ -639,18 +695,7 @@ fn interrupted_shards_merge_with_partial(dir: &Path, extra: &[&str]) -> PathBuf 
     send(&child, libc::SIGTERM);
     assert_eq!(child.wait_with_output().unwrap().status.code(), Some(143));
 
-    refused(
-        &dir,
-        &[&first, &second],
-        &[],
-        &["is incomplete", "interrupted", "--partial"],
-    );
-    let out = dir.join("long.mcap");
-    let text = ok(&wsmap(&["merge", "--partial", s(&first), s(&second)]));
-    assert!(text.contains("interrupted"), "{text}");
-    let ins = ok(&wsmap(&["inspect", s(&out)]));
-    assert!(ins.contains("complete       false"), "{ins}");
-    // The configurations of both partial shards, counted once each.
+    // The configurations each partial shard evaluated, as `inspect` counts them.
     let count = |p: &Path| -> u64 {
         let t = ok(&wsmap(&["inspect", s(p)]));
         t.lines()
@@ -658,6 +703,18 @@ fn interrupted_shards_merge_with_partial(dir: &Path, extra: &[&str]) -> PathBuf 
             .and_then(|v| v.trim().parse().ok())
             .unwrap()
     };
+    let after = format!("interrupted after {} of its 20000000", count(&first));
+    refused(
+        &dir,
+        &[&first, &second],
+        &[],
+        &["is incomplete", &after, "--partial"],
+    );
+    let out = dir.join("long.mcap");
+    let text = ok(&wsmap(&["merge", "--partial", s(&first), s(&second)]));
+    assert!(text.contains("interrupted"), "{text}");
+    let ins = ok(&wsmap(&["inspect", s(&out)]));
+    assert!(ins.contains("complete       false"), "{ins}");
     assert_eq!(count(&out), count(&first) + count(&second));
     assert!(count(&out) > 0);
     out

@@ -69,6 +69,30 @@ fn streaming_and_indexed_reads_agree_with_the_file() {
         assert_eq!(mine, channels);
         assert_eq!(found.metadata.keys().collect::<Vec<_>>(), [METADATA_RUN]);
         assert_eq!(found.metadata.get(METADATA_RUN), Some(&run));
+        // A damaged channel record in the summary: `read_summary` says so; `read_metadata`,
+        // which does not read channels, still finds its record.
+        let summary_start = {
+            let footer = bytes.len() - 8 - 29;
+            u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize
+        };
+        let mut damaged = bytes.clone();
+        let mut at = summary_start;
+        loop {
+            let len = u64::from_le_bytes(damaged[at + 1..at + 9].try_into().unwrap()) as usize;
+            if damaged[at] == 0x04 {
+                // The topic's length, past the record's end.
+                damaged[at + 13..at + 17].copy_from_slice(&u32::MAX.to_le_bytes());
+                break;
+            }
+            at += 9 + len;
+        }
+        let damaged_path = dir.join("damaged-channel.mcap");
+        std::fs::write(&damaged_path, &damaged).unwrap();
+        assert!(read_summary(&damaged_path, &[METADATA_RUN]).is_err());
+        assert_eq!(
+            read_metadata(&damaged_path, METADATA_RUN).unwrap(),
+            Some(run.clone())
+        );
 
         // Every cut is an error for both readers; flipped bytes never panic.
         let bytes = std::fs::read(&path).unwrap();
