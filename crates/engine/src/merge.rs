@@ -5,8 +5,8 @@
 //! ellipsoid samples. Merging adds the counts and sums, takes the maxima, concatenates the
 //! lists in index order within their caps and writes the maps with the code a run writes them
 //! with — so the merged map messages are those of one run, byte for byte. Raw records are
-//! streamed from the shards in index order and cut at the run's chunk boundaries. Memory holds
-//! the merged state and one chunk of records.
+//! streamed from the shards in index order and cut at the run's chunk boundaries, while the
+//! states are read on other threads. Memory holds the merged state and a few chunks of records.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -61,6 +61,9 @@ struct Shard {
     raw_id: Option<u16>,
     /// Its raw records are laid out as the run's ([`RAW_LAYOUT_JOB_CHUNKS`]).
     aligned: bool,
+    /// Where its state lies, from its summary's chunk index (see [`read_shard_at`]): the
+    /// chunks to read (offset and length). `None`: its data section is walked instead.
+    chunks: Option<Vec<(u64, u64)>>,
 }
 
 /// Reads the shards `inputs` on up to `threads` threads (each read decompresses a file's
@@ -69,23 +72,24 @@ struct Shard {
 /// order) that fails is returned. An error sets `cancel`; once it is set (by this or by the
 /// raw copy) no further input is started, and [`stopped`] is returned if nothing failed here.
 fn read_shards(
-    inputs: &[PathBuf],
+    inputs: usize,
     threads: usize,
     cancel: &AtomicBool,
+    read: impl Fn(usize, &mut ReadBuffers) -> Result<Shard, EngineError> + Sync,
     mut take: impl FnMut(usize, Shard),
 ) -> Result<(), EngineError> {
-    let threads = threads.min(inputs.len()).max(1);
+    let threads = threads.min(inputs).max(1);
     let failed = |e: EngineError| {
         cancel.store(true, Ordering::Relaxed);
         e
     };
     if threads == 1 {
         let mut bufs = ReadBuffers::default();
-        for (i, p) in inputs.iter().enumerate() {
+        for i in 0..inputs {
             if cancel.load(Ordering::Relaxed) {
                 return Err(stopped());
             }
-            take(i, read_shard(p, &mut bufs).map_err(failed)?);
+            take(i, read(i, &mut bufs).map_err(failed)?);
         }
         return Ok(());
     }
@@ -94,7 +98,7 @@ fn read_shards(
     std::thread::scope(|scope| {
         let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Result<Shard, EngineError>)>(1);
         for _ in 0..threads {
-            let (tx, next) = (tx.clone(), &next);
+            let (tx, next, read) = (tx.clone(), &next, &read);
             scope.spawn(move || {
                 let mut bufs = ReadBuffers::default();
                 // Inputs are taken in order, so every input before a failed one is still
@@ -102,8 +106,10 @@ fn read_shards(
                 // stopping.
                 while !cancel.load(Ordering::Relaxed) {
                     let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(p) = inputs.get(i) else { break };
-                    let r = read_shard(p, &mut bufs).map_err(failed);
+                    if i >= inputs {
+                        break;
+                    }
+                    let r = read(i, &mut bufs).map_err(failed);
                     if tx.send((i, r)).is_err() {
                         break;
                     }
@@ -123,9 +129,7 @@ fn read_shards(
     });
     match first_error {
         Some((_, e)) => Err(e),
-        None if cancel.load(Ordering::Relaxed) && next.into_inner() < inputs.len() => {
-            Err(stopped())
-        }
+        None if cancel.load(Ordering::Relaxed) && next.into_inner() < inputs => Err(stopped()),
         None => Ok(()),
     }
 }
@@ -191,57 +195,11 @@ struct ReadBuffers {
 
 /// [`read_shard`]; `whole`: every chunk decompressed.
 fn read_shard_with(path: &Path, whole: bool, bufs: &mut ReadBuffers) -> Result<Shard, EngineError> {
-    let shown = path.display();
-    let mut topics: BTreeMap<u16, String> = BTreeMap::new();
-    // Each state record decoded where it lies (in the decompressed chunk).
-    let mut state = StateDecoder::default();
-    let mut state_records = 0usize;
-    let mut run = None;
-    let mut summary = BTreeMap::new();
-    let mut raw = None;
-    // Read in the chunk callback while the record callback sets it.
+    let mut records = ShardRecords::new(path);
+    // Read in the chunk filter while the record callback sets it.
     let raw_id = std::cell::Cell::new(None);
     // Known only at the end (metadata follow the chunks): whether any chunk was skipped.
     let mut skipped = false;
-    let mut on_record = |r: Record<'_>| -> Result<(), EngineError> {
-        match r {
-            Record::Channel {
-                id,
-                topic,
-                message_encoding,
-                metadata,
-            } => {
-                if topic == TOPIC_STATE && message_encoding != STATE_ENCODING {
-                    return Err(state_format_error(path, message_encoding));
-                }
-                if topic == TOPIC_CONFIGURATIONS {
-                    raw = Some(layout_of(&metadata).ok_or_else(|| {
-                        merge_error(format!(
-                            "{shown}: channel {topic} has no usable layout in its metadata"
-                        ))
-                    })?);
-                    raw_id.set(Some(id));
-                }
-                topics.insert(id, topic.to_owned());
-            }
-            Record::Message { channel_id, data } => {
-                if topics.get(&channel_id).map(String::as_str) == Some(TOPIC_STATE) {
-                    state_records += 1;
-                    state
-                        .record(data)
-                        .map_err(|e| merge_error(format!("{shown}: {e}")))?;
-                }
-            }
-            Record::Metadata { name, metadata } => {
-                if name == METADATA_RUN {
-                    run = Some(metadata);
-                } else if name == METADATA_SUMMARY {
-                    summary = metadata;
-                }
-            }
-        }
-        Ok(())
-    };
     // Only raw records, from the chunk's first byte: nothing else in it (a shard ends the
     // chunk after its channel records and after its raw records). Not read: only shards with
     // raw records are aligned, and the merge reads those records later, checking the data
@@ -255,10 +213,12 @@ fn read_shard_with(path: &Path, whole: bool, bufs: &mut ReadBuffers) -> Result<S
     };
     let decompressed = &mut bufs.records;
     let on_item = |item: Item<'_>| -> Result<(), EngineError> {
-        match item {
-            Item::Record(r) => on_record(r),
-            Item::Chunk(c) => c.records(path, decompressed, &mut on_record),
-        }
+        let r = match item {
+            Item::Record(r) => records.record(r),
+            Item::Chunk(c) => c.records(path, decompressed, |r| records.record(r)),
+        };
+        raw_id.set(records.raw_id);
+        r
     };
     if whole {
         bufs.reader.read(path, on_item)
@@ -266,22 +226,130 @@ fn read_shard_with(path: &Path, whole: bool, bufs: &mut ReadBuffers) -> Result<S
         bufs.reader.read_wanted(path, wanted, on_item)
     }
     .map_err(as_input)?;
-    let mut shard = Shard::new(path, run, summary, raw, raw_id.get())?;
-    if skipped && !shard.aligned {
+    let aligned = records
+        .run
+        .as_ref()
+        .and_then(|r| r.get(KEY_RAW_LAYOUT))
+        .map(String::as_str)
+        == Some(RAW_LAYOUT_JOB_CHUNKS);
+    if skipped && !aligned && records.run.is_some() {
         // The summary said otherwise; another layout may have put channel records behind raw
         // records: read it all.
         return read_shard_with(path, true, bufs);
     }
-    if state_records == 0 {
-        return Err(merge_error(format!(
-            "{shown}: shard {}/{} has no merge state (channel {TOPIC_STATE})",
-            shard.k, shard.n
-        )));
+    records.finish()
+}
+
+/// The state of a shard known from its summary (`head`), its raw records laid out as the
+/// run's: only its chunks at `chunks` are read (those the summary's chunk index lists with
+/// messages other than raw records, or with none), straight from where they lie, not by
+/// walking the data section; the raw copy reads the whole file and checks its CRC.
+fn read_shard_at(
+    head: &Shard,
+    chunks: &[(u64, u64)],
+    bufs: &mut ReadBuffers,
+) -> Result<Shard, EngineError> {
+    let path = head.path.as_path();
+    let mut records = ShardRecords::new(path);
+    // The metadata records lie outside chunks: the head read them through the summary.
+    records.run = Some(head.run.clone());
+    records.summary = head.summary.clone();
+    let decompressed = &mut bufs.records;
+    bufs.reader
+        .read_chunks_at(path, chunks, |c| {
+            c.records(path, decompressed, |r| records.record(r))
+        })
+        .map_err(as_input)?;
+    records.finish()
+}
+
+/// What a read of a shard's data section collects besides its raw records: its channels,
+/// its state (each record decoded where it lies, in the decompressed chunk) and its run and
+/// summary metadata.
+struct ShardRecords<'p> {
+    path: &'p Path,
+    topics: BTreeMap<u16, String>,
+    state: StateDecoder,
+    state_records: usize,
+    run: Option<BTreeMap<String, String>>,
+    summary: BTreeMap<String, String>,
+    raw: Option<ConfigurationLayout>,
+    raw_id: Option<u16>,
+}
+
+impl<'p> ShardRecords<'p> {
+    fn new(path: &'p Path) -> Self {
+        Self {
+            path,
+            topics: BTreeMap::new(),
+            state: StateDecoder::default(),
+            state_records: 0,
+            run: None,
+            summary: BTreeMap::new(),
+            raw: None,
+            raw_id: None,
+        }
     }
-    shard.state = state
-        .finish()
-        .map_err(|e| merge_error(format!("{shown}: {e}")))?;
-    Ok(shard)
+
+    /// Takes a channel, a state message or a metadata record (other messages are ignored).
+    fn record(&mut self, r: Record<'_>) -> Result<(), EngineError> {
+        let shown = self.path.display();
+        match r {
+            Record::Channel {
+                id,
+                topic,
+                message_encoding,
+                metadata,
+            } => {
+                if topic == TOPIC_STATE && message_encoding != STATE_ENCODING {
+                    return Err(state_format_error(self.path, message_encoding));
+                }
+                if topic == TOPIC_CONFIGURATIONS {
+                    self.raw = Some(layout_of(&metadata).ok_or_else(|| {
+                        merge_error(format!(
+                            "{shown}: channel {topic} has no usable layout in its metadata"
+                        ))
+                    })?);
+                    self.raw_id = Some(id);
+                }
+                self.topics.insert(id, topic.to_owned());
+            }
+            Record::Message { channel_id, data } => {
+                if self.topics.get(&channel_id).map(String::as_str) == Some(TOPIC_STATE) {
+                    self.state_records += 1;
+                    self.state
+                        .record(data)
+                        .map_err(|e| merge_error(format!("{shown}: {e}")))?;
+                }
+            }
+            Record::Metadata { name, metadata } => {
+                if name == METADATA_RUN {
+                    self.run = Some(metadata);
+                } else if name == METADATA_SUMMARY {
+                    self.summary = metadata;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The shard read, its state included.
+    fn finish(self) -> Result<Shard, EngineError> {
+        let mut shard = Shard::new(self.path, self.run, self.summary, self.raw, self.raw_id)?;
+        if self.state_records == 0 {
+            return Err(merge_error(format!(
+                "{}: shard {}/{} has no merge state (channel {TOPIC_STATE})",
+                self.path.display(),
+                shard.k,
+                shard.n
+            )));
+        }
+        shard.state = self
+            .state
+            .finish()
+            .map_err(|e| merge_error(format!("{}: {e}", self.path.display())))?;
+        Ok(shard)
+    }
 }
 
 impl Shard {
@@ -332,6 +400,7 @@ impl Shard {
             raw,
             raw_id,
             aligned,
+            chunks: None,
         })
     }
 
@@ -382,7 +451,23 @@ fn read_head(path: &Path) -> Result<Option<Shard>, EngineError> {
         return Ok(None);
     }
     let summary = found.metadata.remove(METADATA_SUMMARY).unwrap_or_default();
-    Shard::new(path, Some(run), summary, raw, raw_id).map(Some)
+    let mut head = Shard::new(path, Some(run), summary, raw, raw_id)?;
+    // A raw shard laid out as the run's: its raw record chunks hold nothing else, and the
+    // raw copy reads the whole file (checking its CRC), so its state is read from the other
+    // chunks alone. Any other shard's data section is walked, its CRC checked.
+    if head.aligned && raw_id.is_some() && !found.chunks.is_empty() {
+        head.chunks = Some(
+            found
+                .chunks
+                .iter()
+                .filter(|c| {
+                    c.channels.is_empty() || c.channels.iter().any(|&ch| Some(ch) != raw_id)
+                })
+                .map(|c| (c.offset, c.length))
+                .collect(),
+        );
+    }
+    Ok(Some(head))
 }
 
 fn state_format_error(path: &Path, encoding: &str) -> EngineError {
@@ -970,11 +1055,17 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
     } else {
         cores
     };
-    let paths: Vec<PathBuf> = to_read.iter().map(|(_, p)| p.clone()).collect();
     let (states, raw_counts) = std::thread::scope(|scope| {
         let states = scope.spawn(|| {
-            let mut read: Vec<Option<Shard>> = (0..paths.len()).map(|_| None).collect();
-            read_shards(&paths, threads, &cancel, |j, mut s| {
+            let mut read: Vec<Option<Shard>> = (0..to_read.len()).map(|_| None).collect();
+            let read_one = |j: usize, bufs: &mut ReadBuffers| {
+                let (at, path) = &to_read[j];
+                match &shards[*at].chunks {
+                    Some(chunks) => read_shard_at(&shards[*at], chunks, bufs),
+                    None => read_shard(path, bufs),
+                }
+            };
+            read_shards(to_read.len(), threads, &cancel, read_one, |j, mut s| {
                 fold_voxels(&mut voxels, &mut spare, std::mem::take(&mut s.state.voxels));
                 read[j] = Some(s);
             })

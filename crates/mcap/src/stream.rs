@@ -200,11 +200,24 @@ pub struct ChannelInfo {
     pub metadata: BTreeMap<String, String>,
 }
 
+/// A chunk as the summary's chunk index lists it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ChunkEntry {
+    /// Where its chunk record starts in the file.
+    pub offset: u64,
+    /// The chunk record's length, opcode and length prefix included.
+    pub length: u64,
+    /// The channels it holds messages of.
+    pub channels: Vec<u16>,
+}
+
 /// What [`read_summary`] found in a file's summary section.
 #[derive(Clone, Debug, Default)]
 pub struct FileSummary {
     /// The summary section's channel records, in its order.
     pub channels: Vec<ChannelInfo>,
+    /// Its chunk index records, in its order.
+    pub chunks: Vec<ChunkEntry>,
     /// The metadata records asked for that the file has, by name.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
 }
@@ -275,6 +288,28 @@ fn summary_inner(
             .split_at_checked(n)
             .ok_or_else(|| invalid("a summary record longer than the section"))?;
         rest = after;
+        if opcode == op::CHUNK_INDEX && channels {
+            let mut f = Fields(body);
+            let entry = (|| {
+                f.take(16)?;
+                let offset = word(f.take(8)?);
+                let length = word(f.take(8)?);
+                let n = f.u32()? as usize;
+                let map = f.take(n).filter(|m| m.len() % 10 == 0)?;
+                let channels = map
+                    .chunks_exact(10)
+                    .map(|e| u16::from_le_bytes([e[0], e[1]]))
+                    .collect();
+                Some(ChunkEntry {
+                    offset,
+                    length,
+                    channels,
+                })
+            })()
+            .ok_or_else(|| invalid("a damaged chunk index"))?;
+            found.chunks.push(entry);
+            continue;
+        }
         if opcode == op::CHANNEL && channels {
             match parse(opcode, body) {
                 Some(Some(Record::Channel {
@@ -460,6 +495,48 @@ impl ChunkReader {
         on_item: impl FnMut(Item<'_>) -> std::result::Result<(), E>,
     ) -> std::result::Result<(), E> {
         chunks_inner(self, path, None, on_item)
+    }
+
+    /// The chunk records of `path` at `chunks` (offset and length, as [`ChunkEntry`] lists
+    /// them), each handed to `on_chunk` as [`ChunkReader::read`] hands chunks (without their
+    /// message indexes): the chunks a caller needs, read without walking the data section.
+    /// Each must be a whole, well-formed chunk record inside the file; the data section's CRC
+    /// is not checked (each chunk's own CRC is, when its records are read).
+    pub fn read_chunks_at<E: From<Error>>(
+        &mut self,
+        path: &Path,
+        chunks: &[(u64, u64)],
+        mut on_chunk: impl FnMut(RawChunk<'_>) -> std::result::Result<(), E>,
+    ) -> std::result::Result<(), E> {
+        use std::io::{Seek, SeekFrom};
+        let read_err = |source| Error::Read {
+            path: path.to_owned(),
+            source,
+        };
+        let mut file = std::fs::File::open(path).map_err(read_err)?;
+        let len = file.metadata().map_err(read_err)?.len();
+        for &(offset, length) in chunks {
+            let invalid = |reason: String| Error::Invalid {
+                path: path.to_owned(),
+                reason: format!("the chunk at byte {offset}: {reason}"),
+            };
+            if length > RECORD_LIMIT as u64 || offset.saturating_add(length) > len {
+                return Err(invalid(format!("{length} bytes, outside the file")).into());
+            }
+            let record = &mut self.chunk;
+            record.clear();
+            record.resize(length as usize, 0);
+            file.seek(SeekFrom::Start(offset)).map_err(read_err)?;
+            file.read_exact(record).map_err(read_err)?;
+            crate::splice::parse_chunk(record, &[]).map_err(invalid)?;
+            on_chunk(RawChunk {
+                record,
+                indexes: &[],
+                messages: Vec::new(),
+                first_offset: None,
+            })?;
+        }
+        Ok(())
     }
 
     /// [`ChunkReader::read`], but a chunk's compressed records are read only when

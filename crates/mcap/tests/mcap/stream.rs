@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use wsmap_mcap::stream::{read_metadata, read_summary, stream, Record};
+use wsmap_mcap::stream::{read_metadata, read_summary, stream, ChunkReader, Record};
 use wsmap_mcap::{Compression, Error, METADATA_RUN};
 
 use crate::common::{options, test_dir, write_sample};
@@ -69,6 +69,57 @@ fn streaming_and_indexed_reads_agree_with_the_file() {
         assert_eq!(mine, channels);
         assert_eq!(found.metadata.keys().collect::<Vec<_>>(), [METADATA_RUN]);
         assert_eq!(found.metadata.get(METADATA_RUN), Some(&run));
+        // Its chunk index, as the mcap crate reads it; each chunk read where it lies is the
+        // file's bytes there, and its records decode.
+        let want: Vec<(u64, u64, Vec<u16>)> = theirs
+            .chunk_indexes
+            .iter()
+            .map(|c| {
+                let channels = c.message_index_offsets.keys().copied().collect();
+                (c.chunk_start_offset, c.chunk_length, channels)
+            })
+            .collect();
+        let got: Vec<(u64, u64, Vec<u16>)> = found
+            .chunks
+            .iter()
+            .map(|c| (c.offset, c.length, c.channels.clone()))
+            .collect();
+        assert_eq!(got, want);
+        if compression != Compression::None {
+            assert!(!got.is_empty(), "{compression:?}: chunks");
+        }
+        let at: Vec<(u64, u64)> = got.iter().map(|c| (c.0, c.1)).collect();
+        let mut reader = ChunkReader::default();
+        let (mut seen, mut messages, mut buf) = (0, 0, Vec::new());
+        reader
+            .read_chunks_at(&path, &at, |c| -> Result<(), Error> {
+                let (offset, length) = at[seen];
+                let file = &bytes[offset as usize..(offset + length) as usize];
+                assert!(&c.record[..] == file, "chunk {seen}");
+                seen += 1;
+                c.records(&path, &mut buf, |r| {
+                    messages += matches!(r, Record::Message { .. }) as u64;
+                    Ok::<(), Error>(())
+                })
+            })
+            .unwrap();
+        assert_eq!(seen, at.len());
+        if !at.is_empty() {
+            assert_eq!(messages, summary.statistics.message_count);
+            // Outside the file, or not at a chunk: an error naming the file, never a panic.
+            let len = bytes.len() as u64;
+            for bad in [
+                (len - 5, 100),
+                (at[0].0 + 1, at[0].1),
+                (0, 8),
+                (at[0].0, 1 << 40),
+            ] {
+                let e = reader
+                    .read_chunks_at(&path, &[bad], |_| Ok::<(), Error>(()))
+                    .expect_err("not a chunk");
+                assert!(e.to_string().contains("s.mcap"), "{e}");
+            }
+        }
         // A damaged channel record in the summary: `read_summary` says so; `read_metadata`,
         // which does not read channels, still finds its record.
         let summary_start = {
