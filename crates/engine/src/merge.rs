@@ -455,17 +455,20 @@ fn read_head(path: &Path) -> Result<Option<Shard>, EngineError> {
     // A raw shard laid out as the run's: its raw record chunks hold nothing else, and the
     // raw copy reads the whole file (checking its CRC), so its state is read from the other
     // chunks alone. Any other shard's data section is walked, its CRC checked.
-    if head.aligned && raw_id.is_some() && !found.chunks.is_empty() {
-        head.chunks = Some(
-            found
-                .chunks
-                .iter()
-                .filter(|c| {
-                    c.channels.is_empty() || c.channels.iter().any(|&ch| Some(ch) != raw_id)
-                })
-                .map(|c| (c.offset, c.length))
-                .collect(),
-        );
+    // The raw copy checks the list against the data section's own message indexes; here it
+    // must be chunks in file order, apart, inside the data section, else it is not used.
+    let chunks: Vec<(u64, u64)> = found
+        .chunks
+        .iter()
+        .filter(|c| c.channels.is_empty() || c.channels.iter().any(|&ch| Some(ch) != raw_id))
+        .map(|c| (c.offset, c.length))
+        .collect();
+    let inside = chunks
+        .iter()
+        .all(|&(o, l)| o >= 8 && o.checked_add(l).is_some_and(|e| e <= found.summary_start));
+    let in_order = inside && chunks.windows(2).all(|w| w[0].0 + w[0].1 <= w[1].0);
+    if head.aligned && raw_id.is_some() && !found.chunks.is_empty() && in_order {
+        head.chunks = Some(chunks);
     }
     Ok(Some(head))
 }
@@ -845,6 +848,8 @@ fn read_raw(
         let copyable = s.aligned && raw_id == Some(out_id);
         // Copied chunks are checked only by the data section's CRC.
         let mut copied_any = false;
+        // The chunks the state pass reads of this shard, as the data section lists them.
+        let mut not_raw: Vec<(u64, u64)> = Vec::new();
         // Rows of a decoded raw message, cut where job chunks end (or at gaps).
         let mut cut = |data: &[u8],
                        pending: &mut OwnedBatch,
@@ -889,6 +894,11 @@ fn read_raw(
                     }
                     Item::Record(_) => Ok(()),
                     Item::Chunk(c) => {
+                        if c.messages.is_empty()
+                            || c.messages.iter().any(|&(id, _)| Some(id) != raw_id)
+                        {
+                            not_raw.push((c.offset, c.record.len() as u64));
+                        }
                         let first = c.messages.first().map(|m| m.1);
                         let whole = copyable
                             && c.first_offset == Some(0)
@@ -938,6 +948,12 @@ fn read_raw(
                 }
             })
             .map_err(as_input)?;
+        if s.chunks.as_ref().is_some_and(|c| *c != not_raw) {
+            return Err(merge_error(format!(
+                "{shown}: its summary's chunk index disagrees with its data section (a damaged \
+                 or edited file)"
+            )));
+        }
         if copied_any && reader.data_crc() == Some(0) {
             return Err(merge_error(format!(
                 "{shown}: its data section has no CRC, so its raw record chunks cannot be \

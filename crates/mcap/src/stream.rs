@@ -218,6 +218,8 @@ pub struct FileSummary {
     pub channels: Vec<ChannelInfo>,
     /// Its chunk index records, in its order.
     pub chunks: Vec<ChunkEntry>,
+    /// Where the summary section starts (the data section ends before it).
+    pub summary_start: u64,
     /// The metadata records asked for that the file has, by name.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
 }
@@ -277,7 +279,25 @@ fn summary_inner(
     }
     let mut summary = vec![0u8; (footer_at - summary_start) as usize];
     at(&mut file, summary_start, &mut summary)?;
-    let mut found = FileSummary::default();
+    // The footer's summary CRC (0: none), over the summary and the footer up to it: a caller
+    // that reads chunks where the summary says they are relies on it.
+    let want = u32::from_le_bytes(
+        tail[RECORD_HEAD + 16..RECORD_HEAD + 20]
+            .try_into()
+            .expect("4"),
+    );
+    if channels && want != 0 {
+        let mut crc = crc32fast::Hasher::new();
+        crc.update(&summary);
+        crc.update(&tail[..RECORD_HEAD + 16]);
+        if crc.finalize() != want {
+            return Err(invalid("the summary section's CRC does not match"));
+        }
+    }
+    let mut found = FileSummary {
+        summary_start,
+        ..FileSummary::default()
+    };
     let mut rest = &summary[..];
     while let Some((&opcode, after)) = rest.split_first() {
         let (n, after) = after
@@ -368,6 +388,8 @@ fn summary_inner(
 /// A chunk record of a file's data section, as [`stream_chunks`] read it.
 #[derive(Debug)]
 pub struct RawChunk<'a> {
+    /// Where the chunk record starts in the file.
+    pub offset: u64,
     /// The chunk record, opcode and length included. The callback may swap the buffer for
     /// another (e.g. to hand the chunk on without copying it); the reader reads the next chunk
     /// into whichever buffer it is left.
@@ -520,8 +542,11 @@ impl ChunkReader {
                 path: path.to_owned(),
                 reason: format!("the chunk at byte {offset}: {reason}"),
             };
-            if length > RECORD_LIMIT as u64 || offset.saturating_add(length) > len {
-                return Err(invalid(format!("{length} bytes, outside the file")).into());
+            if length > RECORD_LIMIT as u64 {
+                return Err(invalid(format!("a record of {length} bytes")).into());
+            }
+            if offset.saturating_add(length) > len {
+                return Err(invalid(format!("{length} bytes, past the end of the file")).into());
             }
             let record = &mut self.chunk;
             record.clear();
@@ -530,6 +555,7 @@ impl ChunkReader {
             file.read_exact(record).map_err(read_err)?;
             crate::splice::parse_chunk(record, &[]).map_err(invalid)?;
             on_chunk(RawChunk {
+                offset,
                 record,
                 indexes: &[],
                 messages: Vec::new(),
@@ -693,6 +719,7 @@ fn chunks_inner<E: From<Error>>(
             ))
         })?;
         on_item(Item::Chunk(RawChunk {
+            offset: body_at - RECORD_HEAD as u64,
             record: chunk,
             indexes,
             first_offset: messages.first().map(|m| m.2),

@@ -157,37 +157,57 @@ fn four_ur5_shards_with_raw_records_merge_into_one_run() {
     std::fs::write(&unchecked, &bytes).unwrap();
     let inputs = [&shards[0], &unchecked, &shards[2], &shards[3]].map(PathBuf::as_path);
     refused(&dir, &inputs, &[], &[s(&unchecked), "no CRC"]);
-    // The raw channel's id changed in the summary section only: the raw records are copied
-    // after the summary's channels, so they would be missed; the state pass, reading the data
-    // section, finds the other id and the merge refuses the file.
+    // The raw channel's id changed in the summary section only. Its CRC no longer matches:
+    // the shard is read through its data section, and the merge is the run's.
     let mut bytes = std::fs::read(&shards[2]).unwrap();
-    let mut at = summary_start_of(&bytes);
+    let raw_id = {
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let raw = summary
+            .channels
+            .values()
+            .find(|c| c.topic == "/wsmap/configurations");
+        raw.unwrap().id
+    };
     let mut edited = false;
-    while at < bytes.len() - 8 - 29 {
-        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
-        let body = at + 9;
-        if bytes[at] == 0x04 {
-            let n = u32::from_le_bytes(bytes[body + 4..body + 8].try_into().unwrap()) as usize;
-            if &bytes[body + 8..body + 8 + n] == b"/wsmap/configurations" {
-                bytes[body..body + 2].copy_from_slice(&99u16.to_le_bytes());
-                edited = true;
+    for_summary_records(&bytes.clone(), |op, body| {
+        let n = u32::from_le_bytes(bytes[body + 4..body + 8].try_into().unwrap()) as usize;
+        if op == 0x04 && &bytes[body + 8..body + 8 + n] == b"/wsmap/configurations" {
+            bytes[body..body + 2].copy_from_slice(&99u16.to_le_bytes());
+            edited = true;
+        }
+    });
+    assert!(edited, "the raw channel in the summary");
+    let damaged = dir.join("summary-damaged.mcap");
+    std::fs::write(&damaged, &bytes).unwrap();
+    let inputs = [&shards[0], &shards[1], &damaged, &shards[3]];
+    let merged_again = dir.join("merged-again.mcap");
+    let mut args = vec!["merge", "-o", s(&merged_again)];
+    args.extend(inputs.iter().map(|p| s(p)));
+    ok(&wsmap(&args));
+    assert!(map_messages(&merged) == map_messages(&merged_again));
+    // The same edit with the summary's CRC made to match (a summary that lies): the raw records
+    // would be looked for on the wrong channel and missed; the merge refuses the file.
+    fix_summary_crc(&mut bytes);
+    let lying = dir.join("summary-lying.mcap");
+    std::fs::write(&lying, &bytes).unwrap();
+    let inputs = [&shards[0], &shards[1], &lying, &shards[3]].map(PathBuf::as_path);
+    refused(&dir, &inputs, &[], &[s(&lying), "disagree"]);
+    // A chunk index that hides the chunks of maps and state (their entries list only the raw
+    // channel), its CRC made to match: the state pass would miss them; refused.
+    let mut bytes = std::fs::read(&shards[1]).unwrap();
+    for_summary_records(&bytes.clone(), |op, body| {
+        if op == 0x08 {
+            let n = u32::from_le_bytes(bytes[body + 32..body + 36].try_into().unwrap()) as usize;
+            for e in (body + 36..body + 36 + n).step_by(10) {
+                bytes[e..e + 2].copy_from_slice(&raw_id.to_le_bytes());
             }
         }
-        at = body + len;
-    }
-    assert!(edited, "the raw channel in the summary");
-    let disagreeing = dir.join("summary-edited.mcap");
-    std::fs::write(&disagreeing, &bytes).unwrap();
-    let inputs = [&shards[0], &shards[1], &disagreeing, &shards[3]].map(PathBuf::as_path);
-    refused(
-        &dir,
-        &inputs,
-        &[],
-        &[
-            s(&disagreeing),
-            "summary section and its data section disagree",
-        ],
-    );
+    });
+    fix_summary_crc(&mut bytes);
+    let hiding = dir.join("index-lying.mcap");
+    std::fs::write(&hiding, &bytes).unwrap();
+    let inputs = [&shards[0], &hiding, &shards[2], &shards[3]].map(PathBuf::as_path);
+    refused(&dir, &inputs, &[], &[s(&hiding)]);
     // A flipped byte in shard 0's last chunk (its maps and state): the state pass, run while
     // the raw records are copied, fails; its error names the file and nothing is written.
     let mut bytes = std::fs::read(&shards[0]).unwrap();
@@ -202,6 +222,73 @@ fn four_ur5_shards_with_raw_records_merge_into_one_run() {
     std::fs::write(&bad_state, &bytes).unwrap();
     let inputs = [&bad_state, &shards[1], &shards[2], &shards[3]].map(PathBuf::as_path);
     refused(&dir, &inputs, &[], &[s(&bad_state)]);
+}
+
+#[test]
+fn a_chunk_index_that_hides_part_of_a_state_is_refused() {
+    let dir = tmpdir("merge-index-lie");
+    // Fine voxels: a shard's state spans two MCAP chunks, the last one holding state only.
+    let job = dir.join("fine.toml");
+    std::fs::write(
+        &job,
+        format!(
+            "mechanism = {:?}\n[sampler]\nkind = \"sobol\"\ncount = 200000\n[maps]\nvoxel_resolution = 0.005\n",
+            s(&root().join("data/robots/ur5.toml"))
+        ),
+    )
+    .unwrap();
+    let s0 = shard(&dir, &job, 0, 2, &["--raw"]);
+    let s1 = shard(&dir, &job, 1, 2, &["--raw"]);
+    let mut bytes = std::fs::read(&s1).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let id = |topic: &str| {
+        summary
+            .channels
+            .values()
+            .find(|c| c.topic == topic)
+            .unwrap()
+            .id
+    };
+    let (raw_id, state_id) = (id("/wsmap/configurations"), id("/wsmap/shard/state"));
+    let holding = |c: &&mcap::records::ChunkIndex| c.message_index_offsets.contains_key(&state_id);
+    assert!(summary.chunk_indexes.iter().filter(holding).count() >= 2);
+    // The state-only chunk's entry made to list the raw channel, the summary CRC made to
+    // match: a state pass trusting it would merge the state's first part only.
+    let mut hidden = 0;
+    for_summary_records(&bytes.clone(), |op, body| {
+        let n = u32::from_le_bytes(bytes[body + 32..body + 36].try_into().unwrap()) as usize;
+        if op == 0x08 && n == 10 && bytes[body + 36..body + 38] == state_id.to_le_bytes() {
+            bytes[body + 36..body + 38].copy_from_slice(&raw_id.to_le_bytes());
+            hidden += 1;
+        }
+    });
+    assert_eq!(hidden, 1);
+    fix_summary_crc(&mut bytes);
+    let lying = dir.join("lying.mcap");
+    std::fs::write(&lying, &bytes).unwrap();
+    refused(
+        &dir,
+        &[&s0, &lying],
+        &[],
+        &[s(&lying), "chunk index disagrees with its data section"],
+    );
+}
+
+/// Calls `f(opcode, body offset)` for each record of an MCAP file's summary section.
+fn for_summary_records(bytes: &[u8], mut f: impl FnMut(u8, usize)) {
+    let mut at = summary_start_of(bytes);
+    while at < bytes.len() - 8 - 29 {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        f(bytes[at], at + 9);
+        at += 9 + len;
+    }
+}
+
+/// Sets the Footer's summary CRC to that of the (edited) summary section.
+fn fix_summary_crc(bytes: &mut [u8]) {
+    let footer = bytes.len() - 8 - 29;
+    let crc = crc32fast::hash(&bytes[summary_start_of(bytes)..footer + 25]);
+    bytes[footer + 25..footer + 29].copy_from_slice(&crc.to_le_bytes());
 }
 
 /// Where an MCAP file's summary section starts (its Footer's first field).

@@ -139,7 +139,9 @@ fn streaming_and_indexed_reads_agree_with_the_file() {
         }
         let damaged_path = dir.join("damaged-channel.mcap");
         std::fs::write(&damaged_path, &damaged).unwrap();
-        assert!(read_summary(&damaged_path, &[METADATA_RUN]).is_err());
+        let e = read_summary(&damaged_path, &[METADATA_RUN]).expect_err("damaged");
+        // The footer's summary CRC says so first.
+        assert!(e.to_string().contains("summary section's CRC"), "{e}");
         assert_eq!(
             read_metadata(&damaged_path, METADATA_RUN).unwrap(),
             Some(run.clone())
