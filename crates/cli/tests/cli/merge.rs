@@ -495,9 +495,11 @@ fn with_thin_summary(shard: &Path, to: &Path, channels: bool) {
     w.finish().unwrap();
 }
 
-#[test]
-fn shards_whose_summary_lacks_channels_or_metadata_are_read_as_before() {
-    let dir = tmpdir("merge-thin-summary");
+/// The small-chunk UR5 job (see [`ur5_in_small_chunks`]) run whole with raw records and as
+/// three shards, shards 0 and 2 written again by `rewrite(k, shard, to)`, then merged: checks
+/// that the merge is the run and returns the merge's output.
+fn merge_with_edges_rewritten(name: &str, rewrite: impl Fn(u64, &Path, &Path)) -> String {
+    let dir = tmpdir(name);
     let job = ur5_in_small_chunks(&dir);
     let full = dir.join("full.mcap");
     ok(&wsmap(&[
@@ -515,59 +517,39 @@ fn shards_whose_summary_lacks_channels_or_metadata_are_read_as_before() {
             shards.push(out);
             continue;
         }
-        let thin = dir.join(format!("thin-{k}.mcap"));
-        with_thin_summary(&out, &thin, k == 2);
-        shards.push(thin);
-    }
-    let merged = dir.join("merged.mcap");
-    let mut args = vec!["merge", "-o", s(&merged)];
-    args.extend(shards.iter().map(|p| s(p)));
-    ok(&wsmap(&args));
-    assert!(
-        map_messages(&full) == map_messages(&merged),
-        "messages differ"
-    );
-    assert_eq!(indices(&full), indices(&merged));
-}
-
-#[test]
-fn raw_shards_of_another_layout_are_decoded_and_merge_into_one_run() {
-    let dir = tmpdir("merge-raw-old-layout");
-    let job = ur5_in_small_chunks(&dir);
-    let full = dir.join("full.mcap");
-    ok(&wsmap(&[
-        "run",
-        s(&job),
-        "-o",
-        s(&full),
-        "--raw",
-        "--quiet",
-    ]));
-    let mut shards = Vec::new();
-    for k in 0..3 {
-        let out = shard(&dir, &job, k, 3, &["--raw"]);
-        if k != 1 {
-            let old = dir.join(format!("old-{k}.mcap"));
-            without_layout(&out, &old);
-            shards.push(old);
-        } else {
-            shards.push(out);
-        }
+        let again = dir.join(format!("again-{k}.mcap"));
+        rewrite(k, &out, &again);
+        shards.push(again);
     }
     let merged = dir.join("merged.mcap");
     let mut args = vec!["merge", "-o", s(&merged)];
     args.extend(shards.iter().map(|p| s(p)));
     let text = ok(&wsmap(&args));
-    // Shard 1's interior copied; shards 0 and 2 decoded, cut and written again.
-    let (copied, written) = raw_counts(&text);
-    assert!(copied >= 1, "{text}");
-    assert!(written > 20000 / 300 / 3, "{text}");
     assert!(
         map_messages(&full) == map_messages(&merged),
         "messages differ"
     );
     assert_eq!(headers(&full), headers(&merged));
     assert_eq!(indices(&full), indices(&merged));
+    text
+}
+
+#[test]
+fn shards_whose_summary_lacks_channels_or_metadata_are_read_as_before() {
+    merge_with_edges_rewritten("merge-thin-summary", |k, from, to| {
+        with_thin_summary(from, to, k == 2)
+    });
+}
+
+#[test]
+fn raw_shards_of_another_layout_are_decoded_and_merge_into_one_run() {
+    let text = merge_with_edges_rewritten("merge-raw-old-layout", |_, from, to| {
+        without_layout(from, to)
+    });
+    // Shard 1's interior copied; shards 0 and 2 decoded, cut and written again.
+    let (copied, written) = raw_counts(&text);
+    assert!(copied >= 1, "{text}");
+    assert!(written > 20000 / 300 / 3, "{text}");
 }
 
 /// A job of `count` UR5 configurations (`seed`), its shards' output prefix in `dir`.
