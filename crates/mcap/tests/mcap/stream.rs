@@ -39,30 +39,19 @@ fn streaming_and_indexed_reads_agree_with_the_file() {
         let found = read_summary(&path, &[METADATA_RUN, "no such record"])
             .unwrap()
             .unwrap();
+        let key = |id: u16, topic: &str, encoding: &str, meta: &BTreeMap<String, String>| {
+            (id, topic.to_owned(), encoding.to_owned(), meta.clone())
+        };
         let mut channels: Vec<_> = theirs
             .channels
             .values()
-            .map(|c| {
-                (
-                    c.id,
-                    c.topic.clone(),
-                    c.message_encoding.clone(),
-                    c.metadata.clone(),
-                )
-            })
+            .map(|c| key(c.id, &c.topic, &c.message_encoding, &c.metadata))
             .collect();
         channels.sort();
         let mut mine: Vec<_> = found
             .channels
             .iter()
-            .map(|c| {
-                (
-                    c.id,
-                    c.topic.clone(),
-                    c.message_encoding.clone(),
-                    c.metadata.clone(),
-                )
-            })
+            .map(|c| key(c.id, &c.topic, &c.message_encoding, &c.metadata))
             .collect();
         mine.sort();
         assert!(!mine.is_empty());
