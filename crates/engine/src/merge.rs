@@ -675,6 +675,8 @@ enum Piece {
     /// message is job chunk `first`'s.
     Chunk {
         record: Vec<u8>,
+        /// The CRC-32 of `record`, as the reader computed it.
+        crc: Option<u32>,
         indexes: Vec<u8>,
         first: u64,
     },
@@ -713,6 +715,7 @@ fn copy_raw(
         empty_tx
             .send(Piece::Chunk {
                 record: Vec::new(),
+                crc: None,
                 indexes: Vec::new(),
                 first: 0,
             })
@@ -738,6 +741,7 @@ fn copy_raw(
                     }
                     Piece::Chunk {
                         record,
+                        crc,
                         indexes,
                         first,
                     } => {
@@ -750,7 +754,10 @@ fn copy_raw(
                                 writer.message_count()
                             )));
                         }
-                        writer.copy_chunk(ch, record, indexes)?;
+                        match *crc {
+                            Some(crc) => writer.copy_chunk_hashed(ch, record, crc, indexes)?,
+                            None => writer.copy_chunk(ch, record, indexes)?,
+                        }
                         counts.chunks_copied += 1;
                     }
                 }
@@ -925,9 +932,11 @@ fn read_raw(
                                 indexes.extend_from_slice(c.indexes);
                                 next = first + c.messages.len() as u64;
                                 copied_any = true;
+                                let crc = c.crc;
                                 return full
                                     .send(Piece::Chunk {
                                         record,
+                                        crc,
                                         indexes,
                                         first,
                                     })

@@ -70,6 +70,24 @@ impl Spliced {
         Ok(())
     }
 
+    /// [`Spliced::write_all`] of bytes whose CRC-32 is `crc` (checked in debug builds).
+    pub(crate) fn write_hashed(&mut self, buf: &[u8], crc: u32) -> io::Result<()> {
+        debug_assert_eq!(
+            crc32fast::hash(buf),
+            crc,
+            "the CRC given for a copied chunk"
+        );
+        self.file.flush()?;
+        self.file.get_mut().write_all(buf)?;
+        self.crc.combine(&crc32fast::Hasher::new_with_initial_len(
+            crc,
+            buf.len() as u64,
+        ));
+        self.position += buf.len() as u64;
+        self.writeback.written(self.position);
+        Ok(())
+    }
+
     pub(crate) fn into_file(self) -> io::Result<File> {
         self.file.into_inner().map_err(|e| e.into_error())
     }

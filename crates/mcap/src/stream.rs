@@ -390,6 +390,9 @@ fn summary_inner(
 pub struct RawChunk<'a> {
     /// Where the chunk record starts in the file.
     pub offset: u64,
+    /// The CRC-32 of `record` as it was read, when the read hashed it (a whole read, for the
+    /// data section's CRC); `None` otherwise.
+    pub crc: Option<u32>,
     /// The chunk record, opcode and length included. The callback may swap the buffer for
     /// another (e.g. to hand the chunk on without copying it); the reader reads the next chunk
     /// into whichever buffer it is left.
@@ -556,6 +559,7 @@ impl ChunkReader {
             crate::splice::parse_chunk(record, &[]).map_err(invalid)?;
             on_chunk(RawChunk {
                 offset,
+                crc: None,
                 record,
                 indexes: &[],
                 messages: Vec::new(),
@@ -658,11 +662,19 @@ fn chunks_inner<E: From<Error>>(
         // Where the body starts, to come back to (skipping) or hash (reading).
         let body_at = input.offset;
         let len = u64::from_le_bytes(head[1..].try_into().expect("8"));
+        // The chunk's own CRC, folded into the data section's: the caller may copy the
+        // chunk without hashing it again.
+        let mut chunk_crc = None;
         if wanted.is_some() {
             input.skip(len)?;
         } else {
             input.read_body(&head, chunk)?;
-            crc.update(chunk);
+            let c = crc32fast::hash(chunk);
+            crc.combine(&crc32fast::Hasher::new_with_initial_len(
+                c,
+                chunk.len() as u64,
+            ));
+            chunk_crc = Some(c);
         }
         indexes.clear();
         let mut messages: Vec<(u16, u64, u64)> = Vec::new();
@@ -720,6 +732,7 @@ fn chunks_inner<E: From<Error>>(
         })?;
         on_item(Item::Chunk(RawChunk {
             offset: body_at - RECORD_HEAD as u64,
+            crc: chunk_crc,
             record: chunk,
             indexes,
             first_offset: messages.first().map(|m| m.2),

@@ -431,6 +431,19 @@ impl MapWriter {
         chunk: &[u8],
         indexes: &[u8],
     ) -> Result<()> {
+        self.copy_chunk_hashed(channel, chunk, crc32fast::hash(chunk), indexes)
+    }
+
+    /// [`MapWriter::copy_chunk`] with `chunk_crc`, the CRC-32 of `chunk`'s bytes, given by a
+    /// caller that computed it as it read them (the file's data section CRC is then not
+    /// computed over them a second time). A wrong value makes that CRC wrong.
+    pub fn copy_chunk_hashed(
+        &mut self,
+        channel: ConfigurationChannel,
+        chunk: &[u8],
+        chunk_crc: u32,
+        indexes: &[u8],
+    ) -> Result<()> {
         let slot = self.slot(channel.0)?;
         let topic = self.channels[slot].topic.clone();
         let id = self.channels[slot].id;
@@ -456,7 +469,7 @@ impl MapWriter {
         let written = {
             let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
             let at = s.position();
-            s.write_all(chunk)
+            s.write_hashed(chunk, chunk_crc)
                 .and_then(|()| s.write_all(indexes))
                 .map(|()| at)
         };
