@@ -453,22 +453,26 @@ fn read_head(path: &Path) -> Result<Option<Shard>, EngineError> {
     let summary = found.metadata.remove(METADATA_SUMMARY).unwrap_or_default();
     let mut head = Shard::new(path, Some(run), summary, raw, raw_id)?;
     // A raw shard laid out as the run's: its raw record chunks hold nothing else, and the
-    // raw copy reads the whole file (checking its CRC), so its state is read from the other
-    // chunks alone. Any other shard's data section is walked, its CRC checked.
-    // The raw copy checks the list against the data section's own message indexes; here it
-    // must be chunks in file order, apart, inside the data section, else it is not used.
-    let chunks: Vec<(u64, u64)> = found
-        .chunks
-        .iter()
-        .filter(|c| c.channels.is_empty() || c.channels.iter().any(|&ch| Some(ch) != raw_id))
-        .map(|c| (c.offset, c.length))
-        .collect();
-    let inside = chunks
-        .iter()
-        .all(|&(o, l)| o >= 8 && o.checked_add(l).is_some_and(|e| e <= found.summary_start));
-    let in_order = inside && chunks.windows(2).all(|w| w[0].0 + w[0].1 <= w[1].0);
-    if head.aligned && raw_id.is_some() && !found.chunks.is_empty() && in_order {
-        head.chunks = Some(chunks);
+    // raw copy reads the whole file (checking its CRC and this list against the data
+    // section's own message indexes), so its state is read from the other chunks alone. The
+    // list must be chunks in file order, apart, inside the data section, else the data
+    // section is walked, as it is for any other shard.
+    if head.aligned && raw_id.is_some() {
+        let chunks: Vec<(u64, u64)> = found
+            .chunks
+            .iter()
+            .filter(|c| c.channels.is_empty() || c.channels.iter().any(|&ch| Some(ch) != raw_id))
+            .map(|c| (c.offset, c.length))
+            .collect();
+        let inside = chunks
+            .iter()
+            .all(|&(o, l)| o >= 8 && o.checked_add(l).is_some_and(|e| e <= found.summary_start));
+        if !found.chunks.is_empty()
+            && inside
+            && chunks.windows(2).all(|w| w[0].0 + w[0].1 <= w[1].0)
+        {
+            head.chunks = Some(chunks);
+        }
     }
     Ok(Some(head))
 }
@@ -1085,9 +1089,11 @@ pub fn merge(inputs: &[PathBuf], output: &Path, partial: bool) -> Result<MergeRe
             let mut read: Vec<Option<Shard>> = (0..to_read.len()).map(|_| None).collect();
             let read_one = |j: usize, bufs: &mut ReadBuffers| {
                 let (at, path) = &to_read[j];
-                match &shards[*at].chunks {
-                    Some(chunks) => read_shard_at(&shards[*at], chunks, bufs),
-                    None => read_shard(path, bufs),
+                let head = &shards[*at];
+                match &head.chunks {
+                    Some(chunks) => read_shard_at(head, chunks, bufs),
+                    // Its layout is known from the head: no second read of its summary.
+                    None => read_shard_with(path, !head.aligned, bufs),
                 }
             };
             read_shards(to_read.len(), threads, &cancel, read_one, |j, mut s| {
