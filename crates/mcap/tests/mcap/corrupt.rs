@@ -27,9 +27,9 @@ const CHUNK: u8 = 0x06;
 
 /// A top-level record of a good file: `pos` of its opcode, `body` bytes after the length.
 #[derive(Clone, Copy, Debug)]
-struct Rec {
-    pos: usize,
-    opcode: u8,
+pub(crate) struct Rec {
+    pub(crate) pos: usize,
+    pub(crate) opcode: u8,
     body: usize,
 }
 
@@ -40,18 +40,18 @@ impl Rec {
 }
 
 /// Where things are in a good file, by the test's own (trusting) walk.
-struct Layout {
-    records: Vec<Rec>,
+pub(crate) struct Layout {
+    pub(crate) records: Vec<Rec>,
     data_end: Rec,
     footer: Rec,
-    summary_start: usize,
+    pub(crate) summary_start: usize,
 }
 
 fn u64_at(buf: &[u8], pos: usize) -> u64 {
     u64::from_le_bytes(buf[pos..pos + 8].try_into().unwrap())
 }
 
-fn layout(buf: &[u8]) -> Layout {
+pub(crate) fn layout(buf: &[u8]) -> Layout {
     let mut records = Vec::new();
     let mut pos = 8;
     while pos < buf.len() - 8 {
@@ -95,7 +95,7 @@ fn crc_fields(l: &Layout) -> Vec<(&'static str, usize)> {
 
 /// Recomputes the data-section and summary CRCs at the good file's positions (when the file
 /// still has its length), so a change behind them reaches the structural checks.
-fn reseal(buf: &mut [u8], l: &Layout, len: usize) {
+pub(crate) fn reseal(buf: &mut [u8], l: &Layout, len: usize) {
     if buf.len() != len {
         return;
     }

@@ -7,6 +7,7 @@ use wsmap_mcap::stream::{read_metadata, read_summary, stream, ChunkReader, Recor
 use wsmap_mcap::{Compression, Error, METADATA_RUN};
 
 use crate::common::{options, test_dir, write_sample};
+use crate::corrupt::{layout, reseal};
 
 fn read_all(path: &std::path::Path) -> Result<(usize, Vec<String>), Error> {
     let (mut messages, mut names) = (0, Vec::new());
@@ -109,28 +110,26 @@ fn streaming_and_indexed_reads_agree_with_the_file() {
                 assert!(e.to_string().contains("s.mcap"), "{e}");
             }
         }
-        // A damaged channel record in the summary: `read_summary` says so; `read_metadata`,
-        // which does not read channels, still finds its record.
-        let summary_start = {
-            let footer = bytes.len() - 8 - 29;
-            u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize
-        };
+        // A damaged channel record in the summary: with its CRC left as it was, the summary
+        // CRC refuses it; resealed, `read_summary`'s channel parser does. `read_metadata`, which
+        // reads no channel, still finds its record.
+        let l = layout(&bytes);
+        let channel = l
+            .records
+            .iter()
+            .find(|r| r.opcode == 0x04 && r.pos >= l.summary_start)
+            .expect("a channel in the summary");
         let mut damaged = bytes.clone();
-        let mut at = summary_start;
-        loop {
-            let len = u64::from_le_bytes(damaged[at + 1..at + 9].try_into().unwrap()) as usize;
-            if damaged[at] == 0x04 {
-                // The topic's length, past the record's end.
-                damaged[at + 13..at + 17].copy_from_slice(&u32::MAX.to_le_bytes());
-                break;
-            }
-            at += 9 + len;
-        }
+        // The topic's length, past the record's end.
+        damaged[channel.pos + 13..channel.pos + 17].copy_from_slice(&u32::MAX.to_le_bytes());
         let damaged_path = dir.join("damaged-channel.mcap");
         std::fs::write(&damaged_path, &damaged).unwrap();
         let e = read_summary(&damaged_path, &[METADATA_RUN]).expect_err("damaged");
-        // The footer's summary CRC says so first.
         assert!(e.to_string().contains("summary section's CRC"), "{e}");
+        reseal(&mut damaged, &l, bytes.len());
+        std::fs::write(&damaged_path, &damaged).unwrap();
+        let e = read_summary(&damaged_path, &[METADATA_RUN]).expect_err("damaged");
+        assert!(e.to_string().contains("damaged channel record"), "{e}");
         assert_eq!(
             read_metadata(&damaged_path, METADATA_RUN).unwrap(),
             Some(run.clone())
