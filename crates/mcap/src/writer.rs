@@ -361,14 +361,13 @@ impl MapWriter {
             copied: Copied::default(),
             data_end: None,
         };
-        // 8 MiB buffer: batches are written in large pieces; fewer syscalls.
-        let file = BufWriter::with_capacity(8 << 20, file);
         let sink = if options.copy_chunks {
             let shared = std::sync::Arc::new(std::sync::Mutex::new(Spliced::new(file)));
             this.copied.spliced = Some(shared.clone());
             Sink::Shared(shared)
         } else {
-            Sink::Plain(file)
+            // 8 MiB buffer: batches are written in large pieces; fewer syscalls.
+            Sink::Plain(BufWriter::with_capacity(8 << 20, file))
         };
         match mcap_options.create(sink) {
             Ok(w) => this.mcap = Some(w),

@@ -273,12 +273,17 @@ impl Drop for FullDisk {
 
 /// Runs a small job on a full file system. Returns the first error.
 #[cfg(target_os = "linux")]
-fn full_disk_job(name: &str, rows: usize) -> Option<(Error, std::path::PathBuf)> {
+/// `copy`: a writer that copies chunks (a merge's, whose blocks a thread writes).
+fn full_disk_job(name: &str, rows: usize, copy: bool) -> Option<(Error, std::path::PathBuf)> {
     let dir = test_dir(name);
     let disk = FullDisk::mount(&dir)?;
     let path = disk.0.join("run.mcap");
+    let options = WriterOptions {
+        copy_chunks: copy,
+        ..options(Compression::Zstd)
+    };
     // The buffered header fits in memory, so create() itself succeeds.
-    let mut w = MapWriter::create(&path, options(Compression::Zstd)).unwrap();
+    let mut w = MapWriter::create(&path, options).unwrap();
     let job = |w: &mut MapWriter| -> Result<()> {
         let layout = ConfigurationLayout::new(DIM_Q as u32, DIM_SIGMA as u32, &MEASURES);
         let ch = w.add_configuration_channel(TOPIC_CONFIGURATIONS, layout)?;
@@ -305,9 +310,15 @@ fn full_disk_job(name: &str, rows: usize) -> Option<(Error, std::path::PathBuf)>
 #[cfg(target_os = "linux")]
 #[test]
 fn full_disk_is_an_error_not_a_panic() {
-    // Small and large (~20 MB, beyond the 8 MiB write buffer) batches.
-    for (name, rows) in [("full_disk_small", 5), ("full_disk_large", 250_000)] {
-        let Some((err, path)) = full_disk_job(name, rows) else {
+    // Small and large (~20 MB, beyond the 8 MiB write buffer) batches, for a run's writer and
+    // a merge's.
+    for (name, rows, copy) in [
+        ("full_disk_small", 5, false),
+        ("full_disk_large", 250_000, false),
+        ("full_disk_small_copy", 5, true),
+        ("full_disk_large_copy", 250_000, true),
+    ] {
+        let Some((err, path)) = full_disk_job(name, rows, copy) else {
             return;
         };
         let msg = err.to_string();
