@@ -77,13 +77,14 @@
 mod atomic;
 mod check;
 mod configurations;
-mod direct;
 mod error;
 mod inspect;
 mod maps;
+mod pieces;
 mod splice;
 pub mod stream;
 mod wire;
+mod writeback;
 mod writer;
 
 pub use atomic::{AtomicOutput, TEMP_SUFFIX};

@@ -12,30 +12,33 @@ use binrw::BinWrite;
 use mcap::records::{self, op, ChunkIndex};
 
 use crate::check::{MAGIC, RECORD_HEAD};
-use crate::direct::DirectFile;
+use crate::pieces::PieceFile;
+use crate::writeback::Writeback;
 
 /// The file under the mcap writer of a writer that copies chunks: every byte (the mcap
 /// writer's and the copied ones alike) passes here, counted and hashed, so the position and
 /// the data section's CRC are the whole file's. The mcap writer is set not to seek
 /// (`disable_seeking`: chunks are assembled in memory), so the bytes come in file order.
 pub(crate) struct Spliced {
-    file: DirectFile,
+    file: BufWriter<PieceFile>,
     position: u64,
     crc: crc32fast::Hasher,
+    writeback: Writeback,
 }
 
 /// What the mcap writer writes to.
 pub(crate) enum Sink {
     /// A plain buffered file (runs: the mcap writer seeks back to each chunk's header).
-    Plain(BufWriter<File>),
+    Plain(BufWriter<PieceFile>),
     /// Shared with the [`crate::MapWriter`], which writes the copied chunks into it.
     Shared(Arc<Mutex<Spliced>>),
 }
 
 impl Spliced {
-    pub(crate) fn new(file: File) -> Self {
+    pub(crate) fn new(file: BufWriter<PieceFile>) -> Self {
         Self {
-            file: DirectFile::new(file),
+            writeback: Writeback::new(&file.get_ref().0),
+            file,
             position: 0,
             crc: crc32fast::Hasher::new(),
         }
@@ -51,9 +54,20 @@ impl Spliced {
     }
 
     pub(crate) fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
-        self.file.write_all(buf)?;
+        let direct = buf.len() >= 1 << 16;
+        if direct {
+            // A chunk: to the file directly, not copied into the buffer first.
+            self.file.flush()?;
+            self.file.get_mut().write_all(buf)?;
+        } else {
+            self.file.write_all(buf)?;
+        }
         self.crc.update(buf);
         self.position += buf.len() as u64;
+        if direct {
+            // Every byte so far is in the file.
+            self.writeback.written(self.position);
+        }
         Ok(())
     }
 
@@ -64,17 +78,19 @@ impl Spliced {
             crc,
             "the CRC given for a copied chunk"
         );
-        self.file.write_all(buf)?;
+        self.file.flush()?;
+        self.file.get_mut().write_all(buf)?;
         self.crc.combine(&crc32fast::Hasher::new_with_initial_len(
             crc,
             buf.len() as u64,
         ));
         self.position += buf.len() as u64;
+        self.writeback.written(self.position);
         Ok(())
     }
 
     pub(crate) fn into_file(self) -> io::Result<File> {
-        self.file.into_file()
+        Ok(self.file.into_inner().map_err(|e| e.into_error())?.0)
     }
 }
 
@@ -95,8 +111,7 @@ impl Write for Sink {
     fn flush(&mut self) -> io::Result<()> {
         match self {
             Self::Plain(f) => f.flush(),
-            // Its blocks are written as they fill; the last by `into_file`.
-            Self::Shared(_) => Ok(()),
+            Self::Shared(s) => lock(s).file.flush(),
         }
     }
 }

@@ -361,13 +361,14 @@ impl MapWriter {
             copied: Copied::default(),
             data_end: None,
         };
+        // 8 MiB buffer: batches are written in large pieces; fewer syscalls.
+        let file = BufWriter::with_capacity(8 << 20, crate::pieces::PieceFile(file));
         let sink = if options.copy_chunks {
             let shared = std::sync::Arc::new(std::sync::Mutex::new(Spliced::new(file)));
             this.copied.spliced = Some(shared.clone());
             Sink::Shared(shared)
         } else {
-            // 8 MiB buffer: batches are written in large pieces; fewer syscalls.
-            Sink::Plain(BufWriter::with_capacity(8 << 20, file))
+            Sink::Plain(file)
         };
         match mcap_options.create(sink) {
             Ok(w) => this.mcap = Some(w),
@@ -710,7 +711,7 @@ impl MapWriter {
             }
         }
         let file = match w.into_inner() {
-            Sink::Plain(f) => f.into_inner().map_err(|e| e.into_error()),
+            Sink::Plain(f) => f.into_inner().map(|p| p.0).map_err(|e| e.into_error()),
             Sink::Shared(handle) => {
                 drop(handle);
                 self.rewrite_tail()

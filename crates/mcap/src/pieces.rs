@@ -1,0 +1,62 @@
+//! The output file, written at most [`PIECE`] bytes a call. Linux's page cache gives a buffered
+//! write folios as large as the write (ext4 with large folios); a multi-MiB write then asks for
+//! 2 MiB blocks of fresh memory, and on a virtual machine that hands free memory back to its
+//! host (free page reporting) each such block is faulted in anew from the host: measured on an
+//! AMD EPYC VM, `dd bs=4M` of 152 MB spent 61–89% of its samples initialising those pages,
+//! `bs=1M` 3–5%, and took 5–10× fewer samples. Pieces of 1 MiB keep the writes large enough
+//! to cost few calls and small enough to stay off that path.
+
+use std::fs::File;
+use std::io::{self, Seek, SeekFrom, Write};
+
+/// The most bytes one `write` call hands the kernel.
+pub(crate) const PIECE: usize = 1 << 20;
+
+/// A file whose writes are cut into pieces of at most [`PIECE`] bytes.
+pub(crate) struct PieceFile(pub(crate) File);
+
+impl Write for PieceFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.0.write(&buf[..buf.len().min(PIECE)])
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.0.flush()
+    }
+}
+
+impl Seek for PieceFile {
+    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
+        self.0.seek(pos)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every byte arrives, in order, whatever the size of the writes.
+    #[test]
+    fn cut_writes_keep_every_byte() {
+        let path = std::env::temp_dir().join(format!("wsmap-pieces-{}", std::process::id()));
+        let mut want = Vec::new();
+        let mut f = PieceFile(File::create(&path).unwrap());
+        for (i, n) in [0, 1, PIECE - 1, PIECE, PIECE + 1, 3 * PIECE + 7, 5]
+            .into_iter()
+            .enumerate()
+        {
+            let piece: Vec<u8> = (0..n).map(|j| (i * 131 + j * 7 + j / 251) as u8).collect();
+            f.write_all(&piece).unwrap();
+            want.extend_from_slice(&piece);
+        }
+        drop(f);
+        let got = std::fs::read(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        assert!(
+            got == want,
+            "{} bytes written, {} read back",
+            want.len(),
+            got.len()
+        );
+    }
+}
