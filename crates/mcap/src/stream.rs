@@ -552,7 +552,7 @@ impl ChunkReader {
                 return Err(invalid(format!("{length} bytes, past the end of the file")).into());
             }
             let record = &mut self.chunk;
-            record.clear();
+            // Zeroed only where it grows (the read overwrites it).
             record.resize(length as usize, 0);
             file.seek(SeekFrom::Start(offset)).map_err(read_err)?;
             file.read_exact(record).map_err(read_err)?;
@@ -839,9 +839,13 @@ impl Input<'_> {
             // allocated once, not grown chunk by chunk.
             *into = Vec::with_capacity(need + need / 4);
         }
-        into.clear();
-        into.extend_from_slice(head);
-        into.resize(need, 0);
+        // Zeroed only where it grows: a reused buffer's bytes are overwritten by the read.
+        if into.len() < need {
+            into.resize(need, 0);
+        } else {
+            into.truncate(need);
+        }
+        into[..head.len()].copy_from_slice(head);
         if !self.fill(&mut into[head.len()..])? && len > 0 {
             return Err(self.truncated());
         }
