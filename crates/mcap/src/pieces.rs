@@ -1,10 +1,11 @@
 //! The output file, written at most [`PIECE`] bytes a call. Linux's page cache gives a buffered
 //! write folios as large as the write (ext4 with large folios); a multi-MiB write then asks for
 //! 2 MiB blocks of fresh memory, and on a virtual machine that hands free memory back to its
-//! host (free page reporting) each such block is faulted in anew from the host: measured on an
-//! AMD EPYC VM, `dd bs=4M` of 152 MB spent 61–89% of its samples initialising those pages,
-//! `bs=1M` 3–5%, and took 5–10× fewer samples. Pieces of 1 MiB keep the writes large enough
-//! to cost few calls and small enough to stay off that path.
+//! host (free page reporting) such blocks are faulted back in page by page. Measured on an AMD
+//! EPYC VM: `dd` of 152 MB in 4 MiB writes spent 61–89% of its samples initialising pages, in
+//! 128 KiB writes none; a merge of raw shards after an idle pause took twice as long with
+//! multi-MiB writes as with 1 MiB ones. Smaller folios cost more per byte: 1 MiB pieces were
+//! the merge's cheapest (CPU 0.86× of 128 KiB pieces, 0.92× of 256 KiB ones).
 
 use std::fs::File;
 use std::io::{self, Seek, SeekFrom, Write};
