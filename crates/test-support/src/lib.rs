@@ -9,8 +9,10 @@
 //! - [`repo_root`], [`data`], [`robots_dir`], [`robot`], [`robots`]: paths into the
 //!   repository's `data/` tree, independent of the crate the test belongs to.
 //! - [`ScratchDir`]: a test's temporary directory, removed unless the test fails.
+//! - [`mcap_layout`]: a good MCAP file's records and CRCs, for tests that edit files.
 
 mod alloc;
+pub mod mcap_layout;
 mod paths;
 mod rng;
 mod scratch;

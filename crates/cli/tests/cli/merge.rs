@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::common::{job_from, messages, ok, root, s, send, spawn, tmpdir, wait_for_temp, wsmap};
+use wsmap_test_support::mcap_layout::{layout, reseal};
 
 /// The messages that make up a job's output: all but a shard's own state.
 fn map_messages(path: &Path) -> Vec<(String, Vec<u8>)> {
@@ -150,7 +151,7 @@ fn four_ur5_shards_with_raw_records_merge_into_one_run() {
     // The same shard with its data section's CRC set to 0 (MCAP's "none"): nothing would
     // check the chunks it copies, so the merge refuses it.
     let mut bytes = std::fs::read(&shards[1]).unwrap();
-    let summary_start = summary_start_of(&bytes);
+    let summary_start = layout(&bytes).summary_start;
     assert_eq!(bytes[summary_start - 13], 0x0f, "the DataEnd record");
     bytes[summary_start - 4..summary_start].fill(0);
     let unchecked = dir.join("no-crc.mcap");
@@ -169,13 +170,13 @@ fn four_ur5_shards_with_raw_records_merge_into_one_run() {
         raw.unwrap().id
     };
     let mut edited = false;
-    for_summary_records(&bytes.clone(), |op, body| {
+    for (op, body) in summary_records(&bytes) {
         let n = u32::from_le_bytes(bytes[body + 4..body + 8].try_into().unwrap()) as usize;
         if op == 0x04 && &bytes[body + 8..body + 8 + n] == b"/wsmap/configurations" {
             bytes[body..body + 2].copy_from_slice(&99u16.to_le_bytes());
             edited = true;
         }
-    });
+    }
     assert!(edited, "the raw channel in the summary");
     let damaged = dir.join("summary-damaged.mcap");
     std::fs::write(&damaged, &bytes).unwrap();
@@ -187,7 +188,7 @@ fn four_ur5_shards_with_raw_records_merge_into_one_run() {
     assert!(map_messages(&merged) == map_messages(&merged_again));
     // The same edit with the summary's CRC made to match (a summary that lies): the raw records
     // would be looked for on the wrong channel and missed; the merge refuses the file.
-    fix_summary_crc(&mut bytes);
+    reseal_all(&mut bytes);
     let lying = dir.join("summary-lying.mcap");
     std::fs::write(&lying, &bytes).unwrap();
     let inputs = [&shards[0], &shards[1], &lying, &shards[3]].map(PathBuf::as_path);
@@ -195,15 +196,15 @@ fn four_ur5_shards_with_raw_records_merge_into_one_run() {
     // A chunk index that hides the chunks of maps and state (their entries list only the raw
     // channel), its CRC made to match: the state pass would miss them; refused.
     let mut bytes = std::fs::read(&shards[1]).unwrap();
-    for_summary_records(&bytes.clone(), |op, body| {
+    for (op, body) in summary_records(&bytes) {
         if op == 0x08 {
             let n = u32::from_le_bytes(bytes[body + 32..body + 36].try_into().unwrap()) as usize;
             for e in (body + 36..body + 36 + n).step_by(10) {
                 bytes[e..e + 2].copy_from_slice(&raw_id.to_le_bytes());
             }
         }
-    });
-    fix_summary_crc(&mut bytes);
+    }
+    reseal_all(&mut bytes);
     let hiding = dir.join("index-lying.mcap");
     std::fs::write(&hiding, &bytes).unwrap();
     let inputs = [&shards[0], &hiding, &shards[2], &shards[3]].map(PathBuf::as_path);
@@ -255,15 +256,15 @@ fn a_chunk_index_that_hides_part_of_a_state_is_refused() {
     // The state-only chunk's entry made to list the raw channel, the summary CRC made to
     // match: a state pass trusting it would merge the state's first part only.
     let mut hidden = 0;
-    for_summary_records(&bytes.clone(), |op, body| {
+    for (op, body) in summary_records(&bytes) {
         let n = u32::from_le_bytes(bytes[body + 32..body + 36].try_into().unwrap()) as usize;
         if op == 0x08 && n == 10 && bytes[body + 36..body + 38] == state_id.to_le_bytes() {
             bytes[body + 36..body + 38].copy_from_slice(&raw_id.to_le_bytes());
             hidden += 1;
         }
-    });
+    }
     assert_eq!(hidden, 1);
-    fix_summary_crc(&mut bytes);
+    reseal_all(&mut bytes);
     let lying = dir.join("lying.mcap");
     std::fs::write(&lying, &bytes).unwrap();
     refused(
@@ -274,28 +275,18 @@ fn a_chunk_index_that_hides_part_of_a_state_is_refused() {
     );
 }
 
-/// Calls `f(opcode, body offset)` for each record of an MCAP file's summary section.
-fn for_summary_records(bytes: &[u8], mut f: impl FnMut(u8, usize)) {
-    let mut at = summary_start_of(bytes);
-    while at < bytes.len() - 8 - 29 {
-        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
-        f(bytes[at], at + 9);
-        at += 9 + len;
-    }
+/// (opcode, body offset) of each record of an MCAP file's summary section.
+fn summary_records(bytes: &[u8]) -> Vec<(u8, usize)> {
+    let l = layout(bytes);
+    l.summary_records()
+        .map(|r| (r.opcode, r.body_start()))
+        .collect()
 }
 
-/// Sets the Footer's summary CRC to that of the (edited) summary section.
-fn fix_summary_crc(bytes: &mut [u8]) {
-    let footer = bytes.len() - 8 - 29;
-    let crc = crc32fast::hash(&bytes[summary_start_of(bytes)..footer + 25]);
-    bytes[footer + 25..footer + 29].copy_from_slice(&crc.to_le_bytes());
-}
-
-/// Where an MCAP file's summary section starts (its Footer's first field).
-fn summary_start_of(bytes: &[u8]) -> usize {
-    let footer = bytes.len() - 8 - 29;
-    assert_eq!(bytes[footer], 0x02, "the Footer record");
-    u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize
+/// The CRCs of an edited file recomputed (a file that lies consistently).
+fn reseal_all(bytes: &mut [u8]) {
+    let l = layout(bytes);
+    reseal(bytes, &l, bytes.len());
 }
 
 #[test]

@@ -18,68 +18,11 @@ use std::panic::{self, AssertUnwindSafe};
 use std::sync::Once;
 
 use wsmap_mcap::*;
+pub(crate) use wsmap_test_support::mcap_layout::{layout, reseal, Layout, Rec};
 use wsmap_test_support::Rng;
 
 const NAME: &str = "damaged.mcap";
-const DATA_END: u8 = 0x0F;
-const FOOTER: u8 = 0x02;
 const CHUNK: u8 = 0x06;
-
-/// A top-level record of a good file: `pos` of its opcode, `body` bytes after the length.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Rec {
-    pub(crate) pos: usize,
-    pub(crate) opcode: u8,
-    body: usize,
-}
-
-impl Rec {
-    fn end(&self) -> usize {
-        self.pos + 9 + self.body
-    }
-}
-
-/// Where things are in a good file, by the test's own (trusting) walk.
-pub(crate) struct Layout {
-    pub(crate) records: Vec<Rec>,
-    data_end: Rec,
-    footer: Rec,
-    pub(crate) summary_start: usize,
-}
-
-fn u64_at(buf: &[u8], pos: usize) -> u64 {
-    u64::from_le_bytes(buf[pos..pos + 8].try_into().unwrap())
-}
-
-pub(crate) fn layout(buf: &[u8]) -> Layout {
-    let mut records = Vec::new();
-    let mut pos = 8;
-    while pos < buf.len() - 8 {
-        let body = u64_at(buf, pos + 1) as usize;
-        records.push(Rec {
-            pos,
-            opcode: buf[pos],
-            body,
-        });
-        pos += 9 + body;
-    }
-    assert_eq!(
-        pos,
-        buf.len() - 8,
-        "the good file's records end at the end magic"
-    );
-    let find = |op| *records.iter().find(|r| r.opcode == op).unwrap();
-    let data_end = find(DATA_END);
-    let footer = find(FOOTER);
-    let summary_start = u64_at(buf, footer.pos + 9) as usize;
-    assert_eq!(summary_start, data_end.end());
-    Layout {
-        records,
-        data_end,
-        footer,
-        summary_start,
-    }
-}
 
 /// The positions of the 4-byte CRC fields of `l`'s file: data section, summary, each chunk.
 fn crc_fields(l: &Layout) -> Vec<(&'static str, usize)> {
@@ -91,20 +34,6 @@ fn crc_fields(l: &Layout) -> Vec<(&'static str, usize)> {
         v.push(("chunk", r.pos + 9 + 24));
     }
     v
-}
-
-/// Recomputes the data-section and summary CRCs at the good file's positions (when the file
-/// still has its length), so a change behind them reaches the structural checks.
-pub(crate) fn reseal(buf: &mut [u8], l: &Layout, len: usize) {
-    if buf.len() != len {
-        return;
-    }
-    let d = l.data_end.pos;
-    let crc = crc32fast::hash(&buf[..d]);
-    buf[d + 9..d + 13].copy_from_slice(&crc.to_le_bytes());
-    let f = l.footer.pos + 9 + 16;
-    let crc = crc32fast::hash(&buf[l.summary_start..f]);
-    buf[f..f + 4].copy_from_slice(&crc.to_le_bytes());
 }
 
 #[derive(Debug)]
