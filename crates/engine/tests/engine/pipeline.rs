@@ -25,10 +25,17 @@ fn sobol(model: &dyn Mechanism, n: u64) -> Sampler {
 }
 
 /// Every per-configuration number of a run, concatenated, plus its aggregate.
-fn run(model: &dyn Mechanism, sampler: &Sampler, plan: &Plan) -> (Vec<u64>, Aggregate) {
+/// The run's bits (index, σ, measures, flags of each configuration), its aggregate, and the
+/// chunks it handed on (start, end).
+fn run(
+    model: &dyn Mechanism,
+    sampler: &Sampler,
+    plan: &Plan,
+) -> (Vec<u64>, Aggregate, Vec<(u64, u64)>) {
     let an = Analyzer::new(model, Settings::new(TaskSelection::parse("all").unwrap())).unwrap();
     let stop = AtomicBool::new(false);
     let mut bits = Vec::new();
+    let mut cuts = Vec::new();
     let mut agg = Aggregate::new(Some(0.1), 1000, 97, 50);
     let progress = pipeline::run(
         Evaluator::new(model, &an, &FaerSvd),
@@ -36,6 +43,7 @@ fn run(model: &dyn Mechanism, sampler: &Sampler, plan: &Plan) -> (Vec<u64>, Aggr
         plan,
         &stop,
         |c: &ChunkBuf| {
+            cuts.push((c.start, c.start + c.count as u64));
             for i in 0..c.count {
                 bits.push(c.start + i as u64);
                 bits.extend(c.sigma(i).iter().map(|x| x.to_bits()));
@@ -49,7 +57,7 @@ fn run(model: &dyn Mechanism, sampler: &Sampler, plan: &Plan) -> (Vec<u64>, Aggr
     .unwrap();
     assert!(progress.complete);
     assert_eq!(progress.covered, plan.range.end - plan.range.start);
-    (bits, agg)
+    (bits, agg, cuts)
 }
 
 #[test]
@@ -57,9 +65,9 @@ fn results_do_not_depend_on_threads_or_chunking() {
     let model = ur5();
     let n = 3000;
     let s = sobol(&*model, n);
-    let (a, agg_a) = run(&*model, &s, &Plan::new(0..n, 256, 1));
-    let (b, agg_b) = run(&*model, &s, &Plan::new(0..n, 100, 2));
-    let (c, agg_c) = run(&*model, &s, &Plan::new(0..n, 7, 3));
+    let (a, agg_a, _) = run(&*model, &s, &Plan::new(0..n, 256, 1));
+    let (b, agg_b, _) = run(&*model, &s, &Plan::new(0..n, 100, 2));
+    let (c, agg_c, _) = run(&*model, &s, &Plan::new(0..n, 7, 3));
     assert_eq!(a, b);
     assert_eq!(a, c);
     assert_eq!(agg_a.totals, agg_b.totals);
@@ -81,7 +89,7 @@ fn shards_reproduce_the_full_run() {
     let model = ur5();
     let n = 1000;
     let s = sobol(&*model, n);
-    let (full, _) = run(&*model, &s, &Plan::new(0..n, 64, 2));
+    let (full, _, _) = run(&*model, &s, &Plan::new(0..n, 64, 2));
     let mut joined = Vec::new();
     for k in 0..3 {
         let r = wsmap_sampler::shard(n, k, 3);
@@ -95,19 +103,13 @@ fn shards_on_the_job_chunk_grid_reproduce_the_full_run_in_its_chunks() {
     let model = ur5();
     let n = 1000;
     let s = sobol(&*model, n);
-    let (full, _) = run(&*model, &s, &Plan::new(0..n, 64, 2));
+    let (full, _, _) = run(&*model, &s, &Plan::new(0..n, 64, 2));
     let (mut joined, mut cuts) = (Vec::new(), Vec::new());
     for k in 0..3 {
         let plan = Plan::on_grid(wsmap_sampler::shard(n, k, 3), 64, 2);
-        joined.extend(run(&*model, &s, &plan).0);
-        let an =
-            Analyzer::new(&*model, Settings::new(TaskSelection::parse("all").unwrap())).unwrap();
-        let ev = Evaluator::new(&*model, &an, &FaerSvd);
-        pipeline::run(ev, &s, &plan, &AtomicBool::new(false), |c: &ChunkBuf| {
-            cuts.push((c.start, c.start + c.count as u64));
-            Ok::<(), wsmap_engine::EngineError>(())
-        })
-        .unwrap();
+        let (bits, _, chunks) = run(&*model, &s, &plan);
+        joined.extend(bits);
+        cuts.extend(chunks);
     }
     assert_eq!(full, joined);
     // The run's chunks (multiples of 64), cut at the shard edges (inside chunks: 1000 / 3).

@@ -93,11 +93,12 @@ fn parallel_closed_and_direct_values_are_bounded() {
 
 /// The shipped UR5 URDF with `from` replaced by `to`, loaded through a mechanism file.
 fn urdf_err(from: &str, to: &str) -> String {
-    let dir =
-        wsmap_test_support::ScratchDir::new(&format!("validation-{}", from.len() * 31 + to.len()));
+    // A name per edit: the tests run side by side.
+    let tag = from.len() * 31 + to.len();
+    let dir = wsmap_test_support::ScratchDir::new(&format!("validation-{tag}"));
     let urdf = std::fs::read_to_string(robots_dir().join("ur5.urdf")).unwrap();
     assert!(urdf.contains(from), "{from}");
-    let name = format!("u{:x}.urdf", from.len() * 31 + to.len());
+    let name = format!("u{tag:x}.urdf");
     std::fs::write(dir.join(&name), urdf.replacen(from, to, 1)).unwrap();
     let toml = format!("name = \"u\"\n[urdf]\nfile = \"{name}\"\ntip_link = \"tool0\"\n");
     match load_mechanism_str(&toml, dir.join("m.toml")) {
