@@ -2,10 +2,11 @@
 //! write folios as large as the write (ext4 with large folios); a multi-MiB write then asks for
 //! 2 MiB blocks of fresh memory, and on a virtual machine that hands free memory back to its
 //! host (free page reporting) such blocks are faulted back in page by page. Measured on an AMD
-//! EPYC VM: `dd` of 152 MB in 4 MiB writes spent 61–89% of its samples initialising pages, in
-//! 128 KiB writes none; a merge of raw shards after an idle pause took twice as long with
-//! multi-MiB writes as with 1 MiB ones. Smaller folios cost more per byte: 1 MiB pieces were
-//! the merge's cheapest (CPU 0.86× of 128 KiB pieces, 0.92× of 256 KiB ones).
+//! EPYC VM: `dd` of 152 MB in 4 MiB writes spent up to 89% of its samples initialising pages
+//! (over 60% in four tries of five), in 128 KiB writes none; a merge of raw shards after an
+//! idle pause took twice as long with multi-MiB writes as with 1 MiB ones. Smaller folios cost
+//! more per byte: 1 MiB pieces were the merge's cheapest (CPU 0.86× of 128 KiB pieces, 0.92×
+//! of 256 KiB ones).
 
 use std::fs::File;
 use std::io::{self, Seek, SeekFrom, Write};
