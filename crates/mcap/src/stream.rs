@@ -818,8 +818,8 @@ impl Input<'_> {
         Ok(true)
     }
 
-    /// Reads the body of the record whose head is `head` into `into` (cleared first; the head
-    /// included).
+    /// Reads the record whose head is `head` (its body next in the file) into `into`, head
+    /// included; `into` is overwritten, its length set to the record's.
     fn read_body(
         &mut self,
         head: &[u8; crate::check::RECORD_HEAD],

@@ -738,7 +738,8 @@ impl MapWriter {
             .into_inner()
             .unwrap_or_else(|e| e.into_inner());
         let (data_end, data_crc, summary) = self.data_end.take().expect("set by finish_inner");
-        let mut file = spliced.into_file()?;
+        // In pieces, as every write of the file (see `pieces.rs`).
+        let mut file = crate::pieces::PieceFile(spliced.into_file()?);
         let tail = crate::splice::tail(
             data_end,
             data_crc,
@@ -748,6 +749,7 @@ impl MapWriter {
         );
         file.seek(SeekFrom::Start(data_end))?;
         file.write_all(&tail)?;
+        let file = file.0;
         file.set_len(data_end + tail.len() as u64)?;
         Ok(file)
     }

@@ -188,7 +188,7 @@ fn four_ur5_shards_with_raw_records_merge_into_one_run() {
     assert!(map_messages(&merged) == map_messages(&merged_again));
     // The same edit with the summary's CRC made to match (a summary that lies): the raw records
     // would be looked for on the wrong channel and missed; the merge refuses the file.
-    reseal_all(&mut bytes);
+    reseal_summary(&mut bytes);
     let lying = dir.join("summary-lying.mcap");
     std::fs::write(&lying, &bytes).unwrap();
     let inputs = [&shards[0], &shards[1], &lying, &shards[3]].map(PathBuf::as_path);
@@ -204,7 +204,7 @@ fn four_ur5_shards_with_raw_records_merge_into_one_run() {
             }
         }
     }
-    reseal_all(&mut bytes);
+    reseal_summary(&mut bytes);
     let hiding = dir.join("index-lying.mcap");
     std::fs::write(&hiding, &bytes).unwrap();
     let inputs = [&shards[0], &hiding, &shards[2], &shards[3]].map(PathBuf::as_path);
@@ -264,7 +264,7 @@ fn a_chunk_index_that_hides_part_of_a_state_is_refused() {
         }
     }
     assert_eq!(hidden, 1);
-    reseal_all(&mut bytes);
+    reseal_summary(&mut bytes);
     let lying = dir.join("lying.mcap");
     std::fs::write(&lying, &bytes).unwrap();
     refused(
@@ -283,10 +283,18 @@ fn summary_records(bytes: &[u8]) -> Vec<(u8, usize)> {
         .collect()
 }
 
-/// The CRCs of an edited file recomputed (a file that lies consistently).
-fn reseal_all(bytes: &mut [u8]) {
+/// The summary CRC of a file whose summary (only) was edited, recomputed: a file that lies
+/// consistently.
+fn reseal_summary(bytes: &mut [u8]) {
     let l = layout(bytes);
+    let data_crc = l.data_end.body_start();
+    let before = bytes[data_crc..data_crc + 4].to_vec();
     reseal(bytes, &l, bytes.len());
+    assert_eq!(
+        bytes[data_crc..data_crc + 4],
+        before,
+        "the edit stays in the summary"
+    );
 }
 
 #[test]

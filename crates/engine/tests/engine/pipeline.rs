@@ -24,7 +24,6 @@ fn sobol(model: &dyn Mechanism, n: u64) -> Sampler {
     Sampler::Sobol(Sobol::new(axes, n, Some(7)).unwrap())
 }
 
-/// Every per-configuration number of a run, concatenated, plus its aggregate.
 /// The run's bits (index, σ, measures, flags of each configuration), its aggregate, and the
 /// chunks it handed on (start, end).
 fn run(

@@ -271,9 +271,9 @@ impl Drop for FullDisk {
     }
 }
 
-/// Runs a small job on a full file system. Returns the first error.
+/// Runs a small job on a full file system. Returns the first error. `copy`: with a writer
+/// made to copy chunks (a merge's), whose every byte goes through its spliced file.
 #[cfg(target_os = "linux")]
-/// `copy`: a writer that copies chunks (a merge's, whose blocks a thread writes).
 fn full_disk_job(name: &str, rows: usize, copy: bool) -> Option<(Error, std::path::PathBuf)> {
     let dir = test_dir(name);
     let disk = FullDisk::mount(&dir)?;

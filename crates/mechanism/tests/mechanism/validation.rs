@@ -93,7 +93,7 @@ fn parallel_closed_and_direct_values_are_bounded() {
 
 /// The shipped UR5 URDF with `from` replaced by `to`, loaded through a mechanism file.
 fn urdf_err(from: &str, to: &str) -> String {
-    // A name per edit: the tests run side by side.
+    // A scratch directory and URDF name per edit (distinct for the edits made here).
     let tag = from.len() * 31 + to.len();
     let dir = wsmap_test_support::ScratchDir::new(&format!("validation-{tag}"));
     let urdf = std::fs::read_to_string(robots_dir().join("ur5.urdf")).unwrap();
