@@ -54,24 +54,18 @@ impl Spliced {
     }
 
     pub(crate) fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
-        let direct = buf.len() >= 1 << 16;
-        if direct {
+        if buf.len() >= 1 << 16 {
             // A chunk: to the file directly, not copied into the buffer first.
-            self.file.flush()?;
-            self.file.get_mut().write_all(buf)?;
-        } else {
-            self.file.write_all(buf)?;
+            return self.write_hashed(buf, crc32fast::hash(buf));
         }
+        self.file.write_all(buf)?;
         self.crc.update(buf);
         self.position += buf.len() as u64;
-        if direct {
-            // Every byte so far is in the file.
-            self.writeback.written(self.position);
-        }
         Ok(())
     }
 
-    /// [`Spliced::write_all`] of bytes whose CRC-32 is `crc` (checked in debug builds).
+    /// [`Spliced::write_all`] of bytes whose CRC-32 is `crc` (checked in debug builds), to the
+    /// file directly (the buffer flushed first).
     pub(crate) fn write_hashed(&mut self, buf: &[u8], crc: u32) -> io::Result<()> {
         debug_assert_eq!(
             crc32fast::hash(buf),
@@ -85,6 +79,7 @@ impl Spliced {
             buf.len() as u64,
         ));
         self.position += buf.len() as u64;
+        // Every byte so far is in the file.
         self.writeback.written(self.position);
         Ok(())
     }

@@ -224,20 +224,17 @@ pub struct FileSummary {
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
 }
 
-/// The channels of a finished file and its metadata records named in `names` (the first
-/// index entry of each name), read through its summary section as [`read_metadata`] reads
-/// one record. `None` when the file has no summary section.
+/// The channels and chunk index of a finished file and its metadata records named in `names`
+/// (the first index entry of each name), read through its summary section as
+/// [`read_metadata`] reads one record, the summary's CRC checked. `None` when the file has no
+/// summary section.
 pub fn read_summary(path: &Path, names: &[&str]) -> Result<Option<FileSummary>, Error> {
     summary_inner(path, names, true)
 }
 
-/// [`read_summary`]; `channels`: read the channel records too (else they are skipped
-/// unparsed, as other records are).
-fn summary_inner(
-    path: &Path,
-    names: &[&str],
-    channels: bool,
-) -> Result<Option<FileSummary>, Error> {
+/// [`read_summary`]; `full`: the whole summary, its CRC checked, with its channels and chunk
+/// index (else only the metadata records named, the rest skipped unparsed).
+fn summary_inner(path: &Path, names: &[&str], full: bool) -> Result<Option<FileSummary>, Error> {
     use std::io::{Seek, SeekFrom};
     let read_err = |source| Error::Read {
         path: path.to_owned(),
@@ -286,7 +283,7 @@ fn summary_inner(
             .try_into()
             .expect("4"),
     );
-    if channels && want != 0 {
+    if full && want != 0 {
         let mut crc = crc32fast::Hasher::new();
         crc.update(&summary);
         crc.update(&tail[..RECORD_HEAD + 16]);
@@ -308,7 +305,7 @@ fn summary_inner(
             .split_at_checked(n)
             .ok_or_else(|| invalid("a summary record longer than the section"))?;
         rest = after;
-        if opcode == op::CHUNK_INDEX && channels {
+        if opcode == op::CHUNK_INDEX && full {
             let mut f = Fields(body);
             let entry = (|| {
                 f.take(16)?;
@@ -330,7 +327,7 @@ fn summary_inner(
             found.chunks.push(entry);
             continue;
         }
-        if opcode == op::CHANNEL && channels {
+        if opcode == op::CHANNEL && full {
             match parse(opcode, body) {
                 Some(Some(Record::Channel {
                     id,
@@ -377,7 +374,7 @@ fn summary_inner(
             }
             _ => return Err(invalid("a damaged metadata record")),
         }
-        if !channels && found.metadata.len() == names.len() {
+        if !full && found.metadata.len() == names.len() {
             // All that was asked for (the rest of the summary is not read).
             break;
         }
