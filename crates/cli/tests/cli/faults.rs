@@ -7,36 +7,28 @@ use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::common;
-use common::{messages, root, s, send, spawn, temps, tmpdir, wait_for_temp, wsmap};
+use common::{messages, robot_job, root, s, send, spawn, temps, tmpdir, wait_for_temp, wsmap};
 
 /// A UR5 job far too long to finish during a test (5·10⁷ configurations), with a slice.
 fn long_job(dir: &Path) -> PathBuf {
-    let job = dir.join("long.toml");
-    std::fs::write(
-        &job,
-        format!(
-            "mechanism = {:?}\n[sampler]\nkind = \"random\"\ncount = 50000000\n[maps]\nvoxel_resolution = 0.1\n\
+    robot_job(
+        dir.join("long.toml"),
+        "ur5",
+        "[sampler]\nkind = \"random\"\ncount = 50000000\n[maps]\nvoxel_resolution = 0.1\n\
              [[maps.slices]]\ncolumns = [\"shoulder_lift\", \"elbow\"]\ncounts = [21, 21]\n\
              ranges = [[-3.0, 3.0], [-3.0, 3.0]]\n",
-            s(&root().join("data/robots/ur5.toml"))
-        ),
     )
-    .unwrap();
-    job
 }
 
 /// A small UR5 job (`count` Sobol configurations).
 fn small_job(dir: &Path, count: u64) -> PathBuf {
-    let job = dir.join(format!("small-{count}.toml"));
-    std::fs::write(
-        &job,
-        format!(
-            "mechanism = {:?}\n[sampler]\nkind = \"sobol\"\ncount = {count}\nseed = 3\n[maps]\nvoxel_resolution = 0.1\n",
-            s(&root().join("data/robots/ur5.toml"))
+    robot_job(
+        dir.join(format!("small-{count}.toml")),
+        "ur5",
+        &format!(
+            "[sampler]\nkind = \"sobol\"\ncount = {count}\nseed = 3\n[maps]\nvoxel_resolution = 0.1\n"
         ),
     )
-    .unwrap();
-    job
 }
 
 fn stderr(o: &Output) -> String {

@@ -4,7 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{job_from, messages, ok, root, s, send, spawn, tmpdir, wait_for_temp, wsmap};
+use crate::common::{
+    job_from, messages, ok, robot_job, root, s, send, spawn, tmpdir, wait_for_temp, wsmap,
+};
 use wsmap_test_support::mcap_layout::{layout, reseal};
 
 /// The messages that make up a job's output: all but a shard's own state.
@@ -229,15 +231,11 @@ fn four_ur5_shards_with_raw_records_merge_into_one_run() {
 fn a_chunk_index_that_hides_part_of_a_state_is_refused() {
     let dir = tmpdir("merge-index-lie");
     // Fine voxels: a shard's state spans two MCAP chunks, the last one holding state only.
-    let job = dir.join("fine.toml");
-    std::fs::write(
-        &job,
-        format!(
-            "mechanism = {:?}\n[sampler]\nkind = \"sobol\"\ncount = 200000\n[maps]\nvoxel_resolution = 0.005\n",
-            s(&root().join("data/robots/ur5.toml"))
-        ),
-    )
-    .unwrap();
+    let job = robot_job(
+        dir.join("fine.toml"),
+        "ur5",
+        "[sampler]\nkind = \"sobol\"\ncount = 200000\n[maps]\nvoxel_resolution = 0.005\n",
+    );
     let s0 = shard(&dir, &job, 0, 2, &["--raw"]);
     let s1 = shard(&dir, &job, 1, 2, &["--raw"]);
     let mut bytes = std::fs::read(&s1).unwrap();
@@ -378,18 +376,14 @@ fn capped_singularities_and_ellipsoids_are_the_first_of_the_whole_job() {
     // A planar 2R grid over (θ1, θ2) with θ2 = −π, 0, π on it: 3 singular columns of 13. A cap
     // of 5 points and 7 ellipsoids: the merge keeps the whole job's first ones, not each
     // shard's (every shard has singular points of its own).
-    let job = dir.join("planar.toml");
-    std::fs::write(
-        &job,
-        format!(
-            "mechanism = {:?}\n[sampler]\nkind = \"grid\"\naxes = [\n\
-             {{ lower = -3.141592653589793, upper = 3.141592653589793, count = 12 }},\n\
-             {{ lower = -3.141592653589793, upper = 3.141592653589793, count = 13 }},\n]\n\
-             [maps]\nvoxel_resolution = 0.1\nmax_singular_points = 5\nellipsoids = 7\n",
-            s(&root().join("data/robots/planar_2r.toml"))
-        ),
-    )
-    .unwrap();
+    let job = robot_job(
+        dir.join("planar.toml"),
+        "planar_2r",
+        "[sampler]\nkind = \"grid\"\naxes = [\n\
+         { lower = -3.141592653589793, upper = 3.141592653589793, count = 12 },\n\
+         { lower = -3.141592653589793, upper = 3.141592653589793, count = 13 },\n]\n\
+         [maps]\nvoxel_resolution = 0.1\nmax_singular_points = 5\nellipsoids = 7\n",
+    );
     let (merged, _) = merge_equals_run(&dir, &job, 3, &[]);
     let text = ok(&wsmap(&["inspect", s(&merged)]));
     let singular: u64 = text
@@ -553,16 +547,11 @@ fn raw_shards_of_another_layout_are_decoded_and_merge_into_one_run() {
 
 /// A job of `count` UR5 configurations (`seed`), its shards' output prefix in `dir`.
 fn small(dir: &Path, name: &str, count: u64) -> PathBuf {
-    let job = dir.join(format!("{name}.toml"));
-    std::fs::write(
-        &job,
-        format!(
-            "mechanism = {:?}\n[sampler]\nkind = \"sobol\"\ncount = {count}\n[maps]\nvoxel_resolution = 0.1\n",
-            s(&root().join("data/robots/ur5.toml"))
-        ),
+    robot_job(
+        dir.join(format!("{name}.toml")),
+        "ur5",
+        &format!("[sampler]\nkind = \"sobol\"\ncount = {count}\n[maps]\nvoxel_resolution = 0.1\n"),
     )
-    .unwrap();
-    job
 }
 
 fn shard(dir: &Path, job: &Path, k: u64, n: u64, extra: &[&str]) -> PathBuf {

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::common;
-use common::{root, tmpdir, wsmap};
+use common::{robot_job, root, tmpdir, wsmap};
 use wsmap_plot::{
     Mark, HEATMAP_AREA, HEATMAP_SIZE, TEXT_EXTENT, TEXT_PLOT_AREA, TEXT_VALUE_LABEL, TEXT_X_LABEL,
     TEXT_Y_LABEL,
@@ -128,17 +128,15 @@ fn planar_2r_slice_shows_its_singular_rows_where_theta2_is_0_and_pi() {
     // 40 (π); the range is not symmetric, so a picture upside down would put them elsewhere.
     let (n1, n2) = (21usize, 45usize);
     let (lo2, hi2) = (-std::f64::consts::PI, 1.2 * std::f64::consts::PI);
-    let job = dir.join("2r.toml");
-    std::fs::write(
-        &job,
-        format!(
-            "mechanism = {:?}\n[sampler]\nkind = \"grid\"\ncount = 3\n[maps]\nvoxel_resolution = 0\n\
+    let job = robot_job(
+        dir.join("2r.toml"),
+        "planar_2r",
+        &format!(
+            "[sampler]\nkind = \"grid\"\ncount = 3\n[maps]\nvoxel_resolution = 0\n\
              [[maps.slices]]\ncolumns = [\"theta1\", \"theta2\"]\ncounts = [{n1}, {n2}]\n\
-             ranges = [[-3.141592653589793, 3.141592653589793], [{lo2:?}, {hi2:?}]]\n",
-            s(&root().join("data/robots/planar_2r.toml"))
+             ranges = [[-3.141592653589793, 3.141592653589793], [{lo2:?}, {hi2:?}]]\n"
         ),
-    )
-    .unwrap();
+    );
     let mcap = dir.join("2r.mcap");
     let o = wsmap(&["run", s(&job), "-o", s(&mcap), "--quiet"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -231,18 +229,14 @@ fn ur5_reach() -> f64 {
 
 /// A small UR5 map (20 000 Sobol configurations, 5 cm voxels, one 21 × 21 slice) in `dir`.
 fn ur5_map(dir: &Path) -> PathBuf {
-    let job = dir.join("ur5.toml");
-    std::fs::write(
-        &job,
-        format!(
-            "mechanism = {:?}\n[sampler]\nkind = \"sobol\"\ncount = 20000\nseed = 1\n\
+    let job = robot_job(
+        dir.join("ur5.toml"),
+        "ur5",
+        "[sampler]\nkind = \"sobol\"\ncount = 20000\nseed = 1\n\
              [maps]\nvoxel_resolution = 0.05\nellipsoids = 10\n\
              [[maps.slices]]\ncolumns = [\"shoulder_lift\", \"elbow\"]\ncounts = [21, 21]\n\
              ranges = [[-3.141592653589793, 3.141592653589793], [-3.141592653589793, 3.141592653589793]]\n",
-            s(&root().join("data/robots/ur5.toml"))
-        ),
-    )
-    .unwrap();
+    );
     let mcap = dir.join("ur5.mcap");
     let o = wsmap(&["run", s(&job), "-o", s(&mcap), "--quiet"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

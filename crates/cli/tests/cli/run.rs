@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 
 use crate::common;
-use common::{root, tmpdir, wsmap};
+use common::{robot_job, root, tmpdir, wsmap};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -49,15 +49,11 @@ fn python_reader_sees_exactly_what_eval_computes() {
     let dir = tmpdir("python");
     let csv = dir.join("q.csv");
     std::fs::write(&csv, ur5_configs(60)).unwrap();
-    let job = dir.join("job.toml");
-    std::fs::write(
-        &job,
-        format!(
-            "mechanism = {:?}\nsvd = \"jacobi\"\nchunk_size = 16\n[sampler]\nkind = \"list\"\nfile = \"q.csv\"\n[output]\nraw = true\n",
-            s(&root().join("data/robots/ur5.toml"))
-        ),
-    )
-    .unwrap();
+    let job = robot_job(
+        dir.join("job.toml"),
+        "ur5",
+        "svd = \"jacobi\"\nchunk_size = 16\n[sampler]\nkind = \"list\"\nfile = \"q.csv\"\n[output]\nraw = true\n",
+    );
     let mcap = dir.join("out.mcap");
     let o = wsmap(&["run", s(&job), "-o", s(&mcap), "--quiet"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -154,15 +150,11 @@ fn available_threads() -> u64 {
 #[test]
 fn hints_name_the_command_as_invoked_and_count_in_the_singular() {
     let dir = tmpdir("hints");
-    let job = dir.join("job.toml");
-    std::fs::write(
-        &job,
-        format!(
-            "mechanism = {:?}\n[sampler]\nkind = \"sobol\"\ncount = 1\n",
-            s(&root().join("data/robots/ur5.toml"))
-        ),
-    )
-    .unwrap();
+    let job = robot_job(
+        dir.join("job.toml"),
+        "ur5",
+        "[sampler]\nkind = \"sobol\"\ncount = 1\n",
+    );
     let mcap = dir.join("one.mcap");
     let o = wsmap(&["run", s(&job), "-o", s(&mcap), "--threads", "1", "--quiet"]);
     let out = String::from_utf8_lossy(&o.stdout);
@@ -222,15 +214,11 @@ fn an_unknown_command_line_backend_is_reported_as_the_flag() {
 #[test]
 fn one_and_two_threads_write_the_same_maps() {
     let dir = tmpdir("threads");
-    let job = dir.join("job.toml");
-    std::fs::write(
-        &job,
-        format!(
-            "mechanism = {:?}\nchunk_size = 100\n[sampler]\nkind = \"sobol\"\ncount = 3000\nseed = 2\naxes = [{{lower = -0.1, upper = 0.1}}, {{lower = -0.1, upper = 0.1}}, {{lower = 0.6, upper = 0.8}}, {{lower = -0.2, upper = 0.2}}, {{lower = -0.2, upper = 0.2}}, {{lower = -2.0, upper = 2.0}}]\n[maps]\nellipsoids = 10\n[[maps.slices]]\ncolumns = [\"x\", \"yaw\"]\ncounts = [11, 13]\nranges = [[-0.1, 0.1], [-2.0, 2.0]]\n[output]\nraw = true\n",
-            s(&root().join("data/robots/hexapod.toml"))
-        ),
-    )
-    .unwrap();
+    let job = robot_job(
+        dir.join("job.toml"),
+        "hexapod",
+        "chunk_size = 100\n[sampler]\nkind = \"sobol\"\ncount = 3000\nseed = 2\naxes = [{lower = -0.1, upper = 0.1}, {lower = -0.1, upper = 0.1}, {lower = 0.6, upper = 0.8}, {lower = -0.2, upper = 0.2}, {lower = -0.2, upper = 0.2}, {lower = -2.0, upper = 2.0}]\n[maps]\nellipsoids = 10\n[[maps.slices]]\ncolumns = [\"x\", \"yaw\"]\ncounts = [11, 13]\nranges = [[-0.1, 0.1], [-2.0, 2.0]]\n[output]\nraw = true\n",
+    );
     let (a, b) = (dir.join("a.mcap"), dir.join("b.mcap"));
     for (out, t) in [(&a, "1"), (&b, "2")] {
         let o = wsmap(&["run", s(&job), "-o", s(out), "--threads", t, "--quiet"]);

@@ -3,7 +3,7 @@
 
 use std::process::Command;
 
-use crate::common::{root, tmpdir};
+use crate::common::{robot_job, root, tmpdir};
 
 fn run_env(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_wsmap"));
@@ -26,16 +26,14 @@ fn run_env(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
 #[test]
 fn auto_shards_come_from_the_scheduler_and_name_the_output() {
     let dir = tmpdir("shard-auto");
-    let job = dir.join("j.toml");
-    std::fs::write(
-        &job,
-        format!(
-            "mechanism = {:?}\n[sampler]\nkind = \"sobol\"\ncount = 1000\n[output]\npath = {:?}\n",
-            root().join("data/robots/ur5.toml"),
+    let job = robot_job(
+        dir.join("j.toml"),
+        "ur5",
+        &format!(
+            "[sampler]\nkind = \"sobol\"\ncount = 1000\n[output]\npath = {:?}\n",
             dir.join("j.mcap")
         ),
-    )
-    .unwrap();
+    );
     let j = job.to_str().unwrap();
     let slurm = [
         ("SLURM_ARRAY_TASK_ID", "1"),

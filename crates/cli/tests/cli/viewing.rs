@@ -8,7 +8,7 @@ use foxglove::messages::{Grid, PointCloud, SceneUpdate};
 use foxglove::Decode;
 use wsmap_mcap::{ConfigurationLayout, OwnedBatch};
 
-use crate::common::{job_from, messages, ok, root, s, tmpdir, wsmap};
+use crate::common::{job_from, messages, ok, robot_job, root, s, tmpdir, wsmap};
 
 /// The message on `topic` (the last one).
 fn message(path: &Path, topic: &str) -> Vec<u8> {
@@ -55,15 +55,11 @@ fn summary(path: &Path, key: &str) -> f64 {
 #[test]
 fn near_singular_points_are_the_ill_conditioned_valid_configurations() {
     let dir = tmpdir("near-singular");
-    let job = dir.join("ur5.toml");
-    std::fs::write(
-        &job,
-        format!(
-            "mechanism = {:?}\n[sampler]\nkind = \"sobol\"\ncount = 20000\n[maps]\nvoxel_resolution = 0.1\nnear_singular = 0.002\n",
-            s(&root().join("data/robots/ur5.toml"))
-        ),
-    )
-    .unwrap();
+    let job = robot_job(
+        dir.join("ur5.toml"),
+        "ur5",
+        "[sampler]\nkind = \"sobol\"\ncount = 20000\n[maps]\nvoxel_resolution = 0.1\nnear_singular = 0.002\n",
+    );
     let out = dir.join("ur5.mcap");
     ok(&wsmap(&["run", s(&job), "-o", s(&out), "--raw", "--quiet"]));
     // From the raw records: valid, not singular, 1/κ < 0.002.

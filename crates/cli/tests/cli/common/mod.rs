@@ -111,6 +111,14 @@ pub fn messages(path: &Path) -> Vec<(String, Vec<u8>)> {
 
 /// `data/jobs/NAME.toml` with `edits` (from → to) applied, written into `dir` with absolute
 /// mechanism paths.
+/// Writes the job file `job`: the mechanism `data/robots/{robot}.toml` (by its absolute path),
+/// then `rest` (its sampler, maps and output tables).
+pub fn robot_job(job: PathBuf, robot: &str, rest: &str) -> PathBuf {
+    let mechanism = root().join(format!("data/robots/{robot}.toml"));
+    std::fs::write(&job, format!("mechanism = {:?}\n{rest}", s(&mechanism))).unwrap();
+    job
+}
+
 pub fn job_from(dir: &Path, name: &str, edits: &[(&str, &str)]) -> PathBuf {
     let text = std::fs::read_to_string(root().join(format!("data/jobs/{name}.toml"))).unwrap();
     let mut text = text.replace(
